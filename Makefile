@@ -1,0 +1,25 @@
+# ujstab — a newcomer needs two targets: `make demo` (set up + run the bundled example) and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: setup demo test bench figures golden clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+demo: $(STAMP)            ## set up, then run the main job on the bundled example
+	$(BIN)/ujstab frequencies
+	$(BIN)/ujstab point --omega 0.786 --alpha 0.3
+
+test: $(STAMP)            ## run the whole test suite
+	$(BIN)/python -m pytest -q
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -1,0 +1,345 @@
+"""TOML configuration → validated, frozen dataclasses.
+
+Strict: unknown keys are errors (with a suggestion), every value is checked before any
+computation starts, and every message is one line naming the file and the key, e.g.
+``configs/x.toml: key 'sweep.omega': stop (0.1) must be greater than start (6.0)``.
+
+The one table of defaults is :data:`DEFAULTS`.
+"""
+
+import difflib
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+from .errors import ConfigError
+from .floquet import DEFAULT_RESOLUTION, DEFAULT_TOLERANCE, METHODS
+from .model import Model
+from .resonance import RESONANCE_TYPES
+
+DEFAULTS = {
+    "model": {
+        "elements": [1, 1], "gamma2": 1.0, "mu2": 1.0, "lambda": 0.0, "zeta": 0.0,
+        "nu1": 0.0, "nu2": 0.0, "theta2": 1.0,
+        "length_ratio": None, "inertia_ratio": 1.0, "rigidity_ratio": 1.0,
+    },
+    "solver": {"tolerance": DEFAULT_TOLERANCE, "method": "magnus6",
+               "resolution": DEFAULT_RESOLUTION},
+    "plot": {"resonances": list(RESONANCE_TYPES), "orders": [1, 2]},
+}
+"""Every default of a config file, by table. The seed's model is the default model."""
+
+_TOP_KEYS = ("name", "title", "model", "sweep", "solver", "plot")
+_SWEEP_KEYS = ("omega", "alpha", "length_ratio")
+HALF_PI = math.pi / 2
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """The [model] table as given: either gamma2/mu2 or length_ratio (with the two ratios)."""
+
+    elements: tuple = (1, 1)
+    gamma2: float = 1.0
+    mu2: float = 1.0
+    lam: float = 0.0
+    zeta: float = 0.0
+    nu1: float = 0.0
+    nu2: float = 0.0
+    theta2: float = 1.0
+    length_ratio: float | None = None
+    inertia_ratio: float = 1.0
+    rigidity_ratio: float = 1.0
+
+    def model(self, length_ratio=None):
+        """The dimensionless :class:`Model`, optionally at another length ratio l2/l1."""
+        r = self.length_ratio if length_ratio is None else length_ratio
+        gamma2, mu2 = self.gamma2, self.mu2
+        if r is not None:
+            gamma2, mu2 = self.inertia_ratio * r, self.rigidity_ratio / r
+        return Model(tuple(self.elements), gamma2, mu2, self.lam, self.zeta, self.nu1,
+                     self.nu2, self.theta2)
+
+    def to_toml(self):
+        out = {"elements": list(self.elements)}
+        if self.length_ratio is None:
+            out.update(gamma2=self.gamma2, mu2=self.mu2)
+        else:
+            out.update(length_ratio=self.length_ratio, inertia_ratio=self.inertia_ratio,
+                       rigidity_ratio=self.rigidity_ratio)
+        out.update({"lambda": self.lam, "zeta": self.zeta, "nu1": self.nu1, "nu2": self.nu2,
+                    "theta2": self.theta2})
+        return out
+
+
+@dataclass(frozen=True)
+class Axis:
+    """A sweep range: ``num`` points from ``start`` to ``stop`` inclusive."""
+
+    start: float
+    stop: float
+    num: int
+
+    def values(self):
+        import numpy as np
+
+        return np.linspace(self.start, self.stop, self.num)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """[sweep]: Ω range on x; exactly one of alpha / length_ratio is an :class:`Axis`."""
+
+    omega: Axis
+    alpha: Axis | float
+    length_ratio: Axis | float | None
+
+    @property
+    def y_name(self):
+        return "alpha" if isinstance(self.alpha, Axis) else "length_ratio"
+
+    @property
+    def y_axis(self):
+        return self.alpha if isinstance(self.alpha, Axis) else self.length_ratio
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    tolerance: float = DEFAULT_TOLERANCE
+    method: str = "magnus6"
+    resolution: float = DEFAULT_RESOLUTION
+
+
+@dataclass(frozen=True)
+class PlotSpec:
+    resonances: tuple = tuple(RESONANCE_TYPES)
+    orders: tuple = (1, 2)
+
+
+@dataclass(frozen=True)
+class Config:
+    """A whole validated config file. ``sweep`` is None where the file has no [sweep]."""
+
+    name: str | None = None
+    title: str | None = None
+    model: ModelSpec = field(default_factory=ModelSpec)
+    sweep: SweepSpec | None = None
+    solver: SolverSpec = field(default_factory=SolverSpec)
+    plot: PlotSpec = field(default_factory=PlotSpec)
+    source: str | None = None
+
+    def to_toml(self):
+        """The fully resolved config as a TOML-ready dict (every default written out)."""
+        out = {}
+        if self.name is not None:
+            out["name"] = self.name
+        if self.title is not None:
+            out["title"] = self.title
+        out["model"] = self.model.to_toml()
+        if self.sweep is not None:
+            sweep = {}
+            for key in _SWEEP_KEYS:
+                value = getattr(self.sweep, key)
+                if isinstance(value, Axis):
+                    sweep[key] = [value.start, value.stop, value.num]
+                elif value is not None:
+                    sweep[key] = value
+            out["sweep"] = sweep
+        out["solver"] = asdict(self.solver)
+        out["plot"] = {"resonances": list(self.plot.resonances), "orders": list(self.plot.orders)}
+        return out
+
+
+class _Reader:
+    """Typed access to a TOML table that records the file and dotted key for errors."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def fail(self, key, message):
+        raise ConfigError(message, path=self.path, key=key)
+
+    def check_keys(self, table, allowed, prefix=""):
+        for key in table:
+            if key not in allowed:
+                close = difflib.get_close_matches(key, allowed, n=1)
+                hint = f"; did you mean '{close[0]}'?" if close else \
+                    f"; allowed keys: {', '.join(allowed)}"
+                self.fail(prefix + key, "unknown key" + hint)
+
+    def table(self, data, key):
+        value = data.get(key, {})
+        if not isinstance(value, dict):
+            self.fail(key, f"must be a table ([{key}]), got {type(value).__name__}")
+        return value
+
+    def number(self, table, key, prefix, default, *, minimum=None, positive=False, below=None):
+        value = table.get(key, default)
+        name = prefix + key
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(name, f"must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            self.fail(name, f"must be finite, got {value}")
+        if positive and value <= 0:
+            self.fail(name, f"must be > 0, got {value:g}")
+        if minimum is not None and value < minimum:
+            self.fail(name, f"must be ≥ {minimum:g}, got {value:g}")
+        if below is not None and value >= below:
+            self.fail(name, f"must be < {below:.6g}, got {value:g}")
+        return value
+
+    def axis(self, value, name, *, minimum=None, positive=False, below=None):
+        if not (isinstance(value, list) and len(value) == 3):
+            self.fail(name, f"must be [start, stop, num], got {value!r}")
+        holder = {"start": value[0], "stop": value[1]}
+        start = self.number(holder, "start", name + ".", None, minimum=minimum,
+                            positive=positive, below=below)
+        stop = self.number(holder, "stop", name + ".", None, minimum=minimum,
+                           positive=positive, below=below)
+        num = value[2]
+        if isinstance(num, bool) or not isinstance(num, int):
+            self.fail(name, f"num (the third entry) must be a whole number, got {num!r}")
+        if num < 2:
+            self.fail(name, f"num (the third entry) must be ≥ 2, got {num}")
+        if not stop > start:
+            self.fail(name, f"stop ({stop:g}) must be greater than start ({start:g})")
+        return Axis(start, stop, num)
+
+
+def _read_model(reader, data):
+    table = reader.table(data, "model")
+    reader.check_keys(table, list(DEFAULTS["model"]), "model.")
+    d = DEFAULTS["model"]
+    elements = table.get("elements", d["elements"])
+    if not (isinstance(elements, list) and len(elements) == 2
+            and all(isinstance(e, int) and not isinstance(e, bool) for e in elements)):
+        reader.fail("model.elements", f"must be [p, q], two whole numbers, got {elements!r}")
+    if min(elements) < 1:
+        reader.fail("model.elements", f"must be ≥ 1 element per shaft, got {elements}")
+    has_ratio = "length_ratio" in table
+    for key in ("gamma2", "mu2"):
+        if has_ratio and key in table:
+            reader.fail(f"model.{key}", "give either gamma2/mu2 or length_ratio, not both")
+    if not has_ratio:
+        for key in ("inertia_ratio", "rigidity_ratio"):
+            if key in table:
+                reader.fail(f"model.{key}", "only used together with model.length_ratio")
+
+    def num(key, **kw):
+        return reader.number(table, key, "model.", d[key], **kw)
+
+    return ModelSpec(
+        elements=tuple(elements),
+        gamma2=num("gamma2", positive=True), mu2=num("mu2", positive=True),
+        lam=num("lambda", minimum=0.0), zeta=num("zeta", minimum=0.0),
+        nu1=num("nu1", minimum=0.0), nu2=num("nu2", minimum=0.0),
+        theta2=num("theta2", minimum=0.0),
+        length_ratio=num("length_ratio", positive=True) if has_ratio else None,
+        inertia_ratio=num("inertia_ratio", positive=True),
+        rigidity_ratio=num("rigidity_ratio", positive=True),
+    )
+
+
+def _read_sweep(reader, data, model_spec):
+    if "sweep" not in data:
+        return None
+    table = reader.table(data, "sweep")
+    reader.check_keys(table, list(_SWEEP_KEYS), "sweep.")
+    if "omega" not in table:
+        reader.fail("sweep.omega", "missing: give the Ω range as [start, stop, num]")
+    omega = reader.axis(table["omega"], "sweep.omega", positive=True)
+    ranges = [k for k in ("alpha", "length_ratio") if isinstance(table.get(k), list)]
+    if len(ranges) != 1:
+        reader.fail("sweep.alpha", "exactly one of sweep.alpha and sweep.length_ratio must be a "
+                    f"range [start, stop, num]; got {len(ranges)}")
+    if ranges == ["alpha"]:
+        alpha = reader.axis(table["alpha"], "sweep.alpha", minimum=0.0, below=HALF_PI)
+        ratio = None
+        if "length_ratio" in table:
+            ratio = reader.number(table, "length_ratio", "sweep.", None, positive=True)
+    else:
+        ratio = reader.axis(table["length_ratio"], "sweep.length_ratio", positive=True)
+        if "alpha" not in table:
+            reader.fail("sweep.alpha", "missing: give the joint angle [rad] of an l2/l1 sweep")
+        alpha = reader.number(table, "alpha", "sweep.", None, minimum=0.0, below=HALF_PI)
+    if ratio is not None and model_spec.length_ratio is None and (
+            model_spec.gamma2 != 1.0 or model_spec.mu2 != 1.0):
+        reader.fail("sweep.length_ratio", "the model is given by gamma2/mu2; give "
+                    "model.length_ratio (with inertia_ratio, rigidity_ratio) to vary l2/l1")
+    return SweepSpec(omega, alpha, ratio)
+
+
+def _read_solver(reader, data):
+    table = reader.table(data, "solver")
+    d = DEFAULTS["solver"]
+    reader.check_keys(table, list(d), "solver.")
+    method = table.get("method", d["method"])
+    if method not in METHODS:
+        reader.fail("solver.method", f"must be one of {', '.join(METHODS)}, got {method!r}")
+    return SolverSpec(
+        tolerance=reader.number(table, "tolerance", "solver.", d["tolerance"], positive=True),
+        method=method,
+        resolution=reader.number(table, "resolution", "solver.", d["resolution"], positive=True),
+    )
+
+
+def _read_plot(reader, data):
+    table = reader.table(data, "plot")
+    d = DEFAULTS["plot"]
+    reader.check_keys(table, list(d), "plot.")
+    kinds = table.get("resonances", d["resonances"])
+    if not isinstance(kinds, list):
+        reader.fail("plot.resonances", f"must be a list, got {kinds!r}")
+    for kind in kinds:
+        if kind not in RESONANCE_TYPES:
+            reader.fail("plot.resonances",
+                        f"must be among {', '.join(RESONANCE_TYPES)}, got {kind!r}")
+    orders = table.get("orders", d["orders"])
+    if not (isinstance(orders, list) and all(isinstance(k, int) and not isinstance(k, bool)
+                                             and k >= 1 for k in orders)):
+        reader.fail("plot.orders", f"must be a list of whole numbers ≥ 1, got {orders!r}")
+    return PlotSpec(tuple(kinds), tuple(orders))
+
+
+def parse_config(data, path=None):
+    """Validate a TOML-decoded dict; ``path`` only labels the error messages."""
+    reader = _Reader(path)
+    reader.check_keys(data, list(_TOP_KEYS))
+    name = data.get("name")
+    if name is not None:
+        if not isinstance(name, str) or not name or any(c in name for c in "/\\") \
+                or name.startswith("."):
+            reader.fail("name", f"must be a plain file basename, got {name!r}")
+    title = data.get("title")
+    if title is not None and not isinstance(title, str):
+        reader.fail("title", f"must be a string, got {title!r}")
+    model_spec = _read_model(reader, data)
+    sweep = _read_sweep(reader, data, model_spec)
+    return Config(name, title, model_spec, sweep, _read_solver(reader, data),
+                  _read_plot(reader, data), None if path is None else str(path))
+
+
+def load_config(path):
+    """Read and validate a TOML config file; raises :class:`ConfigError` on any problem."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"cannot read the file ({exc.strerror})", path=path) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"not valid TOML ({exc})", path=path) from None
+    return parse_config(data, path)
+
+
+def default_config():
+    """The seed's model with no sweep: what commands use without a CONFIG argument."""
+    return Config()
+
+
+def with_overrides(config, **solver):
+    """A copy of ``config`` with some [solver] values replaced (None values are ignored)."""
+    changes = {k: v for k, v in solver.items() if v is not None}
+    return replace(config, solver=replace(config.solver, **changes)) if changes else config

@@ -1,0 +1,23 @@
+"""Exception types of ujstab. The library raises these; only the CLI turns them into exits."""
+
+
+class UjstabError(Exception):
+    """Base class of every error ujstab raises on purpose."""
+
+
+class ConfigError(UjstabError):
+    """A configuration file or value is malformed, incomplete or out of range.
+
+    The message is one line that names the file (when there is one) and the key.
+    """
+
+    def __init__(self, message, path=None, key=None):
+        self.path = path
+        self.key = key
+        where = []
+        if path is not None:
+            where.append(str(path))
+        if key is not None:
+            where.append(f"key '{key}'")
+        prefix = ": ".join(where)
+        super().__init__(f"{prefix}: {message}" if prefix else message)

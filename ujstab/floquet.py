@@ -1,0 +1,274 @@
+"""Monodromy matrices and Floquet multipliers (MODEL.md §6).
+
+The engine integrates the canonical form of the equations (see
+:func:`ujstab.model.canonical_pieces`) with the sixth-order Magnus method on Gauss–Legendre
+nodes. Each step is the exponential of a Hamiltonian matrix when ζ = 0, so the computed
+monodromy is symplectic to round-off: multipliers of stable undamped points have |ρ| = 1 to
+about 1e-13, and weak instabilities are neither hidden nor invented by numerical damping.
+
+Step counts adapt to the point: the fast elastic oscillation needs a number of steps per radian
+of the highest natural frequency over one period (π ω_max / Ω), and large joint angles need
+steps where the speed ratio η peaks, which the mesh supplies by being uniform in τ + F(τ).
+Undamped systems are also time-reversible (η0 is even in τ), so one half-period suffices.
+
+Accuracy of the default (``method = "magnus6"``, ``resolution = 1``), measured against
+scipy's DOP853 at rtol 1e-12 and recorded by the tests: max|ρ| within 1e-8 over
+Ω ∈ [0.1, 8], α ∈ [0, 1.4] rad (the requirement is 1e-7). ``method = "dop853"`` integrates the
+same equations with scipy's adaptive DOP853 at rtol 1e-12 (about 1e-10, 100–1000× slower): the
+reference the fast method is checked against.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from . import model as mdl
+
+DEFAULT_TOLERANCE = 1e-6
+DEFAULT_RESOLUTION = 1.0
+METHODS = ("magnus6", "dop853")
+
+ZONES = ("harmonic", "subharmonic", "combination")
+
+# Gauss–Legendre nodes on [0, 1] for the sixth-order Magnus method.
+_GAUSS3 = np.array([0.5 - np.sqrt(15) / 10, 0.5, 0.5 + np.sqrt(15) / 10])
+
+# Step-count rule, calibrated by benchmarks/calibrate_steps.py for |Δ max|ρ|| ≤ 1e-8:
+# steps over one period = base + per_radian · (π ω_max / Ω) + joint · (1/cos α − 1).
+_STEPS_BASE = 12
+_STEPS_PER_RADIAN = 1.6
+_STEPS_JOINT = 40.0
+_MAX_BATCH = 20000  # matrices per vectorized chunk; bounds memory per worker
+
+
+@dataclass(frozen=True)
+class FloquetResult:
+    """Floquet analysis of one operating point.
+
+    multipliers : complex array (2n,) sorted by decreasing modulus. [-]
+    rho_max : the largest modulus. [-]
+    stable : ``rho_max <= 1 + tolerance``.
+    zone : "harmonic", "subharmonic" or "combination" from the critical multiplier, or ""
+        where stable (MODEL.md §6).
+    monodromy : the monodromy matrix Φ in the state z = [x; x'] of MODEL.md §5, (2n, 2n).
+    steps : Magnus steps over one period (0 for the dop853 method).
+    """
+
+    omega: float
+    alpha: float
+    multipliers: np.ndarray
+    rho_max: float
+    stable: bool
+    zone: str
+    tolerance: float
+    steps: int
+    monodromy: np.ndarray = field(repr=False)
+
+
+def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION):
+    """Magnus steps over one period for the point (Ω, α); a multiple of 8.
+
+    omega : dimensionless input speed Ω, scalar or array. [-]
+    alpha : joint angle. [rad]
+    omega_max : highest natural frequency of the model at α = 0 (same unit as Ω). [-]
+    resolution : multiplies the count; error falls roughly as resolution⁻⁶.
+    """
+    phase = np.pi * omega_max / np.asarray(omega, dtype=float)
+    raw = _STEPS_BASE + _STEPS_PER_RADIAN * phase + _STEPS_JOINT * (1.0 / np.cos(alpha) - 1.0)
+    return (8 * np.ceil(resolution * raw / 8)).astype(int)
+
+
+def _step_mesh(alpha, steps, start, stop):
+    """``steps + 1`` points from ``start`` to ``stop`` uniform in s = τ + F(τ) (density 1 + η)."""
+    s = np.linspace(start + mdl.output_angle(start, alpha), stop + mdl.output_angle(stop, alpha),
+                    steps + 1)
+    # s(τ) is increasing with slope 1 + η ≥ 1 + cos α: Newton from a linear guess converges fast.
+    tau = start + (s - s[0]) * (stop - start) / (s[-1] - s[0])
+    for _ in range(50):
+        eta, _, _ = mdl.speed_ratio(tau, alpha)
+        update = (tau + mdl.output_angle(tau, alpha) - s) / (1.0 + eta)
+        tau = np.clip(tau - update, start, stop)
+        if np.max(np.abs(update)) < 1e-15:
+            break
+    tau[0], tau[-1] = start, stop
+    return tau
+
+
+def _commutator(a, b):
+    return a @ b - b @ a
+
+
+def magnus6_generators(a_nodes, h):
+    """Sixth-order Magnus generators of each step.
+
+    a_nodes : state matrix at the three Gauss nodes of each step, shape (..., S, 3, d, d).
+    h : step lengths, shape (S,).
+    Returns the step generators Ω_k, shape (..., S, d, d); the step propagator is exp(Ω_k).
+    """
+    h = h[:, None, None]
+    a1, a2, a3 = a_nodes[..., 0, :, :], a_nodes[..., 1, :, :], a_nodes[..., 2, :, :]
+    b1 = h * a2
+    b2 = (np.sqrt(15.0) / 3.0) * h * (a3 - a1)
+    b3 = (10.0 / 3.0) * h * (a3 - 2.0 * a2 + a1)
+    c1 = _commutator(b1, b2)
+    c2 = -(1.0 / 60.0) * _commutator(b1, 2.0 * b3 + c1)
+    return b1 + b3 / 12.0 + (1.0 / 240.0) * _commutator(-20.0 * b1 - b3 + c1, b2 + c2)
+
+
+def expm_batch(x):
+    """Matrix exponential of a stack of small matrices, shape (..., d, d).
+
+    Scaling and squaring with a degree-16 Taylor polynomial (Paterson–Stockmeyer, 6 products)
+    on matrices scaled to 1-norm ≤ 1: truncation error below 3e-15 relative, so the
+    exponential of a Hamiltonian matrix is symplectic to round-off.
+    """
+    norm = np.max(np.sum(np.abs(x), axis=-2))
+    squarings = max(0, int(np.ceil(np.log2(norm)))) if norm > 1.0 else 0
+    x = x / 2.0**squarings
+    eye = np.eye(x.shape[-1])
+    x2 = x @ x
+    x3 = x2 @ x
+    x4 = x2 @ x2
+    coef = 1.0 / np.cumprod(np.concatenate([[1.0], np.arange(1.0, 17.0)]))
+
+    def block(k):  # Σ_{i<4} coef[4k+i] x^i
+        return coef[4 * k] * eye + coef[4 * k + 1] * x + coef[4 * k + 2] * x2 + coef[4 * k + 3] * x3
+
+    result = block(3) + coef[16] * x4
+    for k in (2, 1, 0):
+        result = block(k) + x4 @ result
+    for _ in range(squarings):
+        result = result @ result
+    return result
+
+
+def chain_product(steps):
+    """Product E_S ⋯ E_2 E_1 of step propagators, shape (..., S, d, d) → (..., d, d).
+
+    Pairwise (tree) reduction: vectorized, and rounding errors grow with log S, not S.
+    """
+    while steps.shape[-3] > 1:
+        if steps.shape[-3] % 2:
+            eye = np.broadcast_to(np.eye(steps.shape[-1]), steps.shape[:-3] + (1,) + steps.shape[-2:])
+            steps = np.concatenate([steps, eye], axis=-3)
+        steps = steps[..., 1::2, :, :] @ steps[..., 0::2, :, :]
+    return steps[..., 0, :, :]
+
+
+def monodromy(state_matrix, period, steps):
+    """Monodromy of z' = A(τ) z over one period for any state matrix, uniform Magnus-6 steps.
+
+    state_matrix : callable mapping an array of τ (T,) to A(τ), shape (T, d, d).
+    Used for systems other than the driveline (e.g. Mathieu's equation in the tests).
+    """
+    tau = np.linspace(0.0, period, steps + 1)
+    h = np.diff(tau)
+    nodes = tau[:-1, None] + _GAUSS3[None] * h[:, None]
+    a = state_matrix(nodes.ravel())
+    d = a.shape[-1]
+    return chain_product(expm_batch(magnus6_generators(a.reshape(steps, 3, d, d), h)))
+
+
+def _reversal(n):
+    """The involution R = diag(I, −I) of the canonical state under τ → −τ."""
+    return np.diag(np.concatenate([np.ones(n), -np.ones(n)]))
+
+
+def _canonical_monodromies(model, omegas, alpha, steps):
+    """Monodromies in canonical coordinates for all ``omegas`` sharing one step count."""
+    n = model.n_free
+    d = 2 * n
+    reversible = not model.damped
+    stop = mdl.PERIOD / 2 if reversible else mdl.PERIOD
+    mesh_steps = steps // 2 if reversible else steps
+    tau = _step_mesh(alpha, mesh_steps, 0.0, stop)
+    h = np.diff(tau)
+    nodes = (tau[:-1, None] + _GAUSS3[None] * h[:, None]).ravel()
+    pieces = mdl.canonical_pieces(model, alpha, nodes).reshape(3, mesh_steps, 3, d, d)
+
+    out = np.empty((len(omegas), d, d))
+    chunk = max(1, _MAX_BATCH // mesh_steps)
+    for lo in range(0, len(omegas), chunk):
+        inv = 1.0 / np.asarray(omegas[lo : lo + chunk])[:, None, None, None, None]
+        a = pieces[0] + pieces[1] * inv + pieces[2] * inv**2
+        out[lo : lo + chunk] = chain_product(expm_batch(magnus6_generators(a, h)))
+    if reversible:
+        # Φ(π) = Φ(π, π/2) Φ(π/2, 0) and Φ(π, π/2) = R Φ(π/2, 0)⁻¹ R (period + reversibility).
+        r = _reversal(n)
+        out = r @ np.linalg.inv(out) @ r @ out
+    return out
+
+
+def _to_state_coordinates(model, alpha, canonical):
+    """Φ_z = S(0)⁻¹ Φ_w S(0): same multipliers, expressed for z = [x; x'] of MODEL.md §5."""
+    s = mdl.canonical_transform(model, alpha, 0.0)
+    return np.linalg.solve(s, canonical @ s)
+
+
+def _dop853_monodromy(model, omega, alpha):
+    """Reference monodromy with scipy's DOP853 (rtol 1e-12) on the state form of MODEL.md §5."""
+    d = 2 * model.n_free
+
+    def rhs(tau, y):
+        a = mdl.first_order_matrix(model, omega, alpha, [tau])[0]
+        return (a @ y.reshape(d, d)).ravel()
+
+    sol = solve_ivp(rhs, (0.0, mdl.PERIOD), np.eye(d).ravel(), method="DOP853",
+                    rtol=1e-12, atol=1e-12)
+    return sol.y[:, -1].reshape(d, d)
+
+
+def monodromies(model, omegas, alpha, resolution=DEFAULT_RESOLUTION, method="magnus6"):
+    """Monodromy matrices at every Ω in ``omegas`` for one joint angle.
+
+    Returns ``(phi, steps)``: phi has shape (len(omegas), 2n, 2n) in the state z = [x; x'],
+    steps the Magnus steps used per point. Points with equal step counts are batched.
+    """
+    omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
+    d = 2 * model.n_free
+    if method == "dop853":
+        phi = np.array([_dop853_monodromy(model, w, alpha) for w in omegas]).reshape(-1, d, d)
+        return phi, np.zeros(len(omegas), dtype=int)
+    if method != "magnus6":
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    from .resonance import natural_frequencies  # frequencies set the step count
+
+    steps = step_count(omegas, alpha, natural_frequencies(model)[-1], resolution)
+    canonical = np.empty((len(omegas), d, d))
+    for count in np.unique(steps):
+        where = np.flatnonzero(steps == count)
+        canonical[where] = _canonical_monodromies(model, omegas[where], alpha, int(count))
+    return _to_state_coordinates(model, alpha, canonical), steps
+
+
+def classify(multipliers, tolerance=DEFAULT_TOLERANCE):
+    """Verdict and zone type from multipliers sorted by decreasing modulus (MODEL.md §6).
+
+    The critical multiplier is real and positive for a harmonic zone (period-π response), real
+    and negative for a subharmonic zone (period 2π), and complex for a combination zone.
+    Returns ``(stable, zone)`` with zone "" where stable.
+    """
+    critical = multipliers[0]
+    if abs(critical) <= 1.0 + tolerance:
+        return True, ""
+    if abs(critical.imag) <= 1e-7 * abs(critical):
+        return False, "harmonic" if critical.real > 0 else "subharmonic"
+    return False, "combination"
+
+
+def sorted_multipliers(phi):
+    """Eigenvalues of each monodromy, sorted by decreasing modulus: (..., d) complex."""
+    rho = np.linalg.eigvals(phi)
+    order = np.argsort(-np.abs(rho), axis=-1, kind="stable")
+    return np.take_along_axis(rho, order, axis=-1)
+
+
+def analyze_point(model, omega, alpha, tolerance=DEFAULT_TOLERANCE,
+                  resolution=DEFAULT_RESOLUTION, method="magnus6"):
+    """Floquet analysis of one operating point (Ω, α); returns a :class:`FloquetResult`."""
+    phi, steps = monodromies(model, [omega], alpha, resolution, method)
+    rho = sorted_multipliers(phi[0])
+    stable, zone = classify(rho, tolerance)
+    return FloquetResult(float(omega), float(alpha), rho, float(abs(rho[0])), stable, zone,
+                         tolerance, int(steps[0]), phi[0])
