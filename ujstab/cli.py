@@ -3,6 +3,7 @@
 import json
 import math
 import sys
+import time
 
 import click
 import numpy as np
@@ -10,7 +11,9 @@ import numpy as np
 from . import config as cfg
 from . import floquet
 from .errors import UjstabError
+from .report import write_sweep_outputs
 from .resonance import natural_frequencies, resonance_lines
+from .sweep import run_sweep
 
 
 class InputError(click.ClickException):
@@ -166,6 +169,74 @@ def point(config, omega, alpha, tolerance, method, resolution, as_json):
     for rho in result.multipliers:
         click.echo(f"{rho.real:>16.10f} {rho.imag:+16.10f}i  {abs(rho):>12.10f}  "
                    f"{np.angle(rho) / np.pi:>10.6f}")
+
+
+def _parse_grid(text):
+    try:
+        nx, ny = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"option '--grid': must look like 200x100 (NX x NY), got {text!r}") \
+            from None
+    if nx < 2 or ny < 2:
+        raise InputError(f"option '--grid': both counts must be ≥ 2, got {text!r}")
+    return nx, ny
+
+
+class _Progress:
+    """Points done, rate and time left on stderr; silent when stderr is not a terminal."""
+
+    def __init__(self):
+        self.enabled = sys.stderr.isatty()
+        self.start = time.perf_counter()
+
+    def __call__(self, done, total):
+        if not self.enabled:
+            return
+        elapsed = time.perf_counter() - self.start
+        rate = done / elapsed if elapsed > 0 else 0.0
+        left = (total - done) / rate if rate > 0 else float("nan")
+        width = 30
+        bar = "#" * int(width * done / total)
+        click.echo(f"\r[{bar:<{width}}] {done}/{total} points  {rate:,.0f} pts/s  "
+                   f"{left:5.0f} s left ", nl=False, err=True)
+        if done == total:
+            click.echo("", err=True)
+
+
+@main.command()
+@click.argument("config", type=click.Path(dir_okay=False))
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="outputs",
+              show_default=True, help="Directory for the chart, tables and resolved config.")
+@click.option("--jobs", type=int, default=2, show_default=True, help="Parallel workers.")
+@click.option("--grid", default=None, metavar="NXxNY",
+              help="Override the number of Ω and y points, e.g. 100x50 for a quick preview.")
+def sweep(config, out_dir, jobs, grid):
+    """Compute a stability chart over the grid of CONFIG's [sweep] table.
+
+    Writes into --out: NAME.png (the chart with Eq. 26 lines), NAME_grid.csv (every point:
+    omega, alpha, length_ratio, rho_max, stable, zone), NAME_resonances.csv (Eq. 26 at α = 0),
+    NAME_zones.csv (unstable Ω intervals per row) and NAME.toml (the resolved config).
+    Files appear only when all are complete.
+
+    Example: ujstab sweep configs/fig2.toml --grid 200x100
+    """
+    conf = _load(config)
+    if conf.sweep is None:
+        raise InputError(f"{config}: key 'sweep': missing; a sweep needs a [sweep] table")
+    if conf.name is None:
+        raise InputError(f"{config}: key 'name': missing; it names every output file")
+    if jobs < 1:
+        raise InputError(f"option '--jobs': must be ≥ 1, got {jobs}")
+    if grid is not None:
+        nx, ny = _parse_grid(grid)
+        conf = cfg.with_grid(conf, nx, ny)
+    _model(conf)
+    result = run_sweep(conf, jobs=jobs, progress=_Progress())
+    written = write_sweep_outputs(conf, result, out_dir)
+    ny, nx = result.shape
+    click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}), "
+               f"{100 * result.unstable_fraction:.1f}% unstable, {result.seconds:.1f} s "
+               f"with {jobs} job{'s' if jobs > 1 else ''} → {written[0]}")
 
 
 if __name__ == "__main__":  # pragma: no cover

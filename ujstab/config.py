@@ -60,6 +60,13 @@ class ModelSpec:
         return Model(tuple(self.elements), gamma2, mu2, self.lam, self.zeta, self.nu1,
                      self.nu2, self.theta2)
 
+    @property
+    def effective_length_ratio(self):
+        """l2/l1 of the model: as given, 1 for the default equal shafts, else None (unknown)."""
+        if self.length_ratio is not None:
+            return self.length_ratio
+        return 1.0 if (self.gamma2, self.mu2) == (1.0, 1.0) else None
+
     def to_toml(self):
         out = {"elements": list(self.elements)}
         if self.length_ratio is None:
@@ -343,3 +350,14 @@ def with_overrides(config, **solver):
     """A copy of ``config`` with some [solver] values replaced (None values are ignored)."""
     changes = {k: v for k, v in solver.items() if v is not None}
     return replace(config, solver=replace(config.solver, **changes)) if changes else config
+
+
+def with_grid(config, nx, ny):
+    """A copy of ``config`` whose sweep has ``nx`` Ω points and ``ny`` y points."""
+    sweep = config.sweep
+    omega = replace(sweep.omega, num=nx)
+    if sweep.y_name == "alpha":
+        sweep = replace(sweep, omega=omega, alpha=replace(sweep.alpha, num=ny))
+    else:
+        sweep = replace(sweep, omega=omega, length_ratio=replace(sweep.length_ratio, num=ny))
+    return replace(config, sweep=sweep)

@@ -1,0 +1,120 @@
+"""Stability charts over a grid: rows of constant α (or l2/l1), Ω along each row.
+
+The only module that imports joblib. The parallel layer is one ``joblib.Parallel`` call over
+chunks of rows, so another joblib backend (e.g. dask.distributed) can be plugged in through
+``joblib.parallel_config`` without touching anything here. Each row is computed the same way
+whatever the chunking, so results do not depend on the number of jobs.
+"""
+
+import time
+from dataclasses import dataclass
+
+import joblib
+import numpy as np
+
+from . import floquet
+
+_ROWS_PER_TASK = 2  # small tasks keep both workers busy and the progress bar moving
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """A computed stability chart.
+
+    omega : (nx,) dimensionless speeds Ω (x axis). [-]
+    y_name : "alpha" or "length_ratio" — what the rows vary.
+    alpha, length_ratio : (ny,) value of each row. [rad], [-]
+    multipliers : (ny, nx, 2n) complex, sorted by decreasing modulus. [-]
+    rho_max : (ny, nx) largest multiplier modulus. [-]
+    zone : (ny, nx) "harmonic" / "subharmonic" / "combination", "" where stable.
+    steps : (ny, nx) Magnus steps per period used at each point.
+    tolerance : unstable where rho_max > 1 + tolerance.
+    seconds : wall time of the computation. [s]
+    """
+
+    omega: np.ndarray
+    y_name: str
+    alpha: np.ndarray
+    length_ratio: np.ndarray
+    multipliers: np.ndarray
+    rho_max: np.ndarray
+    zone: np.ndarray
+    steps: np.ndarray
+    tolerance: float
+    seconds: float
+
+    @property
+    def y(self):
+        return self.alpha if self.y_name == "alpha" else self.length_ratio
+
+    @property
+    def stable(self):
+        return self.rho_max <= 1.0 + self.tolerance
+
+    @property
+    def unstable_fraction(self):
+        return float(np.mean(~self.stable))
+
+    @property
+    def shape(self):
+        return self.rho_max.shape
+
+
+def grid_rows(config):
+    """(alpha, length_ratio) of every row of ``config.sweep``; length_ratio None = model's."""
+    sweep = config.sweep
+    if sweep.y_name == "alpha":
+        return [(float(a), sweep.length_ratio) for a in sweep.alpha.values()]
+    return [(sweep.alpha, float(r)) for r in sweep.length_ratio.values()]
+
+
+def compute_row(model_spec, solver, omegas, alpha, length_ratio):
+    """Multipliers, verdicts and zones of one row. Pure: same inputs, same bits."""
+    model = model_spec.model(length_ratio)
+    phi, steps = floquet.monodromies(model, omegas, alpha, solver.resolution, solver.method)
+    rho = floquet.sorted_multipliers(phi)
+    zones = [floquet.classify(r, solver.tolerance)[1] for r in rho]
+    return rho, np.array(zones, dtype="<U11"), steps
+
+
+def _compute_rows(model_spec, solver, omegas, rows):
+    return [compute_row(model_spec, solver, omegas, a, r) for a, r in rows]
+
+
+def run_sweep(config, jobs=2, progress=None):
+    """Compute the chart of ``config`` (which must have a [sweep]) with ``jobs`` workers.
+
+    progress : optional callable ``progress(points_done, points_total)`` called as rows finish.
+    Returns a :class:`SweepResult`.
+    """
+    sweep = config.sweep
+    omegas = sweep.omega.values()
+    rows = grid_rows(config)
+    total = len(rows) * len(omegas)
+    chunks = [rows[i : i + _ROWS_PER_TASK] for i in range(0, len(rows), _ROWS_PER_TASK)]
+    start = time.perf_counter()
+    tasks = (joblib.delayed(_compute_rows)(config.model, config.solver, omegas, chunk)
+             for chunk in chunks)
+    if jobs == 1:
+        outputs = (_compute_rows(config.model, config.solver, omegas, chunk) for chunk in chunks)
+    else:
+        outputs = joblib.Parallel(n_jobs=jobs, return_as="generator")(tasks)
+    computed = []
+    for out in outputs:
+        computed.extend(out)
+        if progress is not None:
+            progress(len(computed) * len(omegas), total)
+    seconds = time.perf_counter() - start
+
+    rho = np.stack([c[0] for c in computed])
+    default_ratio = config.model.effective_length_ratio
+    alpha = np.array([a for a, _ in rows], dtype=float)
+    # NaN where the model is given by γ2, μ2 that do not correspond to a known l2/l1
+    ratio = np.array([(np.nan if default_ratio is None else default_ratio) if r is None else r
+                      for _, r in rows], dtype=float)
+    return SweepResult(
+        omega=omegas, y_name=sweep.y_name, alpha=alpha, length_ratio=ratio,
+        multipliers=rho, rho_max=np.abs(rho[..., 0]),
+        zone=np.stack([c[1] for c in computed]), steps=np.stack([c[2] for c in computed]),
+        tolerance=config.solver.tolerance, seconds=seconds,
+    )
