@@ -11,6 +11,7 @@ free coordinates x = [θ_1..θ_2p, φ_1..φ_2q] (n = 2p+2q), state z = [x; x'] (
 """
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.integrate
@@ -79,8 +80,9 @@ def indices(par):
     return theta_end, phi0, shaft2
 
 
+@lru_cache(maxsize=64)
 def full_matrices(par, omega):
-    """Mf, Cf, Kf of MODEL.md §3 (dimensionless, time τ), each (N, N)."""
+    """Mf, Cf, Kf of MODEL.md §3 (dimensionless, time τ), each (N, N); cached, read-only."""
     m1, k1 = unit_shaft(par.p)
     m2, k2 = unit_shaft(par.q)
     theta_end, phi0, _ = indices(par)
@@ -90,6 +92,8 @@ def full_matrices(par, omega):
     cf = (2.0 * par.zeta / omega) * blkdiag(par.nu1 * m1 + k1,
                                              par.theta2 * par.mu2 * (par.nu2 * m2 + k2))
     kf = (1.0 / omega**2) * blkdiag(k1, par.mu2 * k2)
+    for matrix in (mf, cf, kf):
+        matrix.flags.writeable = False
     return mf, cf, kf
 
 
@@ -142,7 +146,7 @@ def derivative_selector(par, value):
 
 def mck(par, omega, alpha, tau, shift=0.0):
     """M(τ), C(τ), K(τ) of MODEL.md §5, each (n, n). ``shift`` evaluates η at Θ = τ + shift."""
-    mf, cf, kf = full_matrices(par, omega)
+    mf, cf, kf = full_matrices(par, float(omega))
     theta_end, phi0, shaft2 = indices(par)
     eta, eta1, eta2 = eta_derivatives(tau + shift, alpha)
     g = selector(par, eta)

@@ -193,7 +193,8 @@ class _Reader:
         if minimum is not None and value < minimum:
             self.fail(name, f"must be ≥ {minimum:g}, got {value:g}")
         if below is not None and value >= below:
-            self.fail(name, f"must be < {below:.6g}, got {value:g}")
+            bound = "π/2 (1.5708) rad" if below == HALF_PI else f"{below:.6g}"
+            self.fail(name, f"must be < {bound}, got {value:g}")
         return value
 
     def axis(self, value, name, *, minimum=None, positive=False, below=None):

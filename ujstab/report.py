@@ -127,7 +127,7 @@ def zones(result, lines_per_row):
             out.append(Zone(float(result.alpha[row]), float(result.length_ratio[row]),
                             float(w0), float(w1), float(result.omega[peak]),
                             float(result.rho_max[row, peak]), kind,
-                            best.label if best else "", best.omega if best else float("nan")))
+                            best.label if best else "", float(best.omega) if best else float("nan")))
     return out
 
 
