@@ -23,3 +23,15 @@ test: $(STAMP)            ## run the whole test suite
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache
+
+bench: $(STAMP)           ## speed figures of the README (several minutes)
+	$(BIN)/python benchmarks/bench.py
+
+FIGURES := fig2 fig3a fig3b fig4a fig4b damped
+
+figures: $(STAMP)         ## reproduce the seed's Tables I-II and Figs. 2-4 into outputs/
+	$(BIN)/ujstab frequencies --out outputs
+	for f in $(FIGURES); do $(BIN)/ujstab sweep configs/$$f.toml --out outputs || exit 1; done
+
+golden: $(STAMP)          ## regenerate tests/data/ golden grids; review the diff before committing
+	$(BIN)/python tests/make_golden.py

@@ -11,7 +11,7 @@ import numpy as np
 from . import config as cfg
 from . import floquet
 from .errors import UjstabError
-from .report import write_sweep_outputs
+from .report import write_frequency_tables, write_sweep_outputs
 from .resonance import natural_frequencies, resonance_lines
 from .sweep import run_sweep
 
@@ -69,7 +69,10 @@ def main():
 @click.option("--alpha", type=float, default=0.0, show_default=True,
               help="Joint angle [rad]; above 0, frequencies of the time-averaged system.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of tables.")
-def frequencies(config, alpha, as_json):
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
+              help="Also write table1.csv (frequencies) and table2.csv (Eq. 26) into this "
+                   "directory.")
+def frequencies(config, alpha, as_json, out_dir):
     """Natural frequencies and Eq. 26 resonance locations (the seed's Tables I–II).
 
     Without CONFIG the seed's model is used (p = q = 1, γ2 = μ2 = 1, λ = 0). Frequencies
@@ -81,6 +84,8 @@ def frequencies(config, alpha, as_json):
     _check_alpha(alpha)
     omegas = natural_frequencies(_model(conf), alpha)
     lines = resonance_lines(omegas, orders=(1, 2))
+    if out_dir is not None:
+        write_frequency_tables(omegas, lines, out_dir)
     if as_json:
         click.echo(json.dumps({
             "alpha": alpha,

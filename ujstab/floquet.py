@@ -191,7 +191,9 @@ def _canonical_monodromies(model, omegas, alpha, steps):
     chunk = max(1, _MAX_BATCH // mesh_steps)
     for lo in range(0, len(omegas), chunk):
         inv = 1.0 / np.asarray(omegas[lo : lo + chunk])[:, None, None, None, None]
-        a = pieces[0] + pieces[1] * inv + pieces[2] * inv**2
+        a = pieces[0] + pieces[2] * inv**2
+        if model.damped:
+            a = a + pieces[1] * inv
         out[lo : lo + chunk] = chain_product(expm_batch(magnus6_generators(a, h)))
     if reversible:
         # Φ(π) = Φ(π, π/2) Φ(π/2, 0) and Φ(π, π/2) = R Φ(π/2, 0)⁻¹ R (period + reversibility).
@@ -206,16 +208,20 @@ def _to_state_coordinates(model, alpha, canonical):
     return np.linalg.solve(s, canonical @ s)
 
 
-def _dop853_monodromy(model, omega, alpha):
-    """Reference monodromy with scipy's DOP853 (rtol 1e-12) on the state form of MODEL.md §5."""
+def dop853_monodromy(model, omega, alpha, rtol=1e-12):
+    """Reference monodromy with scipy's DOP853 on the state form of MODEL.md §5.
+
+    Adaptive, so accurate to about ``rtol``, but 100–1000 times slower than Magnus-6.
+    """
     d = 2 * model.n_free
+    full = mdl.full_matrices(model)
 
     def rhs(tau, y):
-        a = mdl.first_order_matrix(model, omega, alpha, [tau])[0]
+        a = mdl.first_order_matrix(model, omega, alpha, [tau], full)[0]
         return (a @ y.reshape(d, d)).ravel()
 
     sol = solve_ivp(rhs, (0.0, mdl.PERIOD), np.eye(d).ravel(), method="DOP853",
-                    rtol=1e-12, atol=1e-12)
+                    rtol=rtol, atol=rtol)
     return sol.y[:, -1].reshape(d, d)
 
 
@@ -228,7 +234,7 @@ def monodromies(model, omegas, alpha, resolution=DEFAULT_RESOLUTION, method="mag
     omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
     d = 2 * model.n_free
     if method == "dop853":
-        phi = np.array([_dop853_monodromy(model, w, alpha) for w in omegas]).reshape(-1, d, d)
+        phi = np.array([dop853_monodromy(model, w, alpha) for w in omegas]).reshape(-1, d, d)
         return phi, np.zeros(len(omegas), dtype=int)
     if method != "magnus6":
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")

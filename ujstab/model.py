@@ -199,10 +199,13 @@ class Coefficients:
     damping_shift: np.ndarray
 
 
-def coefficients(model, tau, alpha):
-    """Evaluate the Ω-independent pieces of M, C, K (MODEL.md §5) at each τ in ``tau``."""
+def coefficients(model, tau, alpha, full=None):
+    """Evaluate the Ω-independent pieces of M, C, K (MODEL.md §5) at each τ in ``tau``.
+
+    ``full`` may pass precomputed :func:`full_matrices` (for callers evaluating many times).
+    """
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
-    full = full_matrices(model)
+    full = full_matrices(model) if full is None else full
     eta, eta1, eta2 = speed_ratio(tau, alpha)
     g = constraint_matrices(model, eta)
     g1 = constraint_derivative(model, eta1)
@@ -231,13 +234,13 @@ def coefficients(model, tau, alpha):
                         np.swapaxes(g1, 1, 2) @ mf @ g1, damping_shift)
 
 
-def first_order_matrix(model, omega, alpha, tau):
+def first_order_matrix(model, omega, alpha, tau, full=None):
     """A(τ) of MODEL.md §5 for the state z = [x; x'], shape (T, 2n, 2n).
 
     This is the form the specification states; the Floquet engine integrates the equivalent
     canonical form of :func:`canonical_pieces` instead.
     """
-    co = coefficients(model, tau, alpha)
+    co = coefficients(model, tau, alpha, full)
     damp = co.damping_free + co.damping / omega
     stiff = co.stiffness0 + co.stiffness1 / omega + co.stiffness2 / omega**2
     minv = np.linalg.inv(co.mass)

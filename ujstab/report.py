@@ -154,6 +154,18 @@ def write_resonance_csv(lines, path):
             writer.writerow((l.type, l.i, l.j, l.k, _fmt(l.omega), l.label))
 
 
+def write_frequency_tables(frequencies, lines, directory):
+    """table1.csv (mode, omega: the seed's Table I) and table2.csv (Eq. 26, the seed's Table
+    II in long form) in ``directory``."""
+    with AtomicOutputs(directory) as out:
+        with open(out.path("table1.csv"), "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(("mode", "omega"))
+            writer.writerows((i + 1, _fmt(w)) for i, w in enumerate(frequencies))
+        write_resonance_csv(lines, out.path("table2.csv"))
+    return out.written
+
+
 def write_zones_csv(zone_list, path):
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
