@@ -8,15 +8,15 @@ STAMP  := $(VENV)/.installed
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
 setup: $(STAMP)
 
-demo: $(STAMP)            ## set up, then run the main job on the bundled example
+demo: $(STAMP)            ## set up, then run the main job: the seed's Fig. 2 chart
 	$(BIN)/ujstab frequencies
-	$(BIN)/ujstab point --omega 0.786 --alpha 0.3
+	$(BIN)/ujstab sweep configs/fig2.toml --out outputs
+	@echo "chart: outputs/fig2.png   tables: outputs/fig2_grid.csv, outputs/fig2_zones.csv"
 
 test: $(STAMP)            ## run the whole test suite
 	$(BIN)/python -m pytest -q

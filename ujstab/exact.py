@@ -458,7 +458,7 @@ def _reversal(n):
     return np.diag(np.concatenate([np.ones(n), -np.ones(n)]))
 
 
-def _newton_step(matrix, residual, scale_state):
+def _newton_step(matrix, residual):
     """Solve matrix Δ = −residual for a batch; NaN rows where the matrix is singular."""
     with np.errstate(all="ignore"):
         cond = np.linalg.cond(matrix)
@@ -479,6 +479,7 @@ def _shoot_rk8(system, start, omegas, alphas, residual_tolerance, max_iterations
     z0 = start.copy()
     if symmetric:
         z0[:, :n] = 0.0  # symmetric orbits have x(0) = 0
+        start = z0.copy()
     book = _Newton(batch, d)
     for count in np.unique(steps):
         group = np.flatnonzero(steps == count)
@@ -508,16 +509,16 @@ def _newton_group(system, z0, omegas, alphas, group, steps, symmetric, start, bo
         book.iterations[idx] += 1
         finite = np.all(np.isfinite(z_end), axis=1) & np.all(np.isfinite(big), axis=(1, 2))
         if symmetric:
-            # Unknowns x'(0); conditions x(π/2) = 0. Full-period residual to first order:
-            # P = R Z_h⁻¹ (R z(π/2) − z(π/2)) = −2 R Z_h⁻¹ [x(π/2); 0].
+            # Unknowns x'(0); conditions x(π/2) = 0. Full-period residual to first order in
+            # x(π/2): z(π) = −R φ_h⁻¹(−R z(π/2)), so P = 2 R Z_h⁻¹ [x(π/2); 0].
             with np.errstate(all="ignore"):
                 half = np.where(finite[:, None, None], big, eye)
                 inverse = np.linalg.inv(half)
                 jump = np.zeros_like(z_end)
                 jump[:, :n] = np.where(finite[:, None], z_end[:, :n], 0.0)
-                residual_vec = -2.0 * np.einsum("ij,bjk,bk->bi", r, inverse, jump)
+                residual_vec = 2.0 * np.einsum("ij,bjk,bk->bi", r, inverse, jump)
                 monodromy = r @ inverse @ r @ half
-            newton_matrix = big[:, :n, n:] if True else None
+            newton_matrix = big[:, :n, n:]
             newton_residual = z_end[:, :n]
         else:
             residual_vec = z_end - z0[idx]
@@ -540,7 +541,7 @@ def _newton_group(system, z0, omegas, alphas, group, steps, symmetric, start, bo
             return
         if not np.any(keep):
             return
-        delta, ok = _newton_step(newton_matrix[keep], newton_residual[keep], None)
+        delta, ok = _newton_step(newton_matrix[keep], newton_residual[keep])
         moving = idx[keep]
         book.status[moving[~ok]] = SINGULAR
         if symmetric:
@@ -591,7 +592,7 @@ def _shoot_dop853(system, start, omega, alpha, residual_tolerance, max_iteration
             return z0, (status, residual, iteration + 1, monodromy, sol.t, sol.y[:d].T)
         if iteration == max_iterations:
             break
-        delta, ok = _newton_step((monodromy - np.eye(d))[None], residual_vec[None], None)
+        delta, ok = _newton_step((monodromy - np.eye(d))[None], residual_vec[None])
         if not ok[0]:
             status = SINGULAR
             break
