@@ -106,14 +106,63 @@ def magnus6_generators(a_nodes, h):
     h : step lengths, shape (S,).
     Returns the step generators Ω_k, shape (..., S, d, d); the step propagator is exp(Ω_k).
     """
-    h = h[:, None, None]
-    a1, a2, a3 = a_nodes[..., 0, :, :], a_nodes[..., 1, :, :], a_nodes[..., 2, :, :]
-    b1 = h * a2
-    b2 = (np.sqrt(15.0) / 3.0) * h * (a3 - a1)
-    b3 = (10.0 / 3.0) * h * (a3 - 2.0 * a2 + a1)
-    c1 = _commutator(b1, b2)
-    c2 = -(1.0 / 60.0) * _commutator(b1, 2.0 * b3 + c1)
-    return b1 + b3 / 12.0 + (1.0 / 240.0) * _commutator(-20.0 * b1 - b3 + c1, b2 + c2)
+    nodes = [a_nodes[..., i, :, :] for i in range(3)]
+    return _magnus6(*nodes, h[:, None, None], _commutator)
+
+
+def _magnus6(a1, a2, a3, h, commutator):
+    """The Magnus-6 formula on Gauss nodes (Blanes, Casas & Ros 2000), for any operands that
+    support +, −, scalar × and the given commutator (arrays or :class:`_MatrixPolynomial`)."""
+    b1 = a2 * h
+    b2 = (a3 - a1) * ((np.sqrt(15.0) / 3.0) * h)
+    b3 = (a3 - a2 * 2.0 + a1) * ((10.0 / 3.0) * h)
+    c1 = commutator(b1, b2)
+    c2 = commutator(b1, b3 * 2.0 + c1) * (-1.0 / 60.0)
+    return b1 + b3 * (1.0 / 12.0) + commutator(c1 - b1 * 20.0 - b3, b2 + c2) * (1.0 / 240.0)
+
+
+class _MatrixPolynomial:
+    """Σ_k coef[k] xᵏ with matrix coefficients, coef of shape (degree + 1, ..., d, d).
+
+    The state matrix is a polynomial in x = 1/Ω (or 1/Ω² when undamped), so every Magnus
+    generator is too: computing its coefficients once per step mesh and evaluating them for
+    each Ω replaces the commutators of every point by a few scaled additions.
+    """
+
+    def __init__(self, coef):
+        self.coef = coef
+
+    def __add__(self, other):
+        a, b = self.coef, other.coef
+        if len(a) < len(b):
+            a, b = b, a
+        out = a.copy()
+        out[: len(b)] += b
+        return _MatrixPolynomial(out)
+
+    def __sub__(self, other):
+        return self + other * -1.0
+
+    def __mul__(self, scale):
+        return _MatrixPolynomial(self.coef * scale)
+
+    @staticmethod
+    def commutator(p, q):
+        a, b = p.coef, q.coef
+        out = np.zeros((len(a) + len(b) - 1,) + np.broadcast_shapes(a.shape[1:], b.shape[1:]))
+        for i in range(len(a)):
+            for j in range(len(b)):
+                out[i + j] += a[i] @ b[j] - b[j] @ a[i]
+        return _MatrixPolynomial(out)
+
+    def evaluate(self, x):
+        """Values at each x, shape (len(x),) + coefficient shape (Horner's rule)."""
+        x = np.asarray(x, dtype=float).reshape((-1,) + (1,) * (self.coef.ndim - 1))
+        result = np.broadcast_to(self.coef[-1], (len(x),) + self.coef.shape[1:]).copy()
+        for c in self.coef[-2::-1]:
+            result *= x
+            result += c
+        return result
 
 
 def expm_batch(x):
@@ -186,15 +235,19 @@ def _canonical_monodromies(model, omegas, alpha, steps):
     h = np.diff(tau)
     nodes = (tau[:-1, None] + _GAUSS3[None] * h[:, None]).ravel()
     pieces = mdl.canonical_pieces(model, alpha, nodes).reshape(3, mesh_steps, 3, d, d)
+    # A = P0 + P1/Ω + P2/Ω²: a polynomial in 1/Ω, or in 1/Ω² when undamped (P1 = 0).
+    omegas = np.asarray(omegas, dtype=float)
+    if model.damped:
+        a, x = _MatrixPolynomial(pieces), 1.0 / omegas
+    else:
+        a, x = _MatrixPolynomial(pieces[[0, 2]]), 1.0 / omegas**2
+    nodes = [_MatrixPolynomial(a.coef[:, :, i]) for i in range(3)]
+    generator = _magnus6(*nodes, h[:, None, None], _MatrixPolynomial.commutator)
 
     out = np.empty((len(omegas), d, d))
     chunk = max(1, _MAX_BATCH // mesh_steps)
     for lo in range(0, len(omegas), chunk):
-        inv = 1.0 / np.asarray(omegas[lo : lo + chunk])[:, None, None, None, None]
-        a = pieces[0] + pieces[2] * inv**2
-        if model.damped:
-            a = a + pieces[1] * inv
-        out[lo : lo + chunk] = chain_product(expm_batch(magnus6_generators(a, h)))
+        out[lo : lo + chunk] = chain_product(expm_batch(generator.evaluate(x[lo : lo + chunk])))
     if reversible:
         # Φ(π) = Φ(π, π/2) Φ(π/2, 0) and Φ(π, π/2) = R Φ(π/2, 0)⁻¹ R (period + reversibility).
         r = _reversal(n)
