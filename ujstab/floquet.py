@@ -40,6 +40,7 @@ _STEPS_BASE = 12
 _STEPS_PER_RADIAN = 1.6
 _STEPS_JOINT = 40.0
 _MAX_BATCH = 20000  # matrices per vectorized chunk; bounds memory per worker
+_POLYNOMIAL_MIN_POINTS = 8  # below this many points per mesh, commutators per point are cheaper
 
 
 @dataclass(frozen=True)
@@ -75,8 +76,12 @@ def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION):
     resolution : multiplies the count; error falls roughly as resolution⁻⁶.
     """
     phase = np.pi * omega_max / np.asarray(omega, dtype=float)
-    raw = _STEPS_BASE + _STEPS_PER_RADIAN * phase + _STEPS_JOINT * (1.0 / np.cos(alpha) - 1.0)
-    return (8 * np.ceil(resolution * raw / 8)).astype(int)
+    raw = resolution * (_STEPS_BASE + _STEPS_PER_RADIAN * phase
+                        + _STEPS_JOINT * (1.0 / np.cos(alpha) - 1.0))
+    # Round up to a ladder (multiples of 8 to 64, then quarter octaves) so that the points of a
+    # row share few distinct meshes, whose per-mesh work is then amortized.
+    ladder = 8 * np.ceil(2.0 ** (np.ceil(4 * np.log2(np.maximum(raw, 64) / 8)) / 4))
+    return np.where(raw <= 64, 8 * np.ceil(raw / 8), ladder).astype(int)
 
 
 def _step_mesh(alpha, steps, start, stop):
@@ -241,13 +246,17 @@ def _canonical_monodromies(model, omegas, alpha, steps):
         a, x = _MatrixPolynomial(pieces), 1.0 / omegas
     else:
         a, x = _MatrixPolynomial(pieces[[0, 2]]), 1.0 / omegas**2
-    nodes = [_MatrixPolynomial(a.coef[:, :, i]) for i in range(3)]
-    generator = _magnus6(*nodes, h[:, None, None], _MatrixPolynomial.commutator)
-
     out = np.empty((len(omegas), d, d))
     chunk = max(1, _MAX_BATCH // mesh_steps)
-    for lo in range(0, len(omegas), chunk):
-        out[lo : lo + chunk] = chain_product(expm_batch(generator.evaluate(x[lo : lo + chunk])))
+    if len(omegas) < _POLYNOMIAL_MIN_POINTS:  # too few points to amortize the coefficients
+        for lo in range(0, len(omegas), chunk):
+            generators = magnus6_generators(a.evaluate(x[lo : lo + chunk]), h)
+            out[lo : lo + chunk] = chain_product(expm_batch(generators))
+    else:
+        nodes = [_MatrixPolynomial(a.coef[:, :, i]) for i in range(3)]
+        generator = _magnus6(*nodes, h[:, None, None], _MatrixPolynomial.commutator)
+        for lo in range(0, len(omegas), chunk):
+            out[lo : lo + chunk] = chain_product(expm_batch(generator.evaluate(x[lo : lo + chunk])))
     if reversible:
         # Φ(π) = Φ(π, π/2) Φ(π/2, 0) and Φ(π, π/2) = R Φ(π/2, 0)⁻¹ R (period + reversibility).
         r = _reversal(n)
