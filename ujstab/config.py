@@ -4,6 +4,12 @@ Strict: unknown keys are errors (with a suggestion), every value is checked befo
 computation starts, and every message is one line naming the file and the key, e.g.
 ``configs/x.toml: key 'sweep.omega': stop (0.1) must be greater than start (6.0)``.
 
+The model comes either from a dimensionless [model] table (:class:`ModelSpec`) or from a
+[physical] table in SI units (:class:`ujstab.physical.PhysicalSpec`, converted by
+``ujstab/physical.py``); both offer ``.model(length_ratio)``. Sweep axes may be given in
+physical units (``speed_rpm``, ``alpha_deg``); :class:`SweepSpec` always carries the
+dimensionless axes too.
+
 The one table of defaults is :data:`DEFAULTS`.
 """
 
@@ -16,6 +22,8 @@ from pathlib import Path
 from .errors import ConfigError
 from .floquet import DEFAULT_RESOLUTION, DEFAULT_TOLERANCE, METHODS
 from .model import Model
+from .physical import (RAYLEIGH_KEYS, SEED_DAMPING_KEYS, SHAFT_UNITS, PhysicalSpec,
+                       RayleighDamping, SeedDamping, Shaft)
 from .resonance import RESONANCE_TYPES
 
 DEFAULTS = {
@@ -26,12 +34,29 @@ DEFAULTS = {
     },
     "solver": {"tolerance": DEFAULT_TOLERANCE, "method": "magnus6",
                "resolution": DEFAULT_RESOLUTION},
-    "plot": {"resonances": list(RESONANCE_TYPES), "orders": [1, 2]},
+    # [physical]: SI units; damping as the seed's ζ, ν1, ν2, ϑ2 or as Rayleigh a_i, b_i
+    "physical": {
+        "shaft1": None, "shaft2": None, "yoke_inertia": 0.0,
+        "zeta": 0.0, "nu1": 0.0, "nu2": 0.0, "theta2": 1.0,
+        "a1": 0.0, "a2": 0.0, "b1": 0.0, "b2": 0.0,
+    },
+    # [physical.shaft1], [physical.shaft2]; None = required
+    "shaft": {"length": None, "outer_diameter": None, "inner_diameter": 0.0,
+              "shear_modulus": None, "density": None, "elements": 1},
+    "solver": {"tolerance": DEFAULT_TOLERANCE, "method": "magnus6",
+               "resolution": DEFAULT_RESOLUTION},
+    "plot": {"resonances": list(RESONANCE_TYPES), "orders": [1, 2], "lines": "alpha0",
+             "shade": "binary"},
 }
 """Every default of a config file, by table. The seed's model is the default model."""
 
-_TOP_KEYS = ("name", "title", "model", "sweep", "solver", "plot")
-_SWEEP_KEYS = ("omega", "alpha", "length_ratio")
+PLOT_LINES = ("alpha0", "averaged")
+"""[plot] lines: straight Eq. 26 lines at α = 0, or curves of the time-averaged frequencies."""
+PLOT_SHADES = ("binary", "growth")
+"""[plot] shade: unstable points in one grey, or by their Floquet exponent ln(max|ρ|)/π."""
+
+_TOP_KEYS = ("name", "title", "model", "physical", "sweep", "solver", "plot")
+_SWEEP_KEYS = ("omega", "speed_rpm", "alpha", "alpha_deg", "length_ratio")
 HALF_PI = math.pi / 2
 
 
@@ -50,6 +75,8 @@ class ModelSpec:
     length_ratio: float | None = None
     inertia_ratio: float = 1.0
     rigidity_ratio: float = 1.0
+
+    table = "model"  # the config table this spec is read from and written to
 
     def model(self, length_ratio=None):
         """The dimensionless :class:`Model`, optionally at another length ratio l2/l1."""
@@ -95,11 +122,17 @@ class Axis:
 
 @dataclass(frozen=True)
 class SweepSpec:
-    """[sweep]: Ω range on x; exactly one of alpha / length_ratio is an :class:`Axis`."""
+    """[sweep]: Ω range on x; exactly one of alpha / length_ratio is an :class:`Axis`.
+
+    ``omega`` [-] and ``alpha`` [rad] are always set (converted where the file gives physical
+    axes); ``speed_rpm`` [rpm] and ``alpha_deg`` [°] keep the physical axes as given, or None.
+    """
 
     omega: Axis
     alpha: Axis | float
     length_ratio: Axis | float | None
+    speed_rpm: Axis | None = None
+    alpha_deg: Axis | float | None = None
 
     @property
     def y_name(self):
@@ -121,6 +154,8 @@ class SolverSpec:
 class PlotSpec:
     resonances: tuple = tuple(RESONANCE_TYPES)
     orders: tuple = (1, 2)
+    lines: str = "alpha0"
+    shade: str = "binary"
 
 
 @dataclass(frozen=True)
@@ -129,7 +164,7 @@ class Config:
 
     name: str | None = None
     title: str | None = None
-    model: ModelSpec = field(default_factory=ModelSpec)
+    model: ModelSpec | PhysicalSpec = field(default_factory=ModelSpec)
     sweep: SweepSpec | None = None
     solver: SolverSpec = field(default_factory=SolverSpec)
     plot: PlotSpec = field(default_factory=PlotSpec)
@@ -142,18 +177,24 @@ class Config:
             out["name"] = self.name
         if self.title is not None:
             out["title"] = self.title
-        out["model"] = self.model.to_toml()
+        out[self.model.table] = self.model.to_toml()
         if self.sweep is not None:
             sweep = {}
+            given = dict(omega=self.sweep.speed_rpm is None, speed_rpm=self.sweep.speed_rpm
+                         is not None, alpha=self.sweep.alpha_deg is None,
+                         alpha_deg=self.sweep.alpha_deg is not None, length_ratio=True)
             for key in _SWEEP_KEYS:
                 value = getattr(self.sweep, key)
+                if not given[key]:
+                    continue  # the dimensionless twin of a physical axis
                 if isinstance(value, Axis):
                     sweep[key] = [value.start, value.stop, value.num]
                 elif value is not None:
                     sweep[key] = value
             out["sweep"] = sweep
         out["solver"] = asdict(self.solver)
-        out["plot"] = {"resonances": list(self.plot.resonances), "orders": list(self.plot.orders)}
+        out["plot"] = {"resonances": list(self.plot.resonances), "orders": list(self.plot.orders),
+                       "lines": self.plot.lines, "shade": self.plot.shade}
         return out
 
 

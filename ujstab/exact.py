@@ -61,15 +61,19 @@ _RK_A = _dop853.A[:_dop853.N_STAGES, :_dop853.N_STAGES]
 _RK_B = _dop853.B
 _RK_C = _dop853.C[:_dop853.N_STAGES]
 
-# Step-count rule, calibrated by benchmarks/calibrate_exact_steps.py for a monodromy error
-# ≤ 1e-9: steps over one period = base + per_radian · (π ω_max / Ω) + joint · (1/cos α − 1),
-# rounded up to the ladder 16, 24, 32, 48, 64, 96, … so a batch falls into few groups.
-_STEPS_BASE = 16
-_STEPS_PER_RADIAN = 2.2
-_STEPS_JOINT = 24.0
+# Step-count rule for a monodromy error ≤ 1e-9 (relative to max(1, |Φ|)), measured against
+# the same integrator at 3× the steps over Ω ∈ [0.15, 6], α ∈ [0, 1.25] rad (seed model):
+# steps over one period = base + per_radian · phase^(9/8) + joint · (1/cos α − 1), where
+# phase = π ω_max / Ω is the phase of the fastest mode over a period. The 9/8 power is the
+# error of an 8th-order method accumulated over phase/(2π) oscillations.
+_STEPS_BASE = 8.0
+_STEPS_PER_RADIAN = 1.9
+_STEPS_JOINT = 14.0
 
-# Newton gives up when the orbit it is heading for is this far from the guess [rad, -].
-_NEWTON_REACH = 1.0
+# Newton gives up when an iterate is this far from the starting guess in any component
+# [rad, -] (the orbit would be on another branch, if any) or its residual grew this much.
+_NEWTON_REACH = np.pi
+_NEWTON_GROWTH = 1e3
 
 
 @dataclass(frozen=True)
@@ -239,15 +243,15 @@ def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION):
     alpha : joint angle, same shape. [rad]
     omega_max : highest natural frequency of the model at α = 0. [-]
     resolution : multiplies the count; the error falls roughly as resolution⁻⁸.
-    Returns whole numbers from the ladder 16, 24, 32, 48, 64, 96, … (even, so that half
-    periods work too).
+    Returns whole numbers from the ladder 16, 20, 24, 28, 32, 40, 48, 56, 64, 80, … (four
+    per octave, so a batch of points falls into few groups; all even, so half periods work).
     """
     phase = np.pi * omega_max / np.asarray(omega, dtype=float)
-    raw = resolution * (_STEPS_BASE + _STEPS_PER_RADIAN * phase
+    raw = resolution * (_STEPS_BASE + _STEPS_PER_RADIAN * phase ** (9.0 / 8.0)
                         + _STEPS_JOINT * (1.0 / np.cos(alpha) - 1.0))
-    octave = 2.0 ** np.floor(np.log2(np.maximum(raw, 16.0)))
-    return np.where(raw <= octave, octave, np.where(raw <= 1.5 * octave, 1.5 * octave,
-                                                    2.0 * octave)).astype(int)
+    raw = np.maximum(raw, 16.0)
+    quantum = 2.0 ** (np.floor(np.log2(raw)) - 2.0)
+    return (quantum * np.ceil(raw / quantum)).astype(int)
 
 
 def _step_mesh(alpha, steps, stop):
