@@ -147,7 +147,7 @@ def derivative_selector(par, value):
 def mck(par, omega, alpha, tau, shift=0.0):
     """M(τ), C(τ), K(τ) of MODEL.md §5, each (n, n). ``shift`` evaluates η at Θ = τ + shift."""
     mf, cf, kf = full_matrices(par, float(omega))
-    theta_end, phi0, shaft2 = indices(par)
+    _, phi0, shaft2 = indices(par)
     eta, eta1, eta2 = eta_derivatives(tau + shift, alpha)
     g = selector(par, eta)
     g1 = derivative_selector(par, eta1)

@@ -19,6 +19,9 @@ SEED_DAMPED = Model(zeta=0.02, nu1=0.1, nu2=0.1, lam=0.1, theta2=1.0)
 FINE = Model(elements=(2, 3))
 FINE_DAMPED = Model(elements=(2, 3), gamma2=0.8, mu2=1.25, lam=0.1, zeta=0.02, nu1=0.1,
                     nu2=0.1, theta2=1.0)
+# Every parameter away from its default, shaft 1 finer than shaft 2 (catches swapped roles).
+ODD = Model(elements=(3, 2), gamma2=1.3, mu2=0.6, lam=0.2, zeta=0.05, nu1=0.3, nu2=0.05,
+            theta2=0.5)
 
 RHO_TOLERANCE = 1e-7  # |max|ρ| − reference|, the accuracy ujstab promises (floquet.py docstring)
 MONODROMY_TOLERANCE = 1e-6  # max|Φ − Φ_ref| / max|Φ_ref| (secondary check; observed ≤ 3e-8)
@@ -38,6 +41,7 @@ CROSS_POINTS = [
     (FINE, 2.2, 0.5), (FINE, 7.0, 0.9),
     pytest.param(FINE_DAMPED, 0.3, 0.8, marks=slow), (FINE_DAMPED, 1.59, 0.6),
     (FINE_DAMPED, 4.0, 1.2), (FINE_DAMPED, 6.5, 1.0),
+    (ODD, 0.9, 0.7), (ODD, 3.3, 1.25),
 ]
 
 
@@ -83,7 +87,7 @@ def test_reference_speed_ratio_mean_is_one(alpha):
     assert mean == pytest.approx(1.0, abs=1e-12)
 
 
-@pytest.mark.parametrize("model", [SEED_DAMPED, FINE_DAMPED], ids=_id)
+@pytest.mark.parametrize("model", [SEED_DAMPED, FINE_DAMPED, ODD], ids=_id)
 def test_reference_matrix_structure(model):
     par = ref.params_of(model)
     for tau in (0.0, 0.4, 1.3):
@@ -106,12 +110,13 @@ def test_speed_ratio_matches_closed_form(alpha):
     # ujstab's η, η', η'' and F against the reference's closed forms: 1e-12 relative to max.
     tau = np.linspace(-1.0, 4.0, 41)
     for mine, theirs in zip(speed_ratio(tau, alpha), ref.eta_derivatives(tau, alpha)):
-        np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-12 * max(1.0, np.abs(theirs).max()))
+        scale = max(1.0, np.abs(theirs).max())
+        np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-12 * scale)
     np.testing.assert_allclose(output_angle(tau, alpha), ref.output_angle(tau, alpha),
                                rtol=0, atol=1e-13)
 
 
-@pytest.mark.parametrize("model", [SEED, SEED_DAMPED, FINE, FINE_DAMPED], ids=_id)
+@pytest.mark.parametrize("model", [SEED, SEED_DAMPED, FINE, FINE_DAMPED, ODD], ids=_id)
 @pytest.mark.parametrize("omega, alpha", [(0.2, 1.4), (0.786, 0.3), (2.5, 0.8), (8.0, 1.2)])
 def test_first_order_matrix_matches_reference(model, omega, alpha):
     # A(τ) of MODEL.md §5 from two implementations: equal to 1e-12 relative to max|A|.
@@ -166,7 +171,7 @@ def test_cross_points_cover_the_chart():
     assert len(points) >= 20
     assert omegas.min() <= 0.3 and omegas.max() >= 7.9
     assert alphas.min() == 0.0 and alphas.max() >= 1.4 and np.sum(alphas >= 1.2) >= 5
-    assert {m.elements for m, _, _ in points} == {(1, 1), (2, 3)}
+    assert {(1, 1), (2, 3)} <= {m.elements for m, _, _ in points}
     assert any(m.damped for m, _, _ in points) and any(not m.damped for m, _, _ in points)
 
 
