@@ -126,7 +126,7 @@ def test_model_values_are_accepted_exactly_when_in_range(values):
 
 @settings(max_examples=40, deadline=None)
 @given(st.text(min_size=1, max_size=12).filter(lambda k: k not in {
-    "name", "title", "model", "sweep", "solver", "plot"}))
+    "name", "title", "model", "physical", "sweep", "solver", "plot"}))
 def test_any_unknown_top_level_key_is_rejected(key):
     with pytest.raises(ConfigError, match="unknown key"):
         parse_config({key: 1})

@@ -10,10 +10,12 @@ import numpy as np
 
 from . import config as cfg
 from . import floquet
-from .errors import UjstabError
+from .errors import OutputExistsError, UjstabError
+from .physical import PhysicalSpec
 from .report import write_frequency_tables, write_sweep_outputs
 from .resonance import natural_frequencies, resonance_lines
 from .sweep import run_sweep
+from .templates import write_template
 
 
 class InputError(click.ClickException):
@@ -49,6 +51,11 @@ def _model(config):
         raise InputError(str(exc)) from None
 
 
+def _physical(config):
+    """The config's :class:`PhysicalSpec`, or None for a dimensionless [model]."""
+    return config.model if isinstance(config.model, PhysicalSpec) else None
+
+
 config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
 
 
@@ -72,55 +79,133 @@ def main():
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
               help="Also write table1.csv (frequencies) and table2.csv (Eq. 26) into this "
                    "directory.")
-def frequencies(config, alpha, as_json, out_dir):
+@click.option("--verbose", "-v", is_flag=True,
+              help="Also show the dimensionless model (MODEL.md §2) and, for a [physical] "
+                   "config, the section, inertia and stiffness values it is derived from.")
+def frequencies(config, alpha, as_json, out_dir, verbose):
     """Natural frequencies and Eq. 26 resonance locations (the seed's Tables I–II).
 
     Without CONFIG the seed's model is used (p = q = 1, γ2 = μ2 = 1, λ = 0). Frequencies
-    are in units of sqrt(k1/J1), the unit of the dimensionless speed Ω.
+    are in units of sqrt(k1/J1), the unit of the dimensionless speed Ω. For a [physical]
+    config they are also given in Hz, and the Eq. 26 critical input speeds in rpm.
 
-    Example: ujstab frequencies configs/fig2.toml --alpha 0.4
+    Example: ujstab frequencies configs/truck_driveshaft.toml --verbose
     """
     conf = _load(config)
     _check_alpha(alpha)
     omegas = natural_frequencies(_model(conf), alpha)
     lines = resonance_lines(omegas, orders=(1, 2))
+    physical = _physical(conf)
+    rpm = None if physical is None else physical.rpm_from_omega(1.0)
     if out_dir is not None:
-        write_frequency_tables(omegas, lines, out_dir)
+        write_frequency_tables(omegas, lines, out_dir, rpm)
     if as_json:
-        click.echo(json.dumps({
+        out = {
             "alpha": alpha,
             "frequencies": [float(w) for w in omegas],
             "resonances": [{"type": r.type, "i": r.i, "j": r.j, "k": r.k,
                             "omega": float(r.omega)} for r in lines],
-        }, indent=2))
+        }
+        if physical is not None:
+            out["frequencies_hz"] = [float(physical.hz_from_omega(w)) for w in omegas]
+            for entry, r in zip(out["resonances"], lines):
+                entry["speed_rpm"] = float(physical.rpm_from_omega(r.omega))
+        if verbose:
+            out["derived"] = _derived(conf)
+        click.echo(json.dumps(out, indent=2))
         return
-    click.echo(_frequency_table(omegas, alpha))
+    if verbose:
+        click.echo(_derived_table(conf))
+        click.echo()
+    click.echo(_frequency_table(omegas, alpha, physical))
     click.echo()
-    click.echo(_resonance_table(lines, len(omegas)))
+    click.echo(_resonance_table(lines, len(omegas), rpm))
 
 
-def _frequency_table(omegas, alpha):
-    head = "Natural frequencies" + (f" (time-averaged, α = {alpha:g} rad)" if alpha else "")
-    rows = [head, f"{'mode':>6}  {'ω':>10}"]
-    rows += [f"{i + 1:>6}  {w:>10.6f}" for i, w in enumerate(omegas)]
+def _derived(conf):
+    """The dimensionless model and, for a physical config, what it is computed from."""
+    m = _model(conf)
+    out = {"elements": list(m.elements), "gamma2": m.gamma2, "mu2": m.mu2, "lambda": m.lam,
+           "zeta": m.zeta, "nu1": m.nu1, "nu2": m.nu2, "theta2": m.theta2}
+    physical = _physical(conf)
+    if physical is not None:
+        d = physical.derived()
+        for i in (1, 2):
+            out[f"shaft{i}"] = {"polar_moment_m4": getattr(d, f"polar_moment{i}"),
+                                "inertia_kg_m2": getattr(d, f"inertia{i}"),
+                                "stiffness_N_m_per_rad": getattr(d, f"stiffness{i}")}
+        out.update(length_ratio=d.length_ratio, speed_unit_rad_s=d.speed_unit,
+                   rpm_per_omega=d.rpm_per_omega)
+    return out
+
+
+def _derived_table(conf):
+    d = _derived(conf)
+    rows = ["Dimensionless model (MODEL.md §2)"]
+    physical = _physical(conf)
+    if physical is not None:
+        rows[0] = ("Derived from [physical] (MODEL.md §2: I = π(D⁴ − d⁴)/32, J = ρIl, "
+                   "k = GI/l)")
+        for i in (1, 2):
+            s = d[f"shaft{i}"]
+            rows.append(f"  shaft {i}: I{i} = {s['polar_moment_m4']:.5g} m⁴   "
+                        f"J{i} = {s['inertia_kg_m2']:.5g} kg·m²   "
+                        f"k{i} = {s['stiffness_N_m_per_rad']:.5g} N·m/rad")
+        rows.append(f"  √(k1/J1) = {d['speed_unit_rad_s']:.6g} rad/s: Ω = 1 is "
+                    f"{d['rpm_per_omega']:.6g} rpm, ω = 1 is "
+                    f"{physical.hz_from_omega(1.0):.6g} Hz")
+        rows.append(f"  {'l2/l1':<22}{d['length_ratio']:.6g}")
+    names = (("elements p, q", "elements"), ("γ2 = J2/J1", "gamma2"), ("μ2 = k2/k1", "mu2"),
+             ("λ = J_d/J1", "lambda"), ("ζ", "zeta"), ("ν1", "nu1"), ("ν2", "nu2"),
+             ("ϑ2 = b2/b1", "theta2"))
+    for label, key in names:
+        value = d[key]
+        text = ", ".join(map(str, value)) if key == "elements" else f"{value:.6g}"
+        rows.append(f"  {label:<22}{text}")
     return "\n".join(rows)
 
 
-def _resonance_table(lines, n_modes):
+def _frequency_table(omegas, alpha, physical=None):
+    head = "Natural frequencies" + (f" (time-averaged, α = {alpha:g} rad)" if alpha else "")
+    if physical is None:
+        rows = [head, f"{'mode':>6}  {'ω':>10}"]
+        rows += [f"{i + 1:>6}  {w:>10.6f}" for i, w in enumerate(omegas)]
+    else:
+        rows = [head, f"{'mode':>6}  {'ω':>10}  {'f [Hz]':>10}"]
+        rows += [f"{i + 1:>6}  {w:>10.6f}  {physical.hz_from_omega(w):>10.2f}"
+                 for i, w in enumerate(omegas)]
+    return "\n".join(rows)
+
+
+def _resonance_table(lines, n_modes, rpm_per_omega=None):
+    """Eq. 26 in the seed's Table II layout; with ``rpm_per_omega`` also in rpm."""
     by_key = {(r.type, r.i, r.j, r.k): r.omega for r in lines}
+
+    def cells(*keys):
+        out = ""
+        for key in keys:
+            omega = by_key[key]
+            out += f"  {omega:>10.4f}"
+            if rpm_per_omega is not None:
+                out += f"  {omega * rpm_per_omega:>8.0f}"
+        return out
+
+    def heads(*names):
+        return "".join(f"  {n:>10}" + ("  {:>8}".format("[rpm]") if rpm_per_omega else "")
+                       for n in names)
+
     out = []
     for k in (1, 2):
         out.append(f"Resonance locations Ω, order k = {k} (Eq. 26)")
-        out.append(f"{'mode':>8}  {'harmonic':>10}  {'subharm.':>10}")
+        out.append(f"{'mode':>8}" + heads("harmonic", "subharm."))
         for i in range(1, n_modes + 1):
-            out.append(f"{'Ω_' + str(i) + str(k):>8}  {by_key[('harmonic', i, 0, k)]:>10.4f}  "
-                       f"{by_key[('subharmonic', i, 0, k)]:>10.4f}")
-        out.append(f"{'pair':>8}  {'sum-type':>10}  {'diff.-type':>10}")
+            out.append(f"{'Ω_' + str(i) + str(k):>8}"
+                       + cells(("harmonic", i, 0, k), ("subharmonic", i, 0, k)))
+        out.append(f"{'pair':>8}" + heads("sum-type", "diff.-type"))
         for i in range(1, n_modes + 1):
             for j in range(i + 1, n_modes + 1):
-                out.append(f"{'Ω_' + str(i) + str(j) + str(k):>8}  "
-                           f"{by_key[('sum', i, j, k)]:>10.4f}  "
-                           f"{by_key[('difference', i, j, k)]:>10.4f}")
+                out.append(f"{'Ω_' + str(i) + str(j) + str(k):>8}"
+                           + cells(("sum", i, j, k), ("difference", i, j, k)))
         out.append("")
     return "\n".join(out).rstrip()
 
@@ -137,18 +222,27 @@ def _solver_options(fn):
 
 @main.command()
 @config_argument
-@click.option("--omega", type=float, required=True, help="Dimensionless input speed Ω.")
-@click.option("--alpha", type=float, required=True, help="Joint angle α [rad].")
+@click.option("--omega", type=float, default=None,
+              help="Dimensionless input speed Ω (or give --rpm).")
+@click.option("--rpm", type=float, default=None,
+              help="Input speed Ω0 [rpm] instead of --omega; needs a [physical] CONFIG.")
+@click.option("--alpha", type=float, default=None, help="Joint angle α [rad] (or --alpha-deg).")
+@click.option("--alpha-deg", "alpha_deg", type=float, default=None,
+              help="Joint angle α [°] instead of --alpha.")
 @_solver_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def point(config, omega, alpha, tolerance, method, resolution, as_json):
+def point(config, omega, rpm, alpha, alpha_deg, tolerance, method, resolution, as_json):
     """Floquet multipliers, max|ρ|, verdict and zone type at one operating point.
+
+    The speed is --omega (dimensionless) or, with a [physical] CONFIG, --rpm; the joint
+    angle is --alpha [rad] or --alpha-deg [°].
 
     Example: ujstab point --omega 0.786 --alpha 0.3
     """
     conf = _load(config)
-    _check_omega(omega)
-    _check_alpha(alpha)
+    physical = _physical(conf)
+    omega = _point_speed(omega, rpm, physical)
+    alpha = _point_angle(alpha, alpha_deg)
     if tolerance is not None and not tolerance > 0:
         raise InputError(f"option '--tolerance': must be > 0, got {tolerance:g}")
     if resolution is not None and not resolution > 0:
@@ -158,22 +252,61 @@ def point(config, omega, alpha, tolerance, method, resolution, as_json):
     result = floquet.analyze_point(model, omega, alpha, conf.solver.tolerance,
                                    conf.solver.resolution, conf.solver.method)
     if as_json:
-        click.echo(json.dumps({
-            "omega": omega, "alpha": alpha,
+        out = {"omega": omega, "alpha": alpha}
+        if physical is not None:
+            out.update(speed_rpm=float(physical.rpm_from_omega(omega)),
+                       alpha_deg=math.degrees(alpha))
+        out.update({
             "model": conf.model.to_toml(), "solver": conf.to_toml()["solver"],
             "multipliers": [[float(r.real), float(r.imag)] for r in result.multipliers],
             "rho_max": result.rho_max, "stable": result.stable, "zone": result.zone,
             "steps": result.steps,
-        }, indent=2))
+        })
+        click.echo(json.dumps(out, indent=2))
         return
     verdict = "stable" if result.stable else f"UNSTABLE ({result.zone} type)"
-    click.echo(f"Ω = {omega:g}, α = {alpha:g} rad   max|ρ| = {result.rho_max:.10f}   {verdict}")
+    where = f"Ω = {omega:g}, α = {alpha:g} rad"
+    if physical is not None:
+        where = (f"Ω = {omega:g} ({physical.rpm_from_omega(omega):.6g} rpm), "
+                 f"α = {alpha:g} rad ({math.degrees(alpha):.4g}°)")
+    click.echo(f"{where}   max|ρ| = {result.rho_max:.10f}   {verdict}")
     click.echo(f"tolerance {result.tolerance:g}, method {conf.solver.method}, "
                f"{result.steps} steps per period")
     click.echo(f"{'multiplier ρ':>34}  {'|ρ|':>12}  {'arg ρ / π':>10}")
     for rho in result.multipliers:
         click.echo(f"{rho.real:>16.10f} {rho.imag:+16.10f}i  {abs(rho):>12.10f}  "
                    f"{np.angle(rho) / np.pi:>10.6f}")
+
+
+def _point_speed(omega, rpm, physical):
+    """Ω from exactly one of --omega and --rpm (the latter through the physical model)."""
+    if omega is not None and rpm is not None:
+        raise InputError("option '--rpm': give either --omega or --rpm, not both")
+    if rpm is not None:
+        if physical is None:
+            raise InputError("option '--rpm': needs a [physical] CONFIG (the rpm scale comes "
+                             "from the shaft data); give the dimensionless --omega instead")
+        if not (math.isfinite(rpm) and rpm > 0):
+            raise InputError(f"option '--rpm': the speed must be > 0 rpm, got {rpm:g}")
+        return float(physical.omega_from_rpm(rpm))
+    if omega is None:
+        raise InputError("option '--omega': missing; give --omega (dimensionless) or --rpm "
+                         "(with a [physical] CONFIG)")
+    return _check_omega(omega)
+
+
+def _point_angle(alpha, alpha_deg):
+    """α [rad] from exactly one of --alpha [rad] and --alpha-deg [°]."""
+    if alpha is not None and alpha_deg is not None:
+        raise InputError("option '--alpha-deg': give either --alpha or --alpha-deg, not both")
+    if alpha_deg is not None:
+        if not (math.isfinite(alpha_deg) and 0.0 <= alpha_deg < 90.0):
+            raise InputError(f"option '--alpha-deg': the joint angle must satisfy 0 ≤ α < 90°, "
+                             f"got {alpha_deg:g}")
+        return math.radians(alpha_deg)
+    if alpha is None:
+        raise InputError("option '--alpha': missing; give --alpha [rad] or --alpha-deg [°]")
+    return _check_alpha(alpha)
 
 
 def _parse_grid(text):
@@ -218,10 +351,11 @@ class _Progress:
 def sweep(config, out_dir, jobs, grid):
     """Compute a stability chart over the grid of CONFIG's [sweep] table.
 
-    Writes into --out: NAME.png (the chart with Eq. 26 lines), NAME_grid.csv (every point:
-    omega, alpha, length_ratio, rho_max, stable, zone), NAME_resonances.csv (Eq. 26 at α = 0),
-    NAME_zones.csv (unstable Ω intervals per row) and NAME.toml (the resolved config).
-    Files appear only when all are complete.
+    Writes into --out: NAME.png (the chart with Eq. 26 lines and zone labels), NAME_grid.csv
+    (every point: omega, alpha, length_ratio, rho_max, stable, zone, and speed_rpm, alpha_deg
+    for a [physical] config), NAME_resonances.csv (Eq. 26 at α = 0), NAME_zones.csv
+    (unstable Ω intervals per row with their resonance label) and NAME.toml (the resolved
+    config). Files appear only when all are complete.
 
     Example: ujstab sweep configs/fig2.toml --grid 200x100
     """
@@ -242,6 +376,32 @@ def sweep(config, out_dir, jobs, grid):
     click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}), "
                f"{100 * result.unstable_fraction:.1f}% unstable, {result.seconds:.1f} s "
                f"with {jobs} job{'s' if jobs > 1 else ''} → {written[0]}")
+
+
+@main.command()
+@click.argument("path", required=False, default="ujstab.toml",
+                type=click.Path(dir_okay=False))
+@click.option("--physical", is_flag=True,
+              help="A driveline in SI units ([physical]: steel tube shafts, speeds in rpm, "
+                   "joint angles in degrees) instead of the dimensionless [model].")
+@click.option("--force", is_flag=True, help="Overwrite PATH if it exists.")
+def init(path, physical, force):
+    """Write a commented template config to PATH (default ujstab.toml) that runs as it is.
+
+    Every key is listed with its unit and default; the file's name becomes the config's name.
+    An existing PATH is left alone unless --force is given; the file appears complete or not
+    at all.
+
+    Example: ujstab init my_driveline.toml --physical
+    """
+    try:
+        written = write_template(path, physical=physical, force=force)
+    except OutputExistsError as exc:
+        raise InputError(str(exc)) from None
+    except OSError as exc:
+        raise click.ClickException(f"{path}: cannot write ({exc.strerror})") from None
+    kind = "physical (SI units)" if physical else "dimensionless"
+    click.echo(f"wrote {written} ({kind} template); run: ujstab sweep {written}")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -234,7 +234,7 @@ class _Reader:
         if minimum is not None and value < minimum:
             self.fail(name, f"must be ≥ {minimum:g}, got {value:g}")
         if below is not None and value >= below:
-            bound = "π/2 (1.5708) rad" if below == HALF_PI else f"{below:.6g}"
+            bound = {HALF_PI: "π/2 (1.5708) rad", 90.0: "90°"}.get(below, f"{below:.6g}")
             self.fail(name, f"must be < {bound}, got {value:g}")
         return value
 
@@ -290,33 +290,114 @@ def _read_model(reader, data):
     )
 
 
+def _read_shaft(reader, table, which):
+    prefix = f"physical.{which}."
+    shaft = table.get(which)
+    if shaft is None:
+        reader.fail(f"physical.{which}", "missing: give the table [physical." + which + "] with "
+                    "length, outer_diameter, shear_modulus and density")
+    if not isinstance(shaft, dict):
+        reader.fail(f"physical.{which}", f"must be a table ([physical.{which}]), "
+                    f"got {type(shaft).__name__}")
+    d = DEFAULTS["shaft"]
+    reader.check_keys(shaft, list(d), prefix)
+    values = {}
+    for key, default in d.items():
+        if key not in shaft and default is None:
+            reader.fail(prefix + key, f"missing: give the {key.replace('_', ' ')} "
+                        f"[{SHAFT_UNITS[key]}] of {which}")
+        if key == "elements":
+            elements = shaft.get(key, default)
+            if isinstance(elements, bool) or not isinstance(elements, int):
+                reader.fail(prefix + key, f"must be a whole number, got {elements!r}")
+            values[key] = elements
+        else:
+            values[key] = reader.number(shaft, key, prefix, default)
+    return Shaft(**values)
+
+
+def _read_physical(reader, data):
+    """[physical] → :class:`PhysicalSpec`; the physical checks live in ujstab/physical.py."""
+    if "model" in data:
+        reader.fail("physical", "give either [model] (dimensionless) or [physical] (SI units), "
+                    "not both")
+    table = reader.table(data, "physical")
+    d = DEFAULTS["physical"]
+    reader.check_keys(table, list(d), "physical.")
+    seed = [k for k in SEED_DAMPING_KEYS if k in table]
+    rayleigh = [k for k in RAYLEIGH_KEYS if k in table]
+    if seed and rayleigh:
+        reader.fail(f"physical.{rayleigh[0]}", "give damping either as the seed's zeta, nu1, "
+                    "nu2, theta2 or as Rayleigh a1, a2 [1/s], b1, b2 [s], not both")
+    shaft1, shaft2 = _read_shaft(reader, table, "shaft1"), _read_shaft(reader, table, "shaft2")
+
+    def num(key):
+        return reader.number(table, key, "physical.", d[key])
+
+    damping_type, keys = (RayleighDamping, RAYLEIGH_KEYS) if rayleigh else \
+        (SeedDamping, SEED_DAMPING_KEYS)
+    try:
+        return PhysicalSpec(shaft1, shaft2, num("yoke_inertia"),
+                            damping_type(**{k: num(k) for k in keys}))
+    except ConfigError as exc:
+        reader.fail(exc.key, exc.message)
+
+
+def _read_speed(reader, table, model_spec):
+    """(omega Axis, speed_rpm Axis or None) from sweep.omega or sweep.speed_rpm."""
+    if "omega" in table and "speed_rpm" in table:
+        reader.fail("sweep.speed_rpm", "give either sweep.omega or sweep.speed_rpm, not both")
+    if "speed_rpm" in table:
+        if not isinstance(model_spec, PhysicalSpec):
+            reader.fail("sweep.speed_rpm", "needs a [physical] table (the rpm scale comes from "
+                        "the shaft data); give the dimensionless sweep.omega instead")
+        rpm = reader.axis(table["speed_rpm"], "sweep.speed_rpm", positive=True)
+        omega = Axis(model_spec.omega_from_rpm(rpm.start), model_spec.omega_from_rpm(rpm.stop),
+                     rpm.num)
+        return omega, rpm
+    if "omega" not in table:
+        reader.fail("sweep.omega", "missing: give the Ω range as [start, stop, num] (or "
+                    "speed_rpm with a [physical] model)")
+    return reader.axis(table["omega"], "sweep.omega", positive=True), None
+
+
 def _read_sweep(reader, data, model_spec):
     if "sweep" not in data:
         return None
     table = reader.table(data, "sweep")
     reader.check_keys(table, list(_SWEEP_KEYS), "sweep.")
-    if "omega" not in table:
-        reader.fail("sweep.omega", "missing: give the Ω range as [start, stop, num]")
-    omega = reader.axis(table["omega"], "sweep.omega", positive=True)
-    ranges = [k for k in ("alpha", "length_ratio") if isinstance(table.get(k), list)]
+    omega, speed_rpm = _read_speed(reader, table, model_spec)
+    if "alpha" in table and "alpha_deg" in table:
+        reader.fail("sweep.alpha_deg", "give either sweep.alpha [rad] or sweep.alpha_deg [°], "
+                    "not both")
+    angle = "alpha_deg" if "alpha_deg" in table else "alpha"
+    key, below = f"sweep.{angle}", (90.0 if angle == "alpha_deg" else HALF_PI)
+    ranges = [k for k in (angle, "length_ratio") if isinstance(table.get(k), list)]
     if len(ranges) != 1:
-        reader.fail("sweep.alpha", "exactly one of sweep.alpha and sweep.length_ratio must be a "
+        reader.fail(key, f"exactly one of {key} and sweep.length_ratio must be a "
                     f"range [start, stop, num]; got {len(ranges)}")
-    if ranges == ["alpha"]:
-        alpha = reader.axis(table["alpha"], "sweep.alpha", minimum=0.0, below=HALF_PI)
+    if ranges == [angle]:
+        given = reader.axis(table[angle], key, minimum=0.0, below=below)
         ratio = None
         if "length_ratio" in table:
             ratio = reader.number(table, "length_ratio", "sweep.", None, positive=True)
     else:
         ratio = reader.axis(table["length_ratio"], "sweep.length_ratio", positive=True)
-        if "alpha" not in table:
-            reader.fail("sweep.alpha", "missing: give the joint angle [rad] of an l2/l1 sweep")
-        alpha = reader.number(table, "alpha", "sweep.", None, minimum=0.0, below=HALF_PI)
-    if ratio is not None and model_spec.length_ratio is None and (
-            model_spec.gamma2 != 1.0 or model_spec.mu2 != 1.0):
+        if angle not in table:
+            reader.fail("sweep.alpha", "missing: give the joint angle [rad] (or alpha_deg [°]) "
+                        "of an l2/l1 sweep")
+        given = reader.number(table, angle, "sweep.", None, minimum=0.0, below=below)
+    alpha, alpha_deg = given, None
+    if angle == "alpha_deg":
+        alpha_deg = given
+        alpha = Axis(math.radians(given.start), math.radians(given.stop), given.num) \
+            if isinstance(given, Axis) else math.radians(given)
+    if ratio is not None and isinstance(model_spec, ModelSpec) and \
+            model_spec.length_ratio is None and (model_spec.gamma2 != 1.0
+                                                 or model_spec.mu2 != 1.0):
         reader.fail("sweep.length_ratio", "the model is given by gamma2/mu2; give "
                     "model.length_ratio (with inertia_ratio, rigidity_ratio) to vary l2/l1")
-    return SweepSpec(omega, alpha, ratio)
+    return SweepSpec(omega, alpha, ratio, speed_rpm, alpha_deg)
 
 
 def _read_solver(reader, data):
@@ -348,7 +429,14 @@ def _read_plot(reader, data):
     if not (isinstance(orders, list) and all(isinstance(k, int) and not isinstance(k, bool)
                                              and k >= 1 for k in orders)):
         reader.fail("plot.orders", f"must be a list of whole numbers ≥ 1, got {orders!r}")
-    return PlotSpec(tuple(kinds), tuple(orders))
+    choices = {}
+    for key, allowed in (("lines", PLOT_LINES), ("shade", PLOT_SHADES)):
+        value = table.get(key, d[key])
+        if value not in allowed:
+            reader.fail(f"plot.{key}", f"must be one of {', '.join(map(repr, allowed))}, "
+                        f"got {value!r}")
+        choices[key] = value
+    return PlotSpec(tuple(kinds), tuple(orders), **choices)
 
 
 def parse_config(data, path=None):
@@ -363,7 +451,8 @@ def parse_config(data, path=None):
     title = data.get("title")
     if title is not None and not isinstance(title, str):
         reader.fail("title", f"must be a string, got {title!r}")
-    model_spec = _read_model(reader, data)
+    model_spec = _read_physical(reader, data) if "physical" in data else \
+        _read_model(reader, data)
     sweep = _read_sweep(reader, data, model_spec)
     return Config(name, title, model_spec, sweep, _read_solver(reader, data),
                   _read_plot(reader, data), None if path is None else str(path))
@@ -397,9 +486,11 @@ def with_overrides(config, **solver):
 def with_grid(config, nx, ny):
     """A copy of ``config`` whose sweep has ``nx`` Ω points and ``ny`` y points."""
     sweep = config.sweep
-    omega = replace(sweep.omega, num=nx)
-    if sweep.y_name == "alpha":
-        sweep = replace(sweep, omega=omega, alpha=replace(sweep.alpha, num=ny))
-    else:
-        sweep = replace(sweep, omega=omega, length_ratio=replace(sweep.length_ratio, num=ny))
-    return replace(config, sweep=sweep)
+    changes = {"omega": replace(sweep.omega, num=nx)}
+    if sweep.speed_rpm is not None:
+        changes["speed_rpm"] = replace(sweep.speed_rpm, num=nx)
+    y_keys = ("alpha", "alpha_deg") if sweep.y_name == "alpha" else ("length_ratio",)
+    for key in y_keys:
+        if isinstance(getattr(sweep, key), Axis):
+            changes[key] = replace(getattr(sweep, key), num=ny)
+    return replace(config, sweep=replace(sweep, **changes))

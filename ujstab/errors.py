@@ -14,6 +14,7 @@ class ConfigError(UjstabError):
     def __init__(self, message, path=None, key=None):
         self.path = path
         self.key = key
+        self.message = message  # without the file and key prefix
         where = []
         if path is not None:
             where.append(str(path))
@@ -21,3 +22,7 @@ class ConfigError(UjstabError):
             where.append(f"key '{key}'")
         prefix = ": ".join(where)
         super().__init__(f"{prefix}: {message}" if prefix else message)
+
+
+class OutputExistsError(UjstabError):
+    """A file to be written exists already and overwriting it was not asked for."""

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import tomli_w
+from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.colors import ListedColormap
+from matplotlib.colors import ListedColormap, LogNorm
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
@@ -22,10 +23,15 @@ from matplotlib.transforms import blended_transform_factory
 from .resonance import RESONANCE_TYPES, natural_frequencies, resonance_lines
 
 GRID_COLUMNS = ("omega", "alpha", "length_ratio", "rho_max", "stable", "zone")
+"""The grid CSV's columns; physical charts append ``speed_rpm`` [rpm] and ``alpha_deg`` [°]."""
 RESONANCE_COLUMNS = ("type", "i", "j", "k", "omega", "label")
 ZONE_COLUMNS = ("alpha", "length_ratio", "omega_start", "omega_end", "omega_peak", "rho_peak",
-                "zone", "line", "line_omega")
+                "zone", "line", "line_omega", "label")
+"""The zones CSV's columns; physical charts append the speeds in rpm and α in degrees."""
+ZONE_RPM_COLUMNS = ("speed_rpm_start", "speed_rpm_end", "speed_rpm_peak", "line_speed_rpm")
 DPI = 150
+_LABEL_MIN_ROWS = 3  # a zone label needs this many consecutive unstable rows
+_AVERAGED_SAMPLES = 41  # rows at which time-averaged frequencies are computed, then interpolated
 
 # Which Eq. 26 line types can explain a zone of each multiplier type (MODEL.md §6–7).
 _COMPATIBLE = {"harmonic": ("harmonic",), "subharmonic": ("subharmonic",),
@@ -74,17 +80,39 @@ def _fmt(x, digits=7):
     return "" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.{digits}g}"
 
 
-def row_lines(config, result):
-    """Eq. 26 lines of each row at α = 0: a list (one per row) of ResonanceLine lists.
+def _sampled(frequencies_at, ys):
+    """frequencies_at(y) for every y of ``ys``: exact for few rows, else interpolated from
+    :data:`_AVERAGED_SAMPLES` rows (the averaged frequencies are smooth in α and l2/l1)."""
+    ys = np.asarray(ys, dtype=float)
+    if len(ys) <= _AVERAGED_SAMPLES:
+        return np.array([frequencies_at(float(y)) for y in ys])
+    grid = np.linspace(ys.min(), ys.max(), _AVERAGED_SAMPLES)
+    table = np.array([frequencies_at(float(y)) for y in grid])
+    return np.column_stack([np.interp(ys, grid, table[:, m]) for m in range(table.shape[1])])
 
-    For an α sweep every row has the same lines; for an l2/l1 sweep they move with the row.
+
+def row_lines(config, result):
+    """Eq. 26 lines of each row: a list (one per row) of ResonanceLine lists.
+
+    With ``[plot] lines = "alpha0"`` they come from the frequencies at α = 0: every row of an α
+    sweep has the same lines, those of an l2/l1 sweep move with the row. With ``"averaged"``
+    they come from the time-averaged frequencies at each row's α (and l2/l1), so they bend.
     """
     kinds, orders = config.plot.resonances, config.plot.orders
+    sweep = config.sweep
+    averaged = config.plot.lines == "averaged"
     if result.y_name == "alpha":
-        lines = resonance_lines(natural_frequencies(config.model.model()), kinds, orders)
-        return [lines] * len(result.y)
-    return [resonance_lines(natural_frequencies(config.model.model(r)), kinds, orders)
-            for r in result.length_ratio]
+        model = config.model.model(sweep.length_ratio)
+        if not averaged:
+            lines = resonance_lines(natural_frequencies(model), kinds, orders)
+            return [lines] * len(result.y)
+        table = _sampled(lambda a: natural_frequencies(model, a), result.alpha)
+    elif averaged:
+        table = _sampled(lambda r: natural_frequencies(config.model.model(r), sweep.alpha),
+                         result.length_ratio)
+    else:
+        table = [natural_frequencies(config.model.model(r)) for r in result.length_ratio]
+    return [resonance_lines(w, kinds, orders) for w in table]
 
 
 @dataclass(frozen=True)
@@ -100,6 +128,14 @@ class Zone:
     zone: str
     line: str
     line_omega: float
+    label: str
+
+
+def zone_label(kind, line, compatible):
+    """The resonance a zone belongs to: the nearest line's label (e.g. "S11", "C12+1") when its
+    type fits the multiplier's phase, else the phase letter and "?" (e.g. "H?": a harmonic zone
+    with no harmonic line selected in [plot] resonances)."""
+    return line.label if compatible and line is not None else f"{kind[0].upper()}?"
 
 
 def zones(result, lines_per_row):
@@ -107,7 +143,9 @@ def zones(result, lines_per_row):
 
     The zone type is that of the point of largest max|ρ|; the line is the nearest Eq. 26 line
     of a compatible type (harmonic ↔ harmonic, subharmonic ↔ subharmonic, combination ↔ sum or
-    difference), nearest meaning smallest distance from the line's Ω to the interval.
+    difference), nearest meaning smallest distance from the line's Ω to the interval, then
+    sum before difference type (difference types are not expected to destabilize, MODEL.md
+    §7), then distance to the peak. The label combines both (:func:`zone_label`).
     """
     out = []
     unstable = ~result.stable
@@ -119,61 +157,87 @@ def zones(result, lines_per_row):
             peak = lo + int(np.argmax(result.rho_max[row, segment]))
             kind = str(result.zone[row, peak])
             w0, w1 = result.omega[lo], result.omega[hi - 1]
-            candidates = [l for l in lines_per_row[row] if l.type in _COMPATIBLE[kind]] \
-                or lines_per_row[row]
+            compatible = [l for l in lines_per_row[row] if l.type in _COMPATIBLE[kind]]
+            candidates = compatible or lines_per_row[row]
             best = min(candidates, key=lambda l: (max(w0 - l.omega, l.omega - w1, 0.0),
+                                                  l.type == "difference",
                                                   abs(l.omega - result.omega[peak])),
                        default=None)
             out.append(Zone(float(result.alpha[row]), float(result.length_ratio[row]),
                             float(w0), float(w1), float(result.omega[peak]),
                             float(result.rho_max[row, peak]), kind,
-                            best.label if best else "", float(best.omega) if best else float("nan")))
+                            best.label if best else "", float(best.omega) if best else float("nan"),
+                            zone_label(kind, best, bool(compatible))))
     return out
 
 
 def write_grid_csv(result, path):
-    """One row per grid point: omega, alpha, length_ratio, rho_max, stable, zone."""
+    """One row per grid point: omega, alpha, length_ratio, rho_max, stable, zone; then
+    speed_rpm [rpm] for a physical model and alpha_deg [°] where α is reported in degrees."""
+    rpm, degrees = result.speed_rpm, result.alpha_deg
+    columns = GRID_COLUMNS + (() if rpm is None else ("speed_rpm",)) \
+        + (() if degrees is None else ("alpha_deg",))
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(GRID_COLUMNS)
+        writer.writerow(columns)
         stable = result.stable
         for row in range(result.shape[0]):
             a, r = _fmt(result.alpha[row]), _fmt(result.length_ratio[row])
+            extra_row = () if degrees is None else (_fmt(degrees[row]),)
             for col, w in enumerate(result.omega):
+                extra = () if rpm is None else (_fmt(rpm[col]),)
                 writer.writerow((_fmt(w), a, r, f"{result.rho_max[row, col]:.10g}",
                                  "true" if stable[row, col] else "false",
-                                 result.zone[row, col]))
+                                 result.zone[row, col]) + extra + extra_row)
 
 
-def write_resonance_csv(lines, path):
-    """The Eq. 26 table: type, i, j, k, omega, label (the seed's Table II layout, long form)."""
+def write_resonance_csv(lines, path, rpm_per_omega=None):
+    """The Eq. 26 table: type, i, j, k, omega, label (the seed's Table II layout, long form);
+    with ``rpm_per_omega`` [rpm at Ω = 1] also a speed_rpm column."""
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(RESONANCE_COLUMNS)
+        writer.writerow(RESONANCE_COLUMNS + (() if rpm_per_omega is None else ("speed_rpm",)))
         for l in lines:
-            writer.writerow((l.type, l.i, l.j, l.k, _fmt(l.omega), l.label))
+            extra = () if rpm_per_omega is None else (_fmt(l.omega * rpm_per_omega),)
+            writer.writerow((l.type, l.i, l.j, l.k, _fmt(l.omega), l.label) + extra)
 
 
-def write_frequency_tables(frequencies, lines, directory):
+def write_frequency_tables(frequencies, lines, directory, rpm_per_omega=None):
     """table1.csv (mode, omega: the seed's Table I) and table2.csv (Eq. 26, the seed's Table
-    II in long form) in ``directory``."""
+    II in long form) in ``directory``. With ``rpm_per_omega`` [rpm at Ω = 1] table1 also has
+    the frequencies in Hz and table2 the critical speeds in rpm."""
     with AtomicOutputs(directory) as out:
         with open(out.path("table1.csv"), "w", newline="") as fh:
             writer = csv.writer(fh)
-            writer.writerow(("mode", "omega"))
-            writer.writerows((i + 1, _fmt(w)) for i, w in enumerate(frequencies))
-        write_resonance_csv(lines, out.path("table2.csv"))
+            if rpm_per_omega is None:
+                writer.writerow(("mode", "omega"))
+                writer.writerows((i + 1, _fmt(w)) for i, w in enumerate(frequencies))
+            else:  # ω·√(k1/J1)/2π = ω·(rpm per unit Ω)/60
+                writer.writerow(("mode", "omega", "hz"))
+                writer.writerows((i + 1, _fmt(w), _fmt(w * rpm_per_omega / 60.0))
+                                 for i, w in enumerate(frequencies))
+        write_resonance_csv(lines, out.path("table2.csv"), rpm_per_omega)
     return out.written
 
 
-def write_zones_csv(zone_list, path):
+def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False):
+    """The zones table; with ``rpm_per_omega`` [rpm at Ω = 1] also the speeds in rpm, with
+    ``degrees`` also α in degrees."""
+    columns = ZONE_COLUMNS + (() if rpm_per_omega is None else ZONE_RPM_COLUMNS) \
+        + (("alpha_deg",) if degrees else ())
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(ZONE_COLUMNS)
+        writer.writerow(columns)
         for z in zone_list:
-            writer.writerow((_fmt(z.alpha), _fmt(z.length_ratio), _fmt(z.omega_start),
-                             _fmt(z.omega_end), _fmt(z.omega_peak), f"{z.rho_peak:.10g}",
-                             z.zone, z.line, _fmt(z.line_omega)))
+            row = (_fmt(z.alpha), _fmt(z.length_ratio), _fmt(z.omega_start),
+                   _fmt(z.omega_end), _fmt(z.omega_peak), f"{z.rho_peak:.10g}",
+                   z.zone, z.line, _fmt(z.line_omega), z.label)
+            if rpm_per_omega is not None:
+                row += tuple(_fmt(w * rpm_per_omega) for w in
+                             (z.omega_start, z.omega_end, z.omega_peak, z.line_omega))
+            if degrees:
+                row += (_fmt(float(np.degrees(z.alpha))),)
+            writer.writerow(row)
 
 
 def write_config_toml(config, path):
@@ -188,47 +252,162 @@ def _edges(values):
                            [values[-1] + (values[-1] - mid[-1])]])
 
 
+@dataclass(frozen=True)
+class _Axes:
+    """What the chart's main axes show: scale factors from Ω and from the row value (α [rad]
+    or l2/l1) to the plotted units, the axis labels, and the secondary axes to add."""
+
+    x_scale: float
+    y_scale: float
+    x_label: str
+    y_label: str
+    x_secondary: tuple | None  # (scale from the main x unit, label)
+    y_secondary: tuple | None  # (scale from the main y unit, label)
+
+
+_OMEGA_LABEL = "dimensionless input speed Ω = Ω0 √(J1/k1)"
+_RPM_LABEL = "input speed Ω0 [rpm]"
+
+
+def _chart_axes(config, result):
+    """Physical units on the main axes where the sweep was given in them (MODEL.md §2 on the
+    secondary axes); a physical model also gets the physical twin of a dimensionless axis."""
+    sweep, rpm = config.sweep, result.rpm_per_omega
+    if sweep.speed_rpm is not None and rpm is not None:
+        x_scale, x_label, x_secondary = rpm, _RPM_LABEL, (1.0 / rpm, "Ω [-]")
+    else:
+        x_scale, x_label = 1.0, _OMEGA_LABEL
+        x_secondary = None if rpm is None else (rpm, "Ω0 [rpm]")
+    if result.y_name == "alpha" and sweep.alpha_deg is not None:
+        y_scale, y_label, y_secondary = 180.0 / np.pi, "joint angle α [°]", \
+            (np.pi / 180.0, "α [rad]")
+    elif result.y_name == "alpha":
+        y_scale, y_label = 1.0, "joint angle α [rad]"
+        y_secondary = (180.0 / np.pi, "α [°]") if result.degrees else None
+    else:
+        shaft1 = getattr(config.model, "shaft1", None)  # a physical model: l2 = r·l1
+        y_scale, y_label = 1.0, "length ratio l2/l1"
+        y_secondary = None if shaft1 is None else (shaft1.length, "driven shaft length l2 [m]")
+    return _Axes(x_scale, y_scale, x_label, y_label, x_secondary, y_secondary)
+
+
+def _shade(fig, ax, config, result, xs, ys):
+    """Unstable points in grey, or (``shade = "growth"``) by ln(max|ρ|)/π with a colour bar."""
+    unstable = ~result.stable
+    if config.plot.shade == "binary" or not unstable.any():
+        ax.pcolormesh(_edges(xs), _edges(ys), unstable.astype(float),
+                      cmap=ListedColormap(["white", "0.35"]), vmin=0, vmax=1, rasterized=True)
+        return False
+    growth = np.ma.masked_where(~unstable, np.log(np.maximum(result.rho_max, 1.0)) / np.pi)
+    top = float(growth.max())
+    low = max(top * 1e-4, float(growth.min()))  # four decades: tongue tips to merged zones
+    if not low < top:
+        low = top / 10.0  # a single unstable growth value
+    cmap = colormaps["Greys"].with_extremes(bad="white", under="0.85")
+    mesh = ax.pcolormesh(_edges(xs), _edges(ys), growth, cmap=cmap, rasterized=True,
+                         norm=LogNorm(vmin=low, vmax=top))
+    bar = fig.colorbar(mesh, ax=ax, location="bottom", shrink=0.6, aspect=40, pad=0.02,
+                       extend="min")
+    bar.set_label("Floquet exponent ln(max|ρ|)/π  [growth per unit τ = Ω0 t]", fontsize=8)
+    bar.ax.tick_params(labelsize=7)
+    return True
+
+
+def _draw_lines(ax, config, result, lines_per_row, axes, ys):
+    """Eq. 26 lines: vertical at α = 0 positions for an α sweep with ``lines = "alpha0"``,
+    else curves through each row's line positions."""
+    x0, x1 = result.omega[0], result.omega[-1]
+    top = blended_transform_factory(ax.transData, ax.transAxes)
+    straight = result.y_name == "alpha" and config.plot.lines == "alpha0"
+    for index, line in enumerate(lines_per_row[0]):
+        style = _LINE_STYLE[line.type]
+        width = 1.3 if line.k == 1 else 0.8
+        if straight:
+            last = line.omega
+            if x0 <= last <= x1:
+                ax.axvline(last * axes.x_scale, lw=width, alpha=0.85, **style)
+        else:
+            omega = np.array([row[index].omega for row in lines_per_row])
+            ax.plot(omega * axes.x_scale, ys, lw=width, alpha=0.85, **style)
+            last = omega[-1]
+        if line.k == 1 and x0 <= last <= x1:
+            ax.text(last * axes.x_scale, 1.005, line.label, transform=top, rotation=90,
+                    fontsize=6.5, ha="center", va="bottom", color=style["color"])
+
+
+def _label_zones(ax, zone_list, axes, result):
+    """Each resonance's label once, beside its zone a third of the way up the longest run of
+    consecutive rows in which it appears: near a tongue's tip, where tongues have not merged.
+    Runs shorter than :data:`_LABEL_MIN_ROWS` (or 4% of the rows) are fragments, not labeled."""
+    index = {float(y): i for i, y in enumerate(result.y)}
+    by_label = {}
+    for z in zone_list:
+        if z.label:
+            y = z.alpha if result.y_name == "alpha" else z.length_ratio
+            by_label.setdefault(z.label, {}).setdefault(index[y], []).append(z)
+    shortest = max(_LABEL_MIN_ROWS, len(result.y) // 25)
+    for label, rows in by_label.items():
+        ordered = sorted(rows)
+        runs = np.split(ordered, np.flatnonzero(np.diff(ordered) > 1) + 1)
+        run = max(runs, key=len)  # the first of the longest runs: the lowest
+        if len(run) < shortest:
+            continue
+        row = int(run[len(run) // 3])
+        z = max(rows[row], key=lambda z: z.rho_peak)
+        ax.annotate(label, (z.omega_end * axes.x_scale, result.y[row] * axes.y_scale),
+                    xytext=(3, 0), textcoords="offset points", fontsize=7, fontweight="bold",
+                    ha="left", va="center", color="black",
+                    bbox={"boxstyle": "round,pad=0.12", "facecolor": "white", "alpha": 0.7,
+                          "linewidth": 0})
+
+
+def _scaling(scale):
+    """(forward, inverse) functions of a secondary axis that is the main one times ``scale``."""
+    return (lambda v: v * scale), (lambda v: v / scale)
+
+
 def chart(config, result, lines_per_row, title=None):
-    """The stability chart as a matplotlib Figure (Ω on x; α or l2/l1 on y)."""
+    """The stability chart as a matplotlib Figure: speed on x; α or l2/l1 on y.
+
+    Physical sweeps (speed_rpm, alpha_deg) are drawn in rpm and degrees with Ω and α [rad] on
+    secondary axes. Each unstable zone's resonance label (:func:`zone_label`) is written at the
+    peak of its strongest zone.
+    """
     fig = Figure(figsize=(11, 6.5), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    ax.pcolormesh(_edges(result.omega), _edges(result.y), (~result.stable).astype(float),
-                  cmap=ListedColormap(["white", "0.35"]), vmin=0, vmax=1, rasterized=True)
-    x0, x1 = result.omega[0], result.omega[-1]
-    top = blended_transform_factory(ax.transData, ax.transAxes)
-    if result.y_name == "alpha":
-        for line in lines_per_row[0]:
-            if x0 <= line.omega <= x1:
-                style = _LINE_STYLE[line.type]
-                ax.axvline(line.omega, lw=1.3 if line.k == 1 else 0.8, alpha=0.85, **style)
-                if line.k == 1:
-                    ax.text(line.omega, 1.005, line.label, transform=top, rotation=90,
-                            fontsize=6.5, ha="center", va="bottom", color=style["color"])
-    else:
-        count = len(lines_per_row[0])
-        for index in range(count):
-            line = lines_per_row[0][index]
-            omega = np.array([row[index].omega for row in lines_per_row])
-            style = _LINE_STYLE[line.type]
-            ax.plot(omega, result.y, lw=1.3 if line.k == 1 else 0.8, alpha=0.85, **style)
-            last = omega[-1]
-            if line.k == 1 and x0 <= last <= x1:
-                ax.text(last, 1.005, line.label, transform=top, rotation=90, fontsize=6.5,
-                        ha="center", va="bottom", color=style["color"])
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(result.y[0], result.y[-1])
-    ax.set_xlabel("dimensionless input speed Ω = Ω0 √(J1/k1)")
-    ax.set_ylabel("joint angle α [rad]" if result.y_name == "alpha" else "length ratio l2/l1")
-    handles = [Patch(facecolor="0.35", label=f"unstable (max|ρ| > 1 + {result.tolerance:g})")]
+    axes = _chart_axes(config, result)
+    xs, ys = result.omega * axes.x_scale, result.y * axes.y_scale
+    growth = _shade(fig, ax, config, result, xs, ys)
+    _draw_lines(ax, config, result, lines_per_row, axes, ys)
+    _label_zones(ax, zones(result, lines_per_row), axes, result)
+    ax.set_xlim(xs[0], xs[-1])
+    ax.set_ylim(ys[0], ys[-1])
+    ax.set_xlabel(axes.x_label)
+    ax.set_ylabel(axes.y_label)
+    if axes.x_secondary is not None:
+        scale, label = axes.x_secondary
+        second = ax.secondary_xaxis(-0.13, functions=_scaling(scale))
+        second.set_xlabel(label, fontsize=9)
+        second.tick_params(labelsize=8)
+    if axes.y_secondary is not None:
+        scale, label = axes.y_secondary
+        second = ax.secondary_yaxis("right", functions=_scaling(scale))
+        second.set_ylabel(label, fontsize=9)
+    handles = [] if growth else \
+        [Patch(facecolor="0.35", label=f"unstable (max|ρ| > 1 + {result.tolerance:g})")]
     used = {l.type for l in lines_per_row[0]}
     names = {"harmonic": "harmonic ω_i/2k", "subharmonic": "subharmonic ω_i/(2k−1)",
              "sum": "sum (ω_i+ω_j)/2k", "difference": "difference (ω_j−ω_i)/2k"}
     handles += [Line2D([], [], lw=1.3, label=names[t], **_LINE_STYLE[t])
                 for t in RESONANCE_TYPES if t in used]
+    kind = "time-averaged, following α" if config.plot.lines == "averaged" else "at α = 0"
+    if result.y_name != "alpha" and config.plot.lines == "averaged":
+        kind = f"time-averaged at α = {result.alpha[0]:.4g} rad"
     fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False,
-               title="Eq. 26 lines\n(thick k = 1, thin k ≥ 2)", title_fontsize=8,
-               alignment="left")
+               title=f"Eq. 26 lines, {kind}\n(thick k = 1, thin k ≥ 2)\n"
+                     "zone labels: H/S = harmonic/\nsubharmonic of mode i, order k;\n"
+                     "Cij±k = sum/difference type", title_fontsize=8, alignment="left")
     if title:
         ax.set_title(title, pad=28)
     return fig
@@ -242,12 +421,14 @@ def write_sweep_outputs(config, result, directory):
     """Write the five outputs of a sweep into ``directory``; returns the final paths."""
     name = config.name
     lines = row_lines(config, result)
-    table = resonance_lines(natural_frequencies(config.model.model()), RESONANCE_TYPES,
+    ratio = config.sweep.length_ratio if result.y_name == "alpha" else None
+    table = resonance_lines(natural_frequencies(config.model.model(ratio)), RESONANCE_TYPES,
                             config.plot.orders)
     with AtomicOutputs(directory) as out:
         write_chart(chart(config, result, lines, config.title), out.path(f"{name}.png"))
         write_grid_csv(result, out.path(f"{name}_grid.csv"))
-        write_resonance_csv(table, out.path(f"{name}_resonances.csv"))
-        write_zones_csv(zones(result, lines), out.path(f"{name}_zones.csv"))
+        write_resonance_csv(table, out.path(f"{name}_resonances.csv"), result.rpm_per_omega)
+        write_zones_csv(zones(result, lines), out.path(f"{name}_zones.csv"),
+                        result.rpm_per_omega, result.degrees)
         write_config_toml(config, out.path(f"{name}.toml"))
     return out.written

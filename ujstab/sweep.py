@@ -13,6 +13,7 @@ import joblib
 import numpy as np
 
 from . import floquet
+from .physical import PhysicalSpec
 
 _ROWS_PER_TASK = 2  # small tasks keep both workers busy and the progress bar moving
 
@@ -30,6 +31,8 @@ class SweepResult:
     steps : (ny, nx) Magnus steps per period used at each point.
     tolerance : unstable where rho_max > 1 + tolerance.
     seconds : wall time of the computation. [s]
+    rpm_per_omega : input speed at Ω = 1 for a physical model, else None. [rpm]
+    degrees : whether α is also reported in degrees (physical model or a sweep in degrees).
     """
 
     omega: np.ndarray
@@ -42,6 +45,18 @@ class SweepResult:
     steps: np.ndarray
     tolerance: float
     seconds: float
+    rpm_per_omega: float | None = None
+    degrees: bool = False
+
+    @property
+    def speed_rpm(self):
+        """(nx,) input speeds of the columns, or None without a physical model. [rpm]"""
+        return None if self.rpm_per_omega is None else self.omega * self.rpm_per_omega
+
+    @property
+    def alpha_deg(self):
+        """(ny,) joint angles of the rows, or None where α is reported in rad only. [°]"""
+        return np.degrees(self.alpha) if self.degrees else None
 
     @property
     def y(self):
@@ -107,6 +122,7 @@ def run_sweep(config, jobs=2, progress=None):
     seconds = time.perf_counter() - start
 
     rho = np.stack([c[0] for c in computed])
+    physical = config.model if isinstance(config.model, PhysicalSpec) else None
     default_ratio = config.model.effective_length_ratio
     alpha = np.array([a for a, _ in rows], dtype=float)
     # NaN where the model is given by γ2, μ2 that do not correspond to a known l2/l1
@@ -117,4 +133,6 @@ def run_sweep(config, jobs=2, progress=None):
         multipliers=rho, rho_max=np.abs(rho[..., 0]),
         zone=np.stack([c[1] for c in computed]), steps=np.stack([c[2] for c in computed]),
         tolerance=config.solver.tolerance, seconds=seconds,
+        rpm_per_omega=None if physical is None else physical.rpm_from_omega(1.0),
+        degrees=physical is not None or sweep.alpha_deg is not None,
     )
