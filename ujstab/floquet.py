@@ -24,6 +24,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from . import model as mdl
+from .errors import UjstabError
 
 DEFAULT_TOLERANCE = 1e-6
 DEFAULT_RESOLUTION = 1.0
@@ -39,8 +40,14 @@ _GAUSS3 = np.array([0.5 - np.sqrt(15) / 10, 0.5, 0.5 + np.sqrt(15) / 10])
 _STEPS_BASE = 12
 _STEPS_PER_RADIAN = 1.6
 _STEPS_JOINT = 40.0
+MAX_STEPS = 50000
+"""Largest step count accepted for one point; beyond it :class:`SolverRangeError` is raised."""
 _MAX_BATCH = 20000  # matrices per vectorized chunk; bounds memory per worker
 _POLYNOMIAL_MIN_POINTS = 8  # below this many points per mesh, commutators per point are cheaper
+
+
+class SolverRangeError(UjstabError):
+    """The point lies outside what the fast solver can resolve in a bounded number of steps."""
 
 
 @dataclass(frozen=True)
@@ -78,6 +85,13 @@ def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION):
     phase = np.pi * omega_max / np.asarray(omega, dtype=float)
     raw = resolution * (_STEPS_BASE + _STEPS_PER_RADIAN * phase
                         + _STEPS_JOINT * (1.0 / np.cos(alpha) - 1.0))
+    too_many = ~(raw <= MAX_STEPS)  # also catches inf/NaN from Ω → 0
+    if np.any(too_many):
+        worst = np.flatnonzero(np.broadcast_to(too_many, np.shape(raw)).ravel())[0]
+        w = np.broadcast_to(np.asarray(omega, dtype=float), np.shape(raw)).ravel()[worst]
+        raise SolverRangeError(
+            f"Ω = {w:g} at α = {float(np.max(alpha)):g} rad needs more than {MAX_STEPS} Magnus "
+            "steps per period: Ω is too small, or α too close to π/2, for this model")
     # Round up to a ladder (multiples of 8 to 64, then quarter octaves) so that the points of a
     # row share few distinct meshes, whose per-mesh work is then amortized.
     ladder = 8 * np.ceil(2.0 ** (np.ceil(4 * np.log2(np.maximum(raw, 64) / 8)) / 4))
