@@ -38,12 +38,13 @@ def test_frequencies_table_prints_the_seed_values():
     assert "Ω_341" in text and "Ω_342" in text
 
 
-def test_point_json(tmp_path):
+def test_point_json():
     out = json.loads(run("point", "--omega", 0.786, "--alpha", 0.3, "--json").output)
     assert {"multipliers", "rho_max", "stable", "zone", "omega", "alpha", "model",
             "solver"} <= set(out)
     assert len(out["multipliers"]) == 8 and out["stable"] is False
-    assert out["zone"] == "subharmonic" and out["rho_max"] > 1.01
+    assert out["zone"] == "subharmonic"
+    assert out["rho_max"] == pytest.approx(1.0450, abs=1e-3)  # MODEL.md §10, the §5 value
 
 
 def test_point_text_reports_verdict():
@@ -80,6 +81,7 @@ def test_bad_options_exit_2(args):
     base[args[0]] = args[1]
     result = run("point", *[x for kv in base.items() for x in kv])
     assert result.exit_code == 2 and len(result.output.strip().splitlines()) == 1
+    assert "Traceback" not in result.output
 
 
 SWEEP_TOML = """
@@ -154,8 +156,48 @@ def test_bad_sweep_configs_write_nothing(tmp_path, text, needle):
     assert not out.exists() or not any(out.iterdir())
 
 
-def test_bad_grid_option(tmp_path):
+@pytest.mark.parametrize("grid", ["ten", "40x1", "40x20x3", "x20"])
+def test_bad_grid_option(tmp_path, grid):
     conf = tmp_path / "small.toml"
     conf.write_text(SWEEP_TOML)
-    result = run("sweep", conf, "--grid", "ten", "--out", tmp_path / "o")
+    result = run("sweep", conf, "--grid", grid, "--out", tmp_path / "o")
     assert result.exit_code == 2 and "--grid" in result.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_grid_option_sets_the_counts(tmp_path):
+    conf = tmp_path / "small.toml"
+    conf.write_text(SWEEP_TOML)
+    assert run("sweep", conf, "--grid", "5x3", "--out", tmp_path / "o").exit_code == 0
+    assert len((tmp_path / "o" / "small_grid.csv").read_text().splitlines()) == 1 + 5 * 3
+
+
+@pytest.mark.parametrize("setup, args, needle", [
+    (lambda d: (d / "c.toml").write_bytes(b"\xff\xfe name"), (), "UTF-8"),
+    (lambda d: (d / "c.toml").write_text(SWEEP_TOML.replace("[0.5, 3.0, 24]", "[1e-9, 3.0, 4]")),
+     (), "Magnus steps"),
+    (lambda d: ((d / "c.toml").write_text(SWEEP_TOML), (d / "afile").write_text("")),
+     ("--out", "afile/sub"), "--out"),
+    (lambda d: (d / "c.toml").write_text(SWEEP_TOML.replace('"small"', '"a\\u0000b"')),
+     (), "'name'"),
+    (lambda d: (d / "c.toml").write_text(SWEEP_TOML + "[plot]\norders = [1, 1]\n"), (),
+     "plot.orders"),
+])
+def test_sweep_input_errors_before_computing(tmp_path, monkeypatch, setup, args, needle):
+    monkeypatch.chdir(tmp_path)
+    setup(tmp_path)
+    result = run("sweep", "c.toml", *(args or ("--out", "o")))
+    assert result.exit_code == 2, result.output
+    assert needle in result.output and len(result.output.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_point_outside_the_solver_range_is_a_clear_error():
+    result = run("point", "--omega", 1e-300, "--alpha", 0.1)
+    assert result.exit_code == 2 and "Magnus steps" in result.output
+
+
+def test_title_is_not_parsed_as_mathtext(tmp_path):
+    conf = tmp_path / "t.toml"
+    conf.write_text(SWEEP_TOML.replace('name = "small"', 'name = "t"\ntitle = "cost $x^$ here"'))
+    assert run("sweep", conf, "--grid", "4x2", "--out", tmp_path / "o").exit_code == 0

@@ -308,9 +308,15 @@ def test_fig2_tongues_are_labeled_by_their_resonance(fig2_modest):
     found = zones(result, lines)
     for start, label, kind in ((w1, "S11", "subharmonic"), (w2, "S21", "subharmonic"),
                                ((w1 + w2) / 2, "C12+1", "combination")):
-        # the tongue's zones in the lower half of the chart, where the tongues are apart
-        tongue = [z for z in found if 0 < z.alpha <= 0.6
-                  and z.omega_start - spacing <= start <= z.omega_end + spacing]
+        # the tongue's zones in the lower half of the chart, where the tongues are apart: in
+        # each row the zone nearest to the line (zones of another type may adjoin it)
+        tongue = []
+        for alpha in np.unique([z.alpha for z in found if 0 < z.alpha <= 0.6]):
+            near = [z for z in found if z.alpha == alpha
+                    and z.omega_start - spacing <= start <= z.omega_end + spacing]
+            if near:
+                tongue.append(min(near, key=lambda z: max(z.omega_start - start,
+                                                          start - z.omega_end, 0.0)))
         assert len(tongue) >= 8, f"{label}: tongue at Ω = {start:.4f} not found"
         assert {(z.label, z.zone) for z in tongue} == {(label, kind)}, tongue
 

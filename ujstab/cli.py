@@ -3,7 +3,9 @@
 import json
 import math
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import click
 import numpy as np
@@ -14,7 +16,7 @@ from .errors import OutputExistsError, UjstabError
 from .physical import PhysicalSpec
 from .report import write_frequency_tables, write_sweep_outputs
 from .resonance import natural_frequencies, resonance_lines
-from .sweep import run_sweep
+from .sweep import check_grid, run_sweep
 from .templates import write_template
 
 
@@ -249,8 +251,11 @@ def point(config, omega, rpm, alpha, alpha_deg, tolerance, method, resolution, a
         raise InputError(f"option '--resolution': must be > 0, got {resolution:g}")
     conf = cfg.with_overrides(conf, tolerance=tolerance, method=method, resolution=resolution)
     model = _model(conf)
-    result = floquet.analyze_point(model, omega, alpha, conf.solver.tolerance,
-                                   conf.solver.resolution, conf.solver.method)
+    try:
+        result = floquet.analyze_point(model, omega, alpha, conf.solver.tolerance,
+                                       conf.solver.resolution, conf.solver.method)
+    except floquet.SolverRangeError as exc:
+        raise InputError(f"options '--omega', '--alpha': {exc}") from None
     if as_json:
         out = {"omega": omega, "alpha": alpha}
         if physical is not None:
@@ -307,6 +312,18 @@ def _point_angle(alpha, alpha_deg):
     if alpha is None:
         raise InputError("option '--alpha': missing; give --alpha [rad] or --alpha-deg [°]")
     return _check_alpha(alpha)
+
+
+def _check_writable(directory):
+    """Create ``directory`` if needed and prove it writable, before any long computation."""
+    path = Path(directory)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise InputError(f"option '--out': cannot write into {directory} "
+                         f"({exc.strerror or exc})") from None
 
 
 def _parse_grid(text):
@@ -370,8 +387,16 @@ def sweep(config, out_dir, jobs, grid):
         nx, ny = _parse_grid(grid)
         conf = cfg.with_grid(conf, nx, ny)
     _model(conf)
+    try:
+        check_grid(conf)
+    except UjstabError as exc:
+        raise InputError(f"{config}: key 'sweep': {exc}") from None
+    _check_writable(out_dir)
     result = run_sweep(conf, jobs=jobs, progress=_Progress())
-    written = write_sweep_outputs(conf, result, out_dir)
+    try:
+        written = write_sweep_outputs(conf, result, out_dir)
+    except OSError as exc:
+        raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
     ny, nx = result.shape
     click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}), "
                f"{100 * result.unstable_fraction:.1f}% unstable, {result.seconds:.1f} s "

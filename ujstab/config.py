@@ -43,8 +43,6 @@ DEFAULTS = {
     # [physical.shaft1], [physical.shaft2]; None = required
     "shaft": {"length": None, "outer_diameter": None, "inner_diameter": 0.0,
               "shear_modulus": None, "density": None, "elements": 1},
-    "solver": {"tolerance": DEFAULT_TOLERANCE, "method": "magnus6",
-               "resolution": DEFAULT_RESOLUTION},
     "plot": {"resonances": list(RESONANCE_TYPES), "orders": [1, 2], "lines": "alpha0",
              "shade": "binary"},
 }
@@ -429,6 +427,10 @@ def _read_plot(reader, data):
     if not (isinstance(orders, list) and all(isinstance(k, int) and not isinstance(k, bool)
                                              and k >= 1 for k in orders)):
         reader.fail("plot.orders", f"must be a list of whole numbers ≥ 1, got {orders!r}")
+    if len(set(orders)) != len(orders) or not orders:
+        reader.fail("plot.orders", f"must list each order once (at least one), got {orders!r}")
+    if len(set(kinds)) != len(kinds):
+        reader.fail("plot.resonances", f"must list each type once, got {kinds!r}")
     choices = {}
     for key, allowed in (("lines", PLOT_LINES), ("shade", PLOT_SHADES)):
         value = table.get(key, d[key])
@@ -446,11 +448,12 @@ def parse_config(data, path=None):
     name = data.get("name")
     if name is not None:
         if not isinstance(name, str) or not name or any(c in name for c in "/\\") \
-                or name.startswith("."):
-            reader.fail("name", f"must be a plain file basename, got {name!r}")
+                or name.startswith(".") or not name.isprintable() or len(name) > 100:
+            reader.fail("name", "must be a plain file basename (printable, no slashes, not "
+                        f"starting with '.', at most 100 characters), got {name!r}")
     title = data.get("title")
-    if title is not None and not isinstance(title, str):
-        reader.fail("title", f"must be a string, got {title!r}")
+    if title is not None and not (isinstance(title, str) and title.isprintable()):
+        reader.fail("title", f"must be a one-line string, got {title!r}")
     model_spec = _read_physical(reader, data) if "physical" in data else \
         _read_model(reader, data)
     sweep = _read_sweep(reader, data, model_spec)
@@ -465,6 +468,8 @@ def load_config(path):
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"cannot read the file ({exc.strerror})", path=path) from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"not UTF-8 text (byte {exc.start})", path=path) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -67,13 +67,23 @@ class AtomicOutputs:
 
     def __exit__(self, exc_type, exc, tb):
         if exc_type is None:
-            for temp, final in self._pending:
-                os.replace(temp, final)
+            try:
+                for temp, final in self._pending:
+                    os.replace(temp, final)
+            except OSError:
+                self._discard()
+                raise
             self.written = [final for _, final in self._pending]
         else:
-            for temp, _ in self._pending:
-                temp.unlink(missing_ok=True)
+            self._discard()
         return False
+
+    def _discard(self):
+        for temp, _ in self._pending:
+            try:
+                temp.unlink(missing_ok=True)
+            except OSError:
+                pass
 
 
 def _fmt(x, digits=7):
@@ -138,8 +148,22 @@ def zone_label(kind, line, compatible):
     return line.label if compatible and line is not None else f"{kind[0].upper()}?"
 
 
+def _runs(unstable, zone):
+    """(start, stop) of the maximal runs of unstable points of one zone type along a row."""
+    out, start = [], None
+    for i in range(len(unstable) + 1):
+        boundary = i == len(unstable) or not unstable[i] or (
+            start is not None and zone[i] != zone[start])
+        if start is not None and boundary:
+            out.append((start, i))
+            start = None
+        if i < len(unstable) and unstable[i] and start is None:
+            start = i
+    return out
+
+
 def zones(result, lines_per_row):
-    """Unstable intervals of each row: contiguous runs of unstable points along Ω.
+    """Unstable intervals of each row: contiguous runs of unstable points of one zone type.
 
     The zone type is that of the point of largest max|ρ|; the line is the nearest Eq. 26 line
     of a compatible type (harmonic ↔ harmonic, subharmonic ↔ subharmonic, combination ↔ sum or
@@ -150,9 +174,7 @@ def zones(result, lines_per_row):
     out = []
     unstable = ~result.stable
     for row in range(result.shape[0]):
-        flags = np.concatenate([[False], unstable[row], [False]])
-        edges = np.flatnonzero(np.diff(flags.astype(int)))
-        for lo, hi in zip(edges[::2], edges[1::2]):
+        for lo, hi in _runs(unstable[row], result.zone[row]):
             segment = slice(lo, hi)
             peak = lo + int(np.argmax(result.rho_max[row, segment]))
             kind = str(result.zone[row, peak])
@@ -409,7 +431,7 @@ def chart(config, result, lines_per_row, title=None):
                      "zone labels: H/S = harmonic/\nsubharmonic of mode i, order k;\n"
                      "Cij±k = sum/difference type", title_fontsize=8, alignment="left")
     if title:
-        ax.set_title(title, pad=28)
+        ax.set_title(title, pad=28, parse_math=False)
     return fig
 
 

@@ -13,6 +13,7 @@ import joblib
 import numpy as np
 
 from . import floquet
+from .resonance import natural_frequencies
 from .physical import PhysicalSpec
 
 _ROWS_PER_TASK = 2  # small tasks keep both workers busy and the progress bar moving
@@ -81,6 +82,18 @@ def grid_rows(config):
     if sweep.y_name == "alpha":
         return [(float(a), sweep.length_ratio) for a in sweep.alpha.values()]
     return [(sweep.alpha, float(r)) for r in sweep.length_ratio.values()]
+
+
+def check_grid(config):
+    """Raise :class:`ujstab.floquet.SolverRangeError` before any computation if a grid point
+    needs more Magnus steps than the solver allows (the smallest Ω of each row decides)."""
+    if config.solver.method != "magnus6":
+        return
+    omega_min = float(config.sweep.omega.values().min())
+    for alpha, length_ratio in grid_rows(config):
+        model = config.model.model(length_ratio)
+        floquet.step_count(omega_min, alpha, natural_frequencies(model)[-1],
+                           config.solver.resolution)
 
 
 def compute_row(model_spec, solver, omegas, alpha, length_ratio):
