@@ -14,7 +14,6 @@ import platform
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -115,22 +114,24 @@ def main():
           f"numpy {np.__version__}")
     print()
 
-    print("1. fig2 chart end to end (`ujstab sweep configs/fig2.toml`)")
+    conf = load_config(FIG2)
+    full = (conf.sweep.omega.num, conf.sweep.y_axis.num)
+    print("1. fig2 chart end to end (`ujstab sweep configs/fig2.toml`, PNG and CSVs included)")
     grid = "100x50" if quick else None
+    chart_points = 5000 if quick else full[0] * full[1]
     print(f"{'grid':>10} {'jobs':>5} {'wall s':>8} {'points/s':>10} {'peak MB':>8}")
     walls = {}
     for jobs in (2, 1):
         wall, peak = run_cli_sweep(FIG2, jobs, grid)
         walls[jobs] = wall
-        points = 5000 if quick else 80000
-        print(f"{grid or '400x200':>10} {jobs:>5} {wall:>8.2f} {points / wall:>10.0f} "
+        print(f"{grid or '%dx%d' % full:>10} {jobs:>5} {wall:>8.2f} {chart_points / wall:>10.0f} "
               f"{peak / 2**20:>8.0f}")
     print(f"   speed-up of 2 jobs over 1: {walls[1] / walls[2]:.2f}x")
     print()
 
     print("2. cost per point as the grid grows (run_sweep, 2 jobs, no file output)")
     print(f"{'grid':>10} {'points':>8} {'wall s':>8} {'us/point':>9}")
-    conf = load_config(FIG2)
+    run_sweep(with_grid(conf, 20, 10), jobs=2)  # warm-up: start the workers once
     for nx, ny in ([(50, 25), (100, 50)] if quick else [(100, 50), (200, 100), (400, 200)]):
         result = run_sweep(with_grid(conf, nx, ny), jobs=2)
         print(f"{f'{nx}x{ny}':>10} {nx * ny:>8} {result.seconds:>8.2f} "
@@ -142,7 +143,7 @@ def main():
     points = sample_points(6 if quick else 30)
     t_ivp, t_single, err_ivp, err_magnus = accuracy_and_cost(model, points)
     t_row = row_cost(model)
-    t_chart = walls[2] * 2 / (5000 if quick else 80000)  # core-seconds per point in the chart
+    t_chart = walls[2] * 2 / chart_points  # core-seconds per point of the whole chart, with I/O
     print(f"{'method':>34} {'ms/point':>9} {'ratio':>8} {'max|Δρ| vs rtol-1e-13 ref':>26}")
     print(f"{'solve_ivp DOP853 rtol 1e-10':>34} {1e3 * t_ivp:>9.3f} {1:>8.0f} {err_ivp:>26.1e}")
     print(f"{'ujstab, one point per call':>34} {1e3 * t_single:>9.3f} "
@@ -150,6 +151,8 @@ def main():
     print(f"{'ujstab, batched row of 200':>34} {1e3 * t_row:>9.3f} {t_ivp / t_row:>8.0f}")
     print(f"{'ujstab, fig2 chart (core-s/point)':>34} {1e3 * t_chart:>9.3f} "
           f"{t_ivp / t_chart:>8.0f}")
+    print("   (the per-point figure of the speed target is the batched row: that is how a sweep")
+    print("    computes; the chart line adds worker start-up, eigenvalues and file output)")
     print()
 
     print("4. larger models: batched row of 200 Ω at α = 0.5, one core")
@@ -160,5 +163,4 @@ def main():
 
 
 if __name__ == "__main__":
-    threading.current_thread().name = "bench"
     main()

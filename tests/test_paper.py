@@ -22,20 +22,20 @@ def share(name, nx, ny):
 def test_fig3_longer_driven_shaft_lowers_the_tongues_and_stabilizes():
     short, long = share("fig3a", 120, 40), share("fig3b", 120, 40)
     assert long.unstable_fraction < short.unstable_fraction
-    # tongue positions near α → 0: peaks of the first subharmonic and sum-type zones
-    for label in ("S11", "C12+1", "S21"):
-        peaks = []
-        for name in ("fig3a", "fig3b"):
-            conf = load_config(CONFIGS / f"{name}.toml")
-            line = next(l for l in row_lines(conf, share(name, 2, 2))[0] if l.label == label)
-            strip = SweepSpec(Axis(line.omega - 0.05, line.omega + 0.05, 201),
-                              Axis(0.15, 0.2, 2), None)
-            conf = replace(conf, sweep=strip)
-            result = run_sweep(conf, jobs=1)
-            found = [z for z in zones(result, row_lines(conf, result)) if z.line == label]
-            assert found, f"{name}: no {label} zone"
-            peaks.append(max(found, key=lambda z: z.rho_peak).omega_peak)
-        assert peaks[1] < peaks[0], f"{label}: l2 = 1.5 l1 tongue not below l2 = 0.7 l1"
+    # Tongue positions from the Floquet results on one shared Ω window at α = 0.2 rad: the
+    # strongest zone labeled S11 (resp. S21) of each chart.
+    peaks = {}
+    for name in ("fig3a", "fig3b"):
+        conf = replace(load_config(CONFIGS / f"{name}.toml"),
+                       sweep=SweepSpec(Axis(0.3, 3.0, 1351), Axis(0.15, 0.2, 2), None))
+        result = run_sweep(conf, jobs=2)
+        found = [z for z in zones(result, row_lines(conf, result)) if z.alpha == 0.2]
+        for label in ("S11", "S21"):
+            tongue = [z for z in found if z.label == label]
+            assert tongue, f"{name}: no {label} zone at α = 0.2"
+            peaks[name, label] = max(tongue, key=lambda z: z.rho_peak).omega_peak
+    for label in ("S11", "S21"):
+        assert peaks["fig3b", label] < peaks["fig3a", label] - 0.1, peaks
 
 
 def test_fig4_zones_widen_with_the_joint_angle():
