@@ -72,27 +72,30 @@ def run_cli_sweep(config, jobs, grid=None):
     return wall, peak
 
 
-def sample_points(count, seed=7):
-    """Points spread over the chart range: (Ω, α) pairs, Ω ∈ [0.1, 6], α ∈ [0, 1.2]."""
-    rng = np.random.default_rng(seed)
-    return list(zip(rng.uniform(0.1, 6.0, count), rng.uniform(0.0, 1.2, count)))
+def against_solve_ivp(model, omegas, alphas, every):
+    """Same points, both methods. ujstab computes whole chart rows (as a sweep does); every
+    ``every``-th point of those rows is also integrated by solve_ivp (DOP853, rtol 1e-10) and
+    by a tight DOP853 (rtol 1e-13) that serves as the reference for both.
 
-
-def accuracy_and_cost(model, points):
-    """Per-point cost and max |Δ max|ρ|| of Magnus-6 and of DOP853 (rtol 1e-10), both
-    against a tight DOP853 reference (rtol 1e-13)."""
-    ref = [np.max(np.abs(np.linalg.eigvals(floquet.dop853_monodromy(model, w, a, 1e-13))))
-           for w, a in points]
+    Returns (ms per point ujstab, ms per point solve_ivp, max|Δρ| ujstab, max|Δρ| solve_ivp,
+    number of compared points).
+    """
     start = time.perf_counter()
-    ivp = [np.max(np.abs(np.linalg.eigvals(floquet.dop853_monodromy(model, w, a, 1e-10))))
-           for w, a in points]
-    t_ivp = (time.perf_counter() - start) / len(points)
-    start = time.perf_counter()
-    single = [floquet.analyze_point(model, w, a).rho_max for w, a in points]
-    t_single = (time.perf_counter() - start) / len(points)
-    err_ivp = np.max(np.abs(np.array(ivp) - ref))
-    err_magnus = np.max(np.abs(np.array(single) - ref))
-    return t_ivp, t_single, err_ivp, err_magnus
+    rows = [floquet.sorted_multipliers(floquet.monodromies(model, omegas, a)[0]) for a in alphas]
+    t_fast = (time.perf_counter() - start) / (len(alphas) * len(omegas))
+    fast, slow, ref, t_slow = [], [], [], 0.0
+    for a, rho in zip(alphas, rows):
+        for i in range(0, len(omegas), every):
+            fast.append(abs(rho[i, 0]))
+            start = time.perf_counter()
+            phi = floquet.dop853_monodromy(model, omegas[i], a, 1e-10)
+            t_slow += time.perf_counter() - start
+            slow.append(np.max(np.abs(np.linalg.eigvals(phi))))
+            tight = floquet.dop853_monodromy(model, omegas[i], a, 1e-13)
+            ref.append(np.max(np.abs(np.linalg.eigvals(tight))))
+    ref = np.array(ref)
+    return (1e3 * t_fast, 1e3 * t_slow / len(ref), np.max(np.abs(np.array(fast) - ref)),
+            np.max(np.abs(np.array(slow) - ref)), len(ref))
 
 
 def row_cost(model, alpha=0.5, count=200):
@@ -139,20 +142,26 @@ def main():
     print()
 
     print("3. against scipy solve_ivp (DOP853, rtol 1e-10), same points, one core")
-    model = Model()
-    points = sample_points(6 if quick else 30)
-    t_ivp, t_single, err_ivp, err_magnus = accuracy_and_cost(model, points)
-    t_row = row_cost(model)
-    t_chart = walls[2] * 2 / chart_points  # core-seconds per point of the whole chart, with I/O
+    model = conf.model.model()
+    omegas = conf.sweep.omega.values()
+    alphas = (0.3, 0.9) if quick else (0.2, 0.5, 0.8, 1.1)
+    t_fast, t_ivp, err_fast, err_ivp, count = against_solve_ivp(
+        model, omegas, alphas, every=80 if quick else 20)
+    start = time.perf_counter()
+    for a in alphas:
+        for w in omegas[::20]:
+            floquet.analyze_point(model, w, a)
+    t_single = 1e3 * (time.perf_counter() - start) / (len(alphas) * len(omegas[::20]))
+    t_chart = 1e3 * walls[2] * 2 / chart_points  # core-ms per point of the whole chart, with I/O
+    print(f"   rows α = {alphas} of fig2, {len(omegas)} Ω each; {count} of their points compared")
     print(f"{'method':>34} {'ms/point':>9} {'ratio':>8} {'max|Δρ| vs rtol-1e-13 ref':>26}")
-    print(f"{'solve_ivp DOP853 rtol 1e-10':>34} {1e3 * t_ivp:>9.3f} {1:>8.0f} {err_ivp:>26.1e}")
-    print(f"{'ujstab, one point per call':>34} {1e3 * t_single:>9.3f} "
-          f"{t_ivp / t_single:>8.0f} {err_magnus:>26.1e}")
-    print(f"{'ujstab, batched row of 200':>34} {1e3 * t_row:>9.3f} {t_ivp / t_row:>8.0f}")
-    print(f"{'ujstab, fig2 chart (core-s/point)':>34} {1e3 * t_chart:>9.3f} "
-          f"{t_ivp / t_chart:>8.0f}")
-    print("   (the per-point figure of the speed target is the batched row: that is how a sweep")
-    print("    computes; the chart line adds worker start-up, eigenvalues and file output)")
+    print(f"{'solve_ivp DOP853 rtol 1e-10':>34} {t_ivp:>9.3f} {1:>8.0f} {err_ivp:>26.1e}")
+    print(f"{'ujstab, chart rows (as a sweep)':>34} {t_fast:>9.3f} {t_ivp / t_fast:>8.0f} "
+          f"{err_fast:>26.1e}")
+    print(f"{'ujstab, one point per call':>34} {t_single:>9.3f} {t_ivp / t_single:>8.0f}")
+    print(f"{'ujstab, whole fig2 CLI run':>34} {t_chart:>9.3f} {t_ivp / t_chart:>8.0f}")
+    print("   (chart rows is the like-for-like figure; the CLI line adds worker start-up,")
+    print("    the chart and CSV output)")
     print()
 
     print("4. larger models: batched row of 200 Ω at α = 0.5, one core")
