@@ -429,5 +429,11 @@ def init(path, physical, force):
     click.echo(f"wrote {written} ({kind} template); run: ujstab sweep {written}")
 
 
+from .cli_verify import simulate, verify  # noqa: E402  (they import helpers defined above)
+
+main.add_command(verify)
+main.add_command(simulate)
+
+
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

@@ -31,6 +31,7 @@ instead, one point at a time: the slow reference the fast method is checked agai
 """
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -78,30 +79,36 @@ _NEWTON_GROWTH = 1e3
 
 @dataclass(frozen=True)
 class ExactSystem:
-    """The projections of Mf, Ω·Cf, Ω²·Kf (MODEL.md §3) that the equations of §9 need.
+    """The pieces of Mf, Ω·Cf, Ω²·Kf (MODEL.md §3) that the equations of §9 need.
 
-    With J = J0 + η e_φ0 e_kᵀ (k the free index of θ_2p), index sets ``free`` (full index of
-    each free coordinate) and ``phi0``: blocks ``*_ff`` (free × free), ``*_f0`` (free, φ_0),
-    ``*_0f`` (φ_0, free), scalars ``*_00``; ``drag_f``, ``drag_0`` are (Ω·Cf)·1, the torque of
-    the mass-proportional damping at unit absolute speed (zero when ν1 = ν2 = 0).
+    k : free index of θ_2p; J = ∂Y/∂x = J0 + η(Θ) e_Φ0 e_kᵀ.
+    force : the force f = Mf a + Cf Y' + Kf Y is needed at the free rows and at Φ_0
+        ("extended rows", n + 1 of them); ``force`` maps the inputs [u/Ω², (F(Θ) − τ)/Ω²,
+        w/Ω, (Φ_0' − 1)/Ω, a_Φ0, 1/Ω] (length 2n + 4) to them, shape (2n + 4, n + 1). Its
+        last row is the drag (Ω·Cf)·1 of the mass-proportional damping at unit absolute speed.
+    elastic, viscous : [Kx, 0] and [0, Cx], the constant parts of ∂f/∂[u, w] at the extended
+        rows, shape (n + 1, 2n); ``column_*`` (n + 1,) the columns of Φ_0 in Ω²Kf, ΩCf, Mf.
+    mass_coupling : m = Mf[free, Φ_0]; Jᵀ Mf J = T0 + η (m e_kᵀ + e_k mᵀ) + η² m_00 e_k e_kᵀ.
+    inverse_terms, inverse_constants : that rank-2 update of T0 inverts in closed form
+        (Woodbury): (Jᵀ Mf J)⁻¹ = I0 + I1/Δ + I2 β/Δ with β = g01 + 1/η, Δ = a·d − β² for
+        ``inverse_constants`` (g01, a, d); ``inverse_terms`` is (I0, I1, I2), (3, n, n).
+    omega_max : highest natural frequency at α = 0 (sets the step count).
+    reversible : ζ = 0, so the equations are time-reversible.
     """
 
     model: mdl.Model
     n: int
     k: int
-    mass_ff: np.ndarray
-    mass_f0: np.ndarray
+    force: np.ndarray
+    elastic: np.ndarray
+    viscous: np.ndarray
+    column_stiffness: np.ndarray
+    column_damping: np.ndarray
+    column_mass: np.ndarray
+    mass_coupling: np.ndarray
     mass_00: float
-    damping_ff: np.ndarray
-    damping_f0: np.ndarray
-    damping_0f: np.ndarray
-    damping_00: float
-    stiffness_ff: np.ndarray
-    stiffness_f0: np.ndarray
-    stiffness_0f: np.ndarray
-    stiffness_00: float
-    drag_f: np.ndarray
-    drag_0: float
+    inverse_terms: np.ndarray
+    inverse_constants: tuple
     omega_max: float
     reversible: bool
 
@@ -112,31 +119,127 @@ def exact_system(model):
 
     full = mdl.full_matrices(model)
     p, _ = model.elements
-    size = model.n_free + 2
-    free = np.r_[1 : 2 * p + 1, 2 * p + 2 : size]  # θ_1..θ_2p, Φ_1..Φ_2q; θ_0 is held
+    n = model.n_free
+    k = 2 * p - 1
     phi0 = full.phi0
+    free = np.r_[1 : 2 * p + 1, 2 * p + 2 : n + 2]  # θ_1..θ_2p, Φ_1..Φ_2q; θ_0 is held
+    rows = np.r_[free, phi0]  # extended rows: the free ones, then Φ_0
+    mass, damping, stiffness = full.mass, full.damping, full.stiffness
+    force = np.vstack([stiffness[np.ix_(rows, free)].T, stiffness[rows, phi0],
+                       damping[np.ix_(rows, free)].T, damping[rows, phi0],
+                       mass[rows, phi0], damping[rows].sum(axis=1)])
+    zeros = np.zeros((n + 1, n))
 
-    def blocks(matrix):
-        return (matrix[np.ix_(free, free)].copy(), matrix[free, phi0].copy(),
-                matrix[phi0, free].copy(), float(matrix[phi0, phi0]))
-
-    mass_ff, mass_f0, _, mass_00 = blocks(full.mass)
-    damping = blocks(full.damping)
-    stiffness = blocks(full.stiffness)
-    drag = full.damping.sum(axis=1)
-    return ExactSystem(model, model.n_free, 2 * p - 1, mass_ff, mass_f0, mass_00, *damping,
-                       *stiffness, drag[free].copy(), float(drag[phi0]),
+    # Woodbury: Jᵀ Mf J = T0 + U C Uᵀ, U = [m, e_k], C = [[0, η], [η, η² m_00]].
+    m, m00 = mass[free, phi0], float(mass[phi0, phi0])
+    t0_inv = np.linalg.inv(mass[np.ix_(free, free)])
+    w0, w1 = t0_inv @ m, t0_inv[:, k]
+    g00, g01, g11 = m @ w0, w0[k], w1[k]
+    a = g00 - m00
+    inverse_terms = np.array([t0_inv, -(g11 * np.outer(w0, w0) + a * np.outer(w1, w1)),
+                              np.outer(w0, w1) + np.outer(w1, w0)])
+    return ExactSystem(model, n, k, force,
+                       np.hstack([stiffness[np.ix_(rows, free)], zeros]),
+                       np.hstack([zeros, damping[np.ix_(rows, free)]]),
+                       stiffness[rows, phi0], damping[rows, phi0], mass[rows, phi0],
+                       m, m00, inverse_terms, (float(g01), float(a), float(g11)),
                        float(natural_frequencies(model)[-1]), not model.damped)
 
 
-def _speed_ratio(theta, alpha):
-    """η(Θ), η'(Θ), η''(Θ) of MODEL.md §4 for arrays of Θ and α of equal shape."""
-    c, s2 = np.cos(alpha), np.sin(alpha) ** 2
-    d = 1.0 - s2 * np.sin(theta) ** 2
-    d1 = -s2 * np.sin(2.0 * theta)
-    d2 = -2.0 * s2 * np.cos(2.0 * theta)
-    eta = c / d
+def _system_for(model, system):
+    """``system`` if it was built for ``model``, else a new one."""
+    if system is None:
+        return exact_system(model)
+    if system.model != model:
+        raise ValueError("`system` was built for another model; pass exact_system(model)")
+    return system
+
+
+class _Batch:
+    """Per-point constants of a batch of operating points, computed once per integration."""
+
+    def __init__(self, system, omega, alpha):
+        self.system = system
+        self.alpha = np.asarray(alpha, dtype=float)
+        self.cos_alpha = np.cos(self.alpha)
+        self.sin2_alpha = np.sin(self.alpha) ** 2
+        self.inv_omega = 1.0 / np.asarray(omega, dtype=float)
+        self.inv_omega2 = self.inv_omega**2
+        # Constant parts of ∂f/∂[u, w] at the extended rows, (B, n + 1, 2n).
+        self.base = (self.inv_omega2[:, None, None] * system.elastic
+                     + self.inv_omega[:, None, None] * system.viscous)
+
+
+def _speed_ratio(theta, cos_alpha, sin2_alpha):
+    """η(Θ), η'(Θ), η''(Θ) of MODEL.md §4 (closed form) for arrays of equal shape."""
+    d = 1.0 - sin2_alpha * np.sin(theta) ** 2
+    d1 = -sin2_alpha * np.sin(2.0 * theta)
+    d2 = -2.0 * sin2_alpha * np.cos(2.0 * theta)
+    eta = cos_alpha / d
     return eta, -eta * d1 / d, eta * (2.0 * d1**2 / d**2 - d2 / d)
+
+
+def _output_angle(theta, cos_alpha):
+    """F(Θ) of MODEL.md §4 (continuous branch), as :func:`ujstab.model.output_angle`."""
+    sin, cos = np.sin(theta), np.cos(theta)
+    return theta + np.arctan((cos_alpha - 1.0) * sin * cos / (cos**2 + cos_alpha * sin**2))
+
+
+def _inverse_mass(system, eta):
+    """(Jᵀ Mf J)⁻¹ at each η, shape (B, n, n), in closed form (see :class:`ExactSystem`)."""
+    g01, a, d = system.inverse_constants
+    beta = g01 + 1.0 / eta
+    inv_delta = 1.0 / (a * d - beta * beta)
+    i0, i1, i2 = system.inverse_terms
+    return i0 + inv_delta[:, None, None] * i1 + (beta * inv_delta)[:, None, None] * i2
+
+
+def _derivatives(batch, tau, state, variations=None):
+    """g(τ, z) of MODEL.md §9 and, with ``variations`` Z (B, 2n, m), also (∂g/∂z) Z.
+
+    With Θ = τ + θ_2p, c = 1 + θ_2p', J = ∂Y/∂x = J0 + η e_Φ0 e_kᵀ, the equations are
+    M x'' = r with M = Jᵀ Mf J, r = −Jᵀ (Mf a + Cf Y' + Kf Y), a = η'(Θ) c² at Φ_0.
+    K·1 = 0 lets Y be replaced by its deviation from τ·1, and Cf Y' = Cf (Y' − 1) + drag.
+    """
+    s = batch.system
+    n, k = s.n, s.k
+    u, w = state[:, :n], state[:, n:]
+    theta = tau + u[:, k]
+    c = 1.0 + w[:, k]
+    eta, eta1, eta2 = _speed_ratio(theta, batch.cos_alpha, batch.sin2_alpha)
+    angle0 = _output_angle(theta, batch.cos_alpha) - tau  # Φ_0 − τ
+    speed0 = eta * c - 1.0  # Φ_0' − 1
+    accel0 = eta1 * c * c  # a at Φ_0
+    io, io2 = batch.inv_omega, batch.inv_omega2
+
+    inputs = np.concatenate([u * io2[:, None], (angle0 * io2)[:, None], w * io[:, None],
+                             (speed0 * io)[:, None], accel0[:, None], io[:, None]], axis=1)
+    force = inputs @ s.force  # f at the extended rows (free rows, then Φ_0)
+    rhs = -force[:, :n]
+    rhs[:, k] -= eta * force[:, n]  # r = −Jᵀ f
+    mass_inv = _inverse_mass(s, eta)
+    accel = (mass_inv @ rhs[:, :, None])[:, :, 0]
+    g = np.concatenate([w, accel], axis=1)
+    if variations is None:
+        return g, None
+
+    # ∂f/∂[u, w] at the extended rows: constant parts plus the columns of θ_2p and θ_2p'.
+    d_force = batch.base.copy()
+    d_force[:, :, k] += ((eta * io2)[:, None] * s.column_stiffness
+                         + (eta1 * c * io)[:, None] * s.column_damping
+                         + (eta2 * c * c)[:, None] * s.column_mass)
+    d_force[:, :, n + k] += ((eta * io)[:, None] * s.column_damping
+                             + (2.0 * eta1 * c)[:, None] * s.column_mass)
+    d_rhs = -d_force[:, :n]
+    d_rhs[:, k] -= eta[:, None] * d_force[:, n]
+    d_rhs[:, k, k] -= eta1 * force[:, n]  # from η(Θ) in Jᵀ
+    # ∂(M⁻¹ r)/∂θ_2p also has −M⁻¹ (∂M/∂θ_2p) x'',
+    # ∂M/∂θ_2p = η' (m e_kᵀ + e_k mᵀ + 2 η m_00 e_k e_kᵀ).
+    d_mass_accel = (eta1 * accel[:, k])[:, None] * s.mass_coupling
+    d_mass_accel[:, k] += eta1 * (accel @ s.mass_coupling + 2.0 * eta * s.mass_00 * accel[:, k])
+    d_rhs[:, :, k] -= d_mass_accel
+    d_accel = mass_inv @ d_rhs
+    return g, np.concatenate([variations[:, n:], d_accel @ variations], axis=1)
 
 
 def right_hand_side(system, tau, state, omega, alpha, jacobian=False):
@@ -147,82 +250,20 @@ def right_hand_side(system, tau, state, omega, alpha, jacobian=False):
     state : z = [θ, ψ, θ', ψ'] with ψ = Φ − τ, shape (B, 2n). [rad, -]
     omega, alpha : speed Ω [-] and joint angle α [rad] of each state, shape (B,).
     Returns g, shape (B, 2n), and with ``jacobian`` also ∂g/∂z, shape (B, 2n, 2n).
-
-    With Θ = τ + θ_2p, c = 1 + θ_2p' and J = ∂Y/∂x, the equations are
-    (Jᵀ Mf J) x'' = −Jᵀ (Mf a + Cf Y' + Kf Y) with a = η'(Θ) c² at Φ_0; K·1 = 0 lets Y be
-    replaced by its deviation from τ·1, and Cf Y' = Cf (Y' − 1) + drag.
     """
-    s = system
-    n, k = s.n, s.k
-    u, w = state[:, :n], state[:, n:]
-    theta = tau + u[:, k]
-    c = 1.0 + w[:, k]
-    eta, eta1, eta2 = _speed_ratio(theta, alpha)
-    inv_omega = 1.0 / omega
-    inv_omega2 = inv_omega**2
-    # Deviations of Φ_0 from τ: angle F(Θ) − τ and speed η c − 1.
-    angle0 = mdl.output_angle(theta, alpha) - tau
-    speed0 = eta * c - 1.0
-    accel0 = eta1 * c**2  # a at Φ_0
-
-    # f = Mf a + Cf Y' + Kf Y at the free rows and at Φ_0 (time τ, divided by J1 Ω0²).
-    f_free = (s.mass_f0 * accel0[:, None]
-              + inv_omega[:, None] * (w @ s.damping_ff.T + s.damping_f0 * speed0[:, None]
-                                      + s.drag_f)
-              + inv_omega2[:, None] * (u @ s.stiffness_ff.T + s.stiffness_f0 * angle0[:, None]))
-    f_0 = (s.mass_00 * accel0
-           + inv_omega * (w @ s.damping_0f + s.damping_00 * speed0 + s.drag_0)
-           + inv_omega2 * (u @ s.stiffness_0f + s.stiffness_00 * angle0))
-    rhs = -f_free
-    rhs[:, k] -= eta * f_0  # −Jᵀ f
-
-    # Jᵀ Mf J = M_ff + η (m e_kᵀ + e_k mᵀ) + η² m_00 e_k e_kᵀ, m = Mf[free, φ0].
-    mass = np.broadcast_to(s.mass_ff, (len(tau), n, n)).copy()
-    mass[:, :, k] += eta[:, None] * s.mass_f0
-    mass[:, k, :] += eta[:, None] * s.mass_f0
-    mass[:, k, k] += eta**2 * s.mass_00
-    if not jacobian:
-        accel = np.linalg.solve(mass, rhs[:, :, None])[:, :, 0]
-        return np.concatenate([w, accel], axis=1)
-
-    # ∂f/∂u and ∂f/∂w: constant blocks plus a column k from the Θ- and θ_2p'-dependence.
-    col_u_free = (s.stiffness_f0 * (eta * inv_omega2)[:, None]
-                  + s.damping_f0 * (eta1 * c * inv_omega)[:, None]
-                  + s.mass_f0 * (eta2 * c**2)[:, None])
-    col_u_0 = s.stiffness_00 * eta * inv_omega2 + s.damping_00 * eta1 * c * inv_omega \
-        + s.mass_00 * eta2 * c**2
-    col_w_free = s.damping_f0 * (eta * inv_omega)[:, None] + s.mass_f0 * (2.0 * eta1 * c)[:, None]
-    col_w_0 = s.damping_00 * eta * inv_omega + s.mass_00 * 2.0 * eta1 * c
-
-    d_u = -s.stiffness_ff * inv_omega2[:, None, None]  # ∂r/∂u, r = −Jᵀ f
-    d_u[:, :, k] -= col_u_free
-    d_u[:, k, :] -= eta[:, None] * s.stiffness_0f * inv_omega2[:, None]
-    d_u[:, k, k] -= eta * col_u_0 + eta1 * f_0
-    d_w = -s.damping_ff * inv_omega[:, None, None]  # ∂r/∂w
-    d_w[:, :, k] -= col_w_free
-    d_w[:, k, :] -= eta[:, None] * s.damping_0f * inv_omega[:, None]
-    d_w[:, k, k] -= eta * col_w_0
-
-    solved = np.linalg.solve(mass, np.concatenate([rhs[:, :, None], d_u, d_w], axis=2))
-    accel = solved[:, :, 0]
-    # ∂(M⁻¹ r)/∂θ_2p also has −M⁻¹ (∂M/∂θ_2p) x''.
-    d_mass_accel = eta1[:, None] * s.mass_f0 * accel[:, k : k + 1]
-    d_mass_accel[:, k] += eta1 * (accel @ s.mass_f0) + 2.0 * eta * eta1 * s.mass_00 * accel[:, k]
-    correction = np.linalg.solve(mass, d_mass_accel[:, :, None])[:, :, 0]
-
-    jac = np.zeros((len(tau), 2 * n, 2 * n))
-    jac[:, :n, n:] = np.eye(n)
-    jac[:, n:, :n] = solved[:, :, 1 : n + 1]
-    jac[:, n:, k] -= correction
-    jac[:, n:, n:] = solved[:, :, n + 1 :]
-    return np.concatenate([w, accel], axis=1), jac
+    batch = _Batch(system, omega, alpha)
+    tau = np.broadcast_to(np.asarray(tau, dtype=float), batch.alpha.shape)
+    d = 2 * system.n
+    eye = np.broadcast_to(np.eye(d), (len(tau), d, d)) if jacobian else None
+    g, jac = _derivatives(batch, tau, np.asarray(state, dtype=float), eye)
+    return (g, jac) if jacobian else g
 
 
 def kinematic_state(model, alpha):
     """The rigid kinematic motion at τ = 0 in §9's coordinates: θ = 0, Φ = F(0) = 0,
     θ' = 0, Φ' = η(0) = cos α. Shape (2n,) for scalar α, else (B, 2n)."""
     alpha = np.asarray(alpha, dtype=float)
-    p, q = model.elements
+    p, _ = model.elements
     n = model.n_free
     out = np.zeros(alpha.shape + (2 * n,))
     out[..., n + 2 * p :] = np.cos(alpha)[..., None]
@@ -259,12 +300,12 @@ def _step_mesh(alpha, steps, stop):
 
     The same rule as :mod:`ujstab.floquet`: step density 1 + η, dense where η peaks.
     """
-    alpha = np.asarray(alpha, dtype=float)[:, None]
-    s = np.linspace(0.0, 1.0, steps + 1)[None] * (stop + mdl.output_angle(stop, alpha))
+    cos_alpha = np.cos(np.asarray(alpha, dtype=float))[:, None]
+    s = np.linspace(0.0, 1.0, steps + 1)[None] * (stop + _output_angle(stop, cos_alpha))
     tau = s * stop / s[:, -1:]
     for _ in range(50):
-        eta, _, _ = _speed_ratio(tau, alpha)
-        update = (tau + mdl.output_angle(tau, alpha) - s) / (1.0 + eta)
+        eta = cos_alpha / (1.0 - (1.0 - cos_alpha**2) * np.sin(tau) ** 2)
+        update = (tau + _output_angle(tau, cos_alpha) - s) / (1.0 + eta)
         tau = np.clip(tau - update, 0.0, stop)
         if np.max(np.abs(update)) < 1e-15:
             break
@@ -278,33 +319,34 @@ def _integrate(system, state, omega, alpha, mesh, variational=False, record=Fals
     state : (B, 2n) deviation states at mesh[:, 0]; mesh : (B, S + 1) times τ.
     Returns ``(z_end, Z_end or None, path or None)``; path has shape (B, S + 1, 2n).
     """
-    batch, d = state.shape
+    batch = _Batch(system, omega, alpha)
+    size, d = state.shape
+    width = 1 + d if variational else 1  # columns [z, Z] marched together
+    y = np.zeros((size, d, width))
+    y[:, :, 0] = state
+    if variational:
+        y[:, :, 1:] = np.eye(d)
     stages = len(_RK_B)
-    z = state.copy()
-    big = np.eye(d)[None].repeat(batch, axis=0) if variational else None
-    kz = np.empty((stages, batch, d))
-    kbig = np.empty((stages, batch, d, d)) if variational else None
-    path = np.empty((batch, mesh.shape[1], d)) if record else None
+    slopes = np.empty((stages, size * d * width))
+    path = np.empty((size, mesh.shape[1], d)) if record else None
     if record:
-        path[:, 0] = z
+        path[:, 0] = state
     for i in range(mesh.shape[1] - 1):
         t0 = mesh[:, i]
         h = mesh[:, i + 1] - t0
         for j in range(stages):
-            zj = z if j == 0 else z + h[:, None] * np.tensordot(_RK_A[j, :j], kz[:j], axes=1)
+            yj = y if j == 0 else y + h[:, None, None] * (_RK_A[j, :j] @ slopes[:j]).reshape(
+                y.shape)
+            g, dz = _derivatives(batch, t0 + _RK_C[j] * h, yj[:, :, 0],
+                                 yj[:, :, 1:] if variational else None)
+            slope = slopes[j].reshape(y.shape)
+            slope[:, :, 0] = g
             if variational:
-                bigj = big if j == 0 else \
-                    big + h[:, None, None] * np.tensordot(_RK_A[j, :j], kbig[:j], axes=1)
-                kz[j], jac = right_hand_side(system, t0 + _RK_C[j] * h, zj, omega, alpha, True)
-                kbig[j] = jac @ bigj
-            else:
-                kz[j] = right_hand_side(system, t0 + _RK_C[j] * h, zj, omega, alpha)
-        z = z + h[:, None] * np.tensordot(_RK_B, kz, axes=1)
-        if variational:
-            big = big + h[:, None, None] * np.tensordot(_RK_B, kbig, axes=1)
+                slope[:, :, 1:] = dz
+        y = y + h[:, None, None] * (_RK_B @ slopes).reshape(y.shape)
         if record:
-            path[:, i + 1] = z
-    return z, big, path
+            path[:, i + 1] = y[:, :, 0]
+    return y[:, :, 0], (y[:, :, 1:] if variational else None), path
 
 
 @dataclass(frozen=True)
@@ -316,8 +358,10 @@ class OrbitResult:
     status : 0 converged, 1 not converged in ``max_iterations``, 2 diverged, 3 Φ − I singular,
         4 non-finite trajectory (see :data:`STATUS_MESSAGES`).
     message : one line saying what happened, and why where it failed.
-    residual : max |P(z0)| at the last iterate, P(z0) = z(π) − s − z0 (§10). [rad, -]
-    iterations : one-period integrations done (Newton steps + 1).
+    residual : max |P(z0)| at the last iterate, P(z0) = z(π) − s − z0 (§10); for undamped
+        models from the half-period map by time reversal, exact to first order. [rad, -]
+    iterations : integrations of the period done (Newton steps + 1); half periods for
+        undamped models, which shoot for the time-symmetric orbit.
     initial_state : z0 = [x; x'] in §9's coordinates at τ = 0, shape (2n,); the last iterate
         where it failed (a usable guess for a neighbouring point only if ``success``).
     multipliers : complex (2n,) sorted by decreasing modulus; NaN where failed. [-]
@@ -327,6 +371,7 @@ class OrbitResult:
     peak_twist : (shaft 1, shaft 2) peak of |θ_2p − θ_0| and |Φ_2q − Φ_0| over the orbit. [rad]
     peak_speed_fluctuation : peak |Φ_2q' − 1| of the free end of shaft 2 over the orbit. [-]
     monodromy : Φ of the variational equation about the orbit, (2n, 2n); NaN where failed.
+    tolerance : the verdict's tolerance on max|ρ| − 1. [-]
     steps : Runge–Kutta steps per period (0 for the dop853 method).
     """
 
@@ -359,12 +404,26 @@ def _twists(model, alpha, tau, path):
     return theta_end, path[..., n - 1] - angle0, path[..., 2 * n - 1]
 
 
+class _Shot(NamedTuple):
+    """What shooting at one point produced (deviation coordinates; path None where failed)."""
+
+    start: np.ndarray  # last iterate z0
+    status: int
+    residual: float
+    iterations: int
+    monodromy: np.ndarray | None
+    tau: np.ndarray | None  # the orbit over one period: times (T,) and states (T, 2n)
+    path: np.ndarray | None
+    restarted: bool = False  # the given guess failed; this is the kinematic start's outcome
+
+
 class _Newton:
     """Bookkeeping of a batch of Newton iterations (one row per operating point)."""
 
     def __init__(self, batch, d):
         self.status = np.full(batch, -1)  # −1: still iterating
         self.residual = np.full(batch, np.inf)
+        self.first_residual = np.full(batch, np.inf)
         self.iterations = np.zeros(batch, dtype=int)
         self.monodromy = np.full((batch, d, d), np.nan)
         self.path = [None] * batch
@@ -373,7 +432,7 @@ class _Newton:
 
 def periodic_orbits(model, omegas, alphas, guesses=None, tolerance=floquet.DEFAULT_TOLERANCE,
                     residual_tolerance=DEFAULT_RESIDUAL, max_iterations=DEFAULT_MAX_ITERATIONS,
-                    resolution=DEFAULT_RESOLUTION, method="rk8", system=None):
+                    resolution=DEFAULT_RESOLUTION, method="rk8", system=None, fallback=True):
     """Shoot for the periodic orbits of MODEL.md §9 at a batch of points (§10).
 
     model : :class:`ujstab.model.Model`.
@@ -387,6 +446,8 @@ def periodic_orbits(model, omegas, alphas, guesses=None, tolerance=floquet.DEFAU
     resolution : multiplies the step count of :func:`step_count`.
     method : "rk8" (fixed steps, batched) or "dop853" (adaptive reference, one point at a time).
     system : a precomputed :func:`exact_system` of ``model`` (saves work across calls).
+    fallback : where Newton fails from a given guess, try again from the kinematic motion
+        (``iterations`` then counts both attempts).
     Returns a list of :class:`OrbitResult`, one per point, in order.
     """
     omegas, alphas = np.broadcast_arrays(np.atleast_1d(np.asarray(omegas, dtype=float)),
@@ -396,29 +457,34 @@ def periodic_orbits(model, omegas, alphas, guesses=None, tolerance=floquet.DEFAU
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if np.any(~(omegas > 0)) or np.any(~((alphas >= 0) & (alphas < np.pi / 2))):
         raise ValueError("every Ω must be > 0 and every α must satisfy 0 ≤ α < π/2")
-    system = exact_system(model) if system is None else system
+    system = _system_for(model, system)
     n = model.n_free
     p, _ = model.elements
     offset = _speed_offset(n, p)
-    start = kinematic_state(model, alphas)
+    kinematic = kinematic_state(model, alphas) - offset  # deviation coordinates
+    start = kinematic.copy()
+    usable = np.zeros(len(omegas), dtype=bool)
     if guesses is not None:
         guesses = np.asarray(guesses, dtype=float).reshape(len(omegas), 2 * n)
         usable = np.all(np.isfinite(guesses), axis=1)
-        start[usable] = guesses[usable]
-    start = start - offset  # deviation coordinates
+        start[usable] = guesses[usable] - offset
 
-    if method == "dop853":
-        found = [_shoot_dop853(system, start[i], omegas[i], alphas[i], residual_tolerance,
-                               max_iterations) for i in range(len(omegas))]
-        steps = np.zeros(len(omegas), dtype=int)
-    else:
-        found, steps = _shoot_rk8(system, start, omegas, alphas, residual_tolerance,
-                                  max_iterations, resolution)
-    out = []
-    for i, (z0, state) in enumerate(found):
-        out.append(_result(model, omegas[i], alphas[i], z0 + offset, state, tolerance,
-                           int(steps[i])))
-    return out
+    def shoot(where, starts):
+        if method == "dop853":
+            return [_shoot_dop853(system, starts[i], omegas[i], alphas[i], residual_tolerance,
+                                  max_iterations) for i in where], np.zeros(len(where), int)
+        return _shoot_rk8(system, starts[where], omegas[where], alphas[where],
+                          residual_tolerance, max_iterations, resolution)
+
+    found, steps = shoot(np.arange(len(omegas)), start)
+    retry = np.flatnonzero(usable & np.array([f.status != CONVERGED for f in found]))
+    if fallback and len(retry):
+        again, _ = shoot(retry, kinematic)
+        for i, shot in zip(retry, again):
+            found[i] = shot._replace(iterations=shot.iterations + found[i].iterations,
+                                     restarted=True)
+    return [_result(model, omegas[i], alphas[i], shot.start + offset, shot, tolerance,
+                    int(steps[i])) for i, shot in enumerate(found)]
 
 
 def periodic_orbit(model, omega, alpha, guess=None, **options):
@@ -431,21 +497,24 @@ def periodic_orbit(model, omega, alpha, guess=None, **options):
     return periodic_orbits(model, [omega], [alpha], guesses, **options)[0]
 
 
-def _result(model, omega, alpha, z0, state, tolerance, steps):
-    status, residual, iterations, monodromy, tau, path = state
+def _result(model, omega, alpha, z0, shot, tolerance, steps):
+    status, residual, iterations, monodromy = shot.status, shot.residual, shot.iterations, \
+        shot.monodromy
     d = 2 * model.n_free
     success = status == CONVERGED
     message = STATUS_MESSAGES[status]
+    steps_done = f"{iterations - 1} Newton steps" if not shot.restarted else \
+        f"{iterations} integrations, restarted from the kinematic motion after the guess failed"
     if status == NOT_CONVERGED:
-        message += f" in {iterations - 1} iterations (residual {residual:.1e})"
+        message += f" in {steps_done} (residual {residual:.1e})"
     if success:
         rho = floquet.sorted_multipliers(monodromy)
         stable, zone = floquet.classify(rho, tolerance)
         stable = bool(stable)
-        twist1, twist2, speed = _twists(model, alpha, tau, path)
+        twist1, twist2, speed = _twists(model, alpha, shot.tau, shot.path)
         peaks = (float(np.max(np.abs(twist1))), float(np.max(np.abs(twist2))))
         peak_speed = float(np.max(np.abs(speed)))
-        message += f" in {iterations - 1} Newton steps (residual {residual:.1e})"
+        message += f" in {steps_done} (residual {residual:.1e})"
     else:
         rho = np.full(d, np.nan + 1j * np.nan)
         stable, zone, peaks, peak_speed = None, "", (np.nan, np.nan), np.nan
@@ -474,7 +543,7 @@ def _newton_step(matrix, residual):
 
 
 def _shoot_rk8(system, start, omegas, alphas, residual_tolerance, max_iterations, resolution):
-    """Batched Newton with the fixed-step integrator; returns ([(z0, state)], steps)."""
+    """Batched Newton with the fixed-step integrator; returns ([_Shot], steps per period)."""
     n = system.n
     d = 2 * n
     batch = len(omegas)
@@ -489,8 +558,8 @@ def _shoot_rk8(system, start, omegas, alphas, residual_tolerance, max_iterations
         group = np.flatnonzero(steps == count)
         _newton_group(system, z0, omegas, alphas, group, int(count), symmetric, start, book,
                       residual_tolerance, max_iterations)
-    found = [(z0[i], (int(book.status[i]), float(book.residual[i]), int(book.iterations[i]),
-                      book.monodromy[i], book.path_tau[i], book.path[i])) for i in range(batch)]
+    found = [_Shot(z0[i], int(book.status[i]), float(book.residual[i]), int(book.iterations[i]),
+                   book.monodromy[i], book.path_tau[i], book.path[i]) for i in range(batch)]
     return found, steps
 
 
@@ -532,6 +601,8 @@ def _newton_group(system, z0, omegas, alphas, group, steps, symmetric, start, bo
         residual = np.where(finite, np.max(np.abs(residual_vec), axis=1), np.inf)
         book.residual[idx] = residual
 
+        if iteration == 0:
+            book.first_residual[idx] = residual
         done = finite & (residual <= residual_tolerance)
         for a in np.flatnonzero(done):
             i = idx[a]
@@ -539,22 +610,25 @@ def _newton_group(system, z0, omegas, alphas, group, steps, symmetric, start, bo
             book.monodromy[i] = monodromy[a]
             book.path_tau[i], book.path[i] = _full_period_path(mesh[a], path[a], symmetric, n)
         book.status[idx[~finite]] = BLEW_UP
-        keep = finite & ~done
+        growing = finite & (residual > _NEWTON_GROWTH * book.first_residual[idx])
+        book.status[idx[growing]] = DIVERGED
+        keep = finite & ~done & ~growing
         if iteration == max_iterations:
             book.status[idx[keep]] = NOT_CONVERGED
             return
-        if not np.any(keep):
-            return
-        delta, ok = _newton_step(newton_matrix[keep], newton_residual[keep])
         moving = idx[keep]
+        delta, ok = _newton_step(newton_matrix[keep], newton_residual[keep])
         book.status[moving[~ok]] = SINGULAR
+        new = z0[moving].copy()
         if symmetric:
-            z0[moving[ok], n:] += delta[ok]
+            new[:, n:] += np.where(ok[:, None], delta, 0.0)
         else:
-            z0[moving[ok]] += delta[ok]
-        far = np.max(np.abs(z0[moving] - start[moving]), axis=1) > _NEWTON_REACH
-        book.status[moving[ok & far]] = DIVERGED
-        active = active[keep][ok & ~far]
+            new += np.where(ok[:, None], delta, 0.0)
+        far = ok & (np.max(np.abs(new - start[moving]), axis=1) > _NEWTON_REACH)
+        book.status[moving[far]] = DIVERGED
+        step = ok & ~far
+        z0[moving[step]] = new[step]
+        active = active[keep][step]
         if len(active) == 0:
             return
 
@@ -563,9 +637,9 @@ def _full_period_path(mesh, path, symmetric, n):
     """The orbit over one whole period from its recorded half (x odd, x' even in τ)."""
     if not symmetric:
         return mesh, path
+    # By periodicity and symmetry x(π − τ) = x(−τ) = −x(τ) and x'(π − τ) = x'(τ).
     mirrored = path[-2::-1].copy()
     mirrored[:, :n] *= -1.0
-    # x(π − τ) = −x(τ − π) ... by periodicity x(π − τ) = x(−τ) = −x(τ), x'(π − τ) = x'(τ).
     return np.concatenate([mesh, mdl.PERIOD - mesh[-2::-1]]), np.concatenate([path, mirrored])
 
 
@@ -592,16 +666,136 @@ def _shoot_dop853(system, start, omega, alpha, residual_tolerance, max_iteration
         residual_vec = sol.y[:d, -1] - z0
         residual = float(np.max(np.abs(residual_vec)))
         if residual <= residual_tolerance:
-            status = CONVERGED
-            return z0, (status, residual, iteration + 1, monodromy, sol.t, sol.y[:d].T)
+            return _Shot(z0, CONVERGED, residual, iteration + 1, monodromy, sol.t, sol.y[:d].T)
         if iteration == max_iterations:
+            break
+        if iteration == 0:
+            first_residual = residual
+        elif residual > _NEWTON_GROWTH * first_residual:
+            status = DIVERGED
             break
         delta, ok = _newton_step((monodromy - np.eye(d))[None], residual_vec[None])
         if not ok[0]:
             status = SINGULAR
             break
-        z0 = z0 + delta[0]
-        if np.max(np.abs(z0 - start)) > _NEWTON_REACH:
+        if np.max(np.abs(z0 + delta[0] - start)) > _NEWTON_REACH:
             status = DIVERGED
             break
-    return z0, (status, residual, iteration + 1, None, None, None)
+        z0 = z0 + delta[0]
+    return _Shot(z0, status, residual, iteration + 1, None, None, None)
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """Time history of the exact equations (MODEL.md §9) from a perturbed start.
+
+    omega, alpha : the point (Ω [-], α [rad]).
+    success, message : False with the reason where the motion left the range of the
+        equations (non-finite values), the history then stops there.
+    tau : times, shape (T,), ``steps`` per period of π. [-]
+    state : z = [x; x'] in §9's coordinates (Φ absolute), shape (T, 2n). [rad, -]
+    twist : (T, 2) twist of shaft 1 (θ_2p − θ_0) and of shaft 2 (Φ_2q − Φ_0). [rad]
+    speed_fluctuation : (T,) Φ_2q' − 1, the free end of shaft 2 relative to the input. [-]
+    orbit : the :class:`OrbitResult` at this point (its multipliers predict the growth).
+    orbit_twist, orbit_speed_fluctuation : the same signals along the periodic orbit at the
+        same times (NaN where no orbit was found).
+    deviation : max-norm distance of z(τ) from the orbit, shape (T,); NaN without an orbit.
+    """
+
+    omega: float
+    alpha: float
+    success: bool
+    message: str
+    steps: int
+    tau: np.ndarray = field(repr=False)
+    state: np.ndarray = field(repr=False)
+    twist: np.ndarray = field(repr=False)
+    speed_fluctuation: np.ndarray = field(repr=False)
+    orbit: OrbitResult = field(repr=False)
+    orbit_twist: np.ndarray = field(repr=False)
+    orbit_speed_fluctuation: np.ndarray = field(repr=False)
+    deviation: np.ndarray = field(repr=False)
+
+    @property
+    def revolutions(self):
+        """Revolutions of the input shaft, τ/(2π), shape (T,). [-]"""
+        return self.tau / (2.0 * np.pi)
+
+    def strobe_deviation(self):
+        """Distance from the orbit at the end of each period (τ = kπ), shape (periods + 1,)."""
+        return self.deviation[:: self.steps]
+
+    def growth_per_period(self, skip=None):
+        """Measured growth of the distance from the orbit per period: exp of the least-squares
+        slope of log(deviation) at τ = kπ over periods k ≥ ``skip`` (default: a third of them,
+        once the dominant Floquet mode has taken over). Compare with ``orbit.rho_max``. [-]"""
+        strobe = self.strobe_deviation()
+        k = np.arange(len(strobe))
+        skip = len(strobe) // 3 if skip is None else skip
+        use = (k >= skip) & np.isfinite(strobe) & (strobe > 0)
+        if use.sum() < 2:
+            return np.nan
+        return float(np.exp(np.polyfit(k[use], np.log(strobe[use]), 1)[0]))
+
+
+def simulate(model, omega, alpha, periods=30, perturbation=1e-3, initial=None, orbit=None,
+             resolution=DEFAULT_RESOLUTION, system=None):
+    """Integrate the exact equations of MODEL.md §9 over ``periods`` periods of π.
+
+    model : :class:`ujstab.model.Model`; omega : Ω [-]; alpha : α [rad].
+    periods : number of periods π of τ (two per revolution of the input shaft).
+    perturbation : added to the start state: a number is added to every free angle [rad] and
+        speed [-]; an array of shape (2n,) is added as it is (e.g. a Floquet eigenvector).
+    initial : start state in §9's coordinates at τ = 0 (default: the kinematic motion).
+    orbit : the :class:`OrbitResult` at this point if already known (else it is computed).
+    resolution : multiplies the step count of :func:`step_count` (the same steps as the orbit).
+    Returns a :class:`Simulation`; its ``deviation`` from the orbit is what grows as
+    max|ρ|^(τ/π) inside a tongue.
+    """
+    if not (np.isfinite(omega) and omega > 0 and np.isfinite(alpha) and 0 <= alpha < np.pi / 2):
+        raise ValueError("Ω must be > 0 and α must satisfy 0 ≤ α < π/2")
+    if int(periods) != periods or periods < 1:
+        raise ValueError(f"periods must be a whole number ≥ 1, got {periods}")
+    periods = int(periods)
+    system = _system_for(model, system)
+    n = model.n_free
+    p, _ = model.elements
+    offset = _speed_offset(n, p)
+    if orbit is None:
+        orbit = periodic_orbit(model, omega, alpha, resolution=resolution, system=system)
+    start = kinematic_state(model, alpha) if initial is None else np.asarray(initial, float)
+    start = start + np.broadcast_to(np.asarray(perturbation, dtype=float), start.shape) - offset
+    steps = int(step_count(omega, alpha, system.omega_max, resolution))
+    mesh = _step_mesh(np.array([alpha]), steps, mdl.PERIOD)[0]
+
+    # March the perturbed start and the orbit together, one period at a time.
+    states = start[None] if not orbit.success else np.stack([start, orbit.initial_state - offset])
+    batch = len(states)
+    tau = np.concatenate([k * mdl.PERIOD + mesh[:-1] for k in range(periods)]
+                         + [[periods * mdl.PERIOD]])
+    history = np.full((batch, len(tau), 2 * n), np.nan)
+    history[:, 0] = states
+    success, message = True, f"integrated {periods} periods with {steps} steps each"
+    for k in range(periods):
+        with np.errstate(all="ignore"):
+            states, _, path = _integrate(system, states, np.full(batch, float(omega)),
+                                         np.full(batch, float(alpha)), mesh[None].repeat(batch, 0),
+                                         record=True)
+        if not np.all(np.isfinite(path)):
+            success = False
+            message = f"the motion left the range of the equations in period {k + 1}"
+            break
+        history[:, k * steps + 1 : (k + 1) * steps + 1] = path[:, 1:]
+
+    twist1, twist2, speed = _twists(model, alpha, tau % mdl.PERIOD, history)
+    twist = np.stack([twist1, twist2], axis=-1)
+    absolute = history[0] + offset
+    absolute[:, 2 * p : n] += tau[:, None]  # ψ = Φ − τ → Φ
+    nan = np.full(len(tau), np.nan)
+    if orbit.success:
+        orbit_twist, orbit_speed = twist[1], speed[1]
+        deviation = np.max(np.abs(history[0] - history[1]), axis=1)
+    else:
+        orbit_twist, orbit_speed, deviation = np.stack([nan, nan], axis=-1), nan, nan
+    return Simulation(float(omega), float(alpha), success, message, steps, tau, absolute,
+                      twist[0], speed[0], orbit, orbit_twist, orbit_speed, deviation)

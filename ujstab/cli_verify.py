@@ -1,0 +1,238 @@
+"""The `verify` and `simulate` commands: check an operating point against the exact equations.
+
+Both are plain click commands; ``ujstab.cli`` registers them on its group. The numerics live
+in :mod:`ujstab.exact` (MODEL.md §9–10); this module only parses options, prints and writes
+files (a PNG through matplotlib's Figure API and a CSV, both renamed into place when complete).
+"""
+
+import csv
+import json
+
+import click
+import numpy as np
+
+from . import exact, floquet
+
+config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
+
+
+def _point_inputs(config, omega, alpha, tolerance):
+    """Config, model and the checked point; bad input raises the CLI's one-line error."""
+    from .cli import InputError, _check_alpha, _check_omega, _load
+    from .errors import UjstabError
+
+    conf = _load(config)
+    _check_omega(omega)
+    _check_alpha(alpha)
+    if tolerance is not None and not tolerance > 0:
+        raise InputError(f"option '--tolerance': must be > 0, got {tolerance:g}")
+    try:
+        model = conf.model.model()
+    except UjstabError as exc:
+        raise InputError(str(exc)) from None
+    return conf, model, conf.solver.tolerance if tolerance is None else tolerance
+
+
+def _verdict(stable, zone):
+    if stable is None:
+        return "no verdict"
+    return "stable" if stable else f"UNSTABLE ({zone} type)"
+
+
+def _complex_pairs(values):
+    return [[float(v.real), float(v.imag)] for v in values]
+
+
+@click.command()
+@config_argument
+@click.option("--omega", type=float, required=True, help="Dimensionless input speed Ω.")
+@click.option("--alpha", type=float, required=True, help="Joint angle α [rad].")
+@click.option("--tolerance", type=float, default=None,
+              help="Unstable where max|ρ| > 1 + tolerance [default: config, 1e-6].")
+@click.option("--reference", is_flag=True,
+              help="Shoot with scipy's DOP853 (rtol 1e-12) instead of the fast RK8 (slow).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def verify(config, omega, alpha, tolerance, reference, as_json):
+    """Check the linearized verdict at one point against the exact nonlinear equations.
+
+    Finds the periodic orbit of the exact equations (MODEL.md §9, exact joint kinematics) by
+    shooting from the kinematic motion, and compares the Floquet multipliers about that orbit
+    with those of the linearized model (§5). Prints both sets, max|ρ| of each, whether the
+    verdicts agree, and the orbit's size: peak twist of each shaft and peak fluctuation of the
+    output speed. Where Newton finds no orbit it says so, and why, and gives no verdict.
+
+    Example: ujstab verify --omega 2.55 --alpha 0.8
+    """
+    conf, model, tol = _point_inputs(config, omega, alpha, tolerance)
+    linear = floquet.analyze_point(model, omega, alpha, tol, conf.solver.resolution,
+                                   conf.solver.method)
+    orbit = exact.periodic_orbit(model, omega, alpha, tolerance=tol,
+                                 method="dop853" if reference else "rk8")
+    agree = None if orbit.stable is None else bool(orbit.stable == linear.stable)
+    if as_json:
+        click.echo(json.dumps({
+            "omega": omega, "alpha": alpha, "model": conf.model.to_toml(), "tolerance": tol,
+            "linearized": {"multipliers": _complex_pairs(linear.multipliers),
+                           "rho_max": linear.rho_max, "stable": bool(linear.stable),
+                           "zone": linear.zone},
+            "orbit": {"success": orbit.success, "status": orbit.status,
+                      "message": orbit.message, "residual": orbit.residual,
+                      "iterations": orbit.iterations, "method": "dop853" if reference else "rk8",
+                      "multipliers": _complex_pairs(orbit.multipliers) if orbit.success else None,
+                      "rho_max": orbit.rho_max if orbit.success else None,
+                      "stable": orbit.stable, "zone": orbit.zone,
+                      "peak_twist": list(orbit.peak_twist) if orbit.success else None,
+                      "peak_speed_fluctuation":
+                          orbit.peak_speed_fluctuation if orbit.success else None},
+            "agree": agree,
+        }, indent=2))
+        return
+
+    click.echo(f"Ω = {omega:g}, α = {alpha:g} rad   (tolerance {tol:g})")
+    click.echo(f"{'':<10}{'linearized (§5)':>30}  {'exact orbit (§9–10)':>30}")
+    exact_rho = f"{orbit.rho_max:.10f}" if orbit.success else "—"
+    click.echo(f"{'max|ρ|':<10}{linear.rho_max:>30.10f}  {exact_rho:>30}")
+    click.echo(f"{'verdict':<10}{_verdict(linear.stable, linear.zone):>30}  "
+               f"{_verdict(orbit.stable, orbit.zone):>30}")
+    if agree is None:
+        click.echo(f"verdicts: cannot compare — no periodic orbit found: {orbit.message}")
+        return
+    if agree:
+        click.echo("verdicts agree")
+    else:
+        click.echo("verdicts DISAGREE: the orbit's forced twist changes the stability; "
+                   "trust the exact orbit")
+    twist1, twist2 = orbit.peak_twist
+    click.echo(f"orbit: {orbit.message}; peak twist shaft 1 {twist1:.4g} rad, shaft 2 "
+               f"{twist2:.4g} rad; peak output speed fluctuation "
+               f"{orbit.peak_speed_fluctuation:.4g}")
+    click.echo(f"{'linearized ρ':>30} {'|ρ|':>10}   {'exact-orbit ρ':>30} {'|ρ|':>10}")
+    for a, b in zip(linear.multipliers, orbit.multipliers):
+        click.echo(f"{a.real:>14.9f} {a.imag:+14.9f}i {abs(a):>10.7f}   "
+                   f"{b.real:>14.9f} {b.imag:+14.9f}i {abs(b):>10.7f}")
+
+
+@click.command()
+@config_argument
+@click.option("--omega", type=float, required=True, help="Dimensionless input speed Ω.")
+@click.option("--alpha", type=float, required=True, help="Joint angle α [rad].")
+@click.option("--periods", type=int, default=30, show_default=True,
+              help="Periods of π to integrate (two per revolution of the input shaft).")
+@click.option("--perturbation", type=float, default=1e-3, show_default=True,
+              help="Added to every angle [rad] and speed of the start state.")
+@click.option("--start", type=click.Choice(("kinematic", "orbit")), default="kinematic",
+              show_default=True,
+              help="Start from the rigid kinematic motion, or from the periodic orbit (to see "
+                   "the small-amplitude growth that max|ρ| predicts).")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="outputs",
+              show_default=True, help="Directory for the PNG and the CSV.")
+def simulate(config, omega, alpha, periods, perturbation, start, out_dir):
+    """Integrate the exact equations in time from the kinematic motion plus a perturbation.
+
+    With --start orbit the motion starts on the periodic orbit instead (where one is found),
+    so a small perturbation grows at the rate max|ρ| per period until it is no longer small.
+
+    Writes into --out NAME_sim_omegaW_alphaA.png (twist of each shaft and output-speed
+    fluctuation against revolutions of the input shaft, with the periodic orbit and the growth
+    envelope that the exact max|ρ| predicts, and the distance from the orbit on a log scale)
+    and NAME_sim_omegaW_alphaA.csv (the time history). NAME is the config's name, or "seed".
+
+    Example: ujstab simulate --omega 2.55 --alpha 0.8 --periods 30
+    """
+    from .cli import InputError
+    from .report import AtomicOutputs
+
+    conf, model, tol = _point_inputs(config, omega, alpha, None)
+    if periods < 1:
+        raise InputError(f"option '--periods': must be ≥ 1, got {periods}")
+    if not (np.isfinite(perturbation) and abs(perturbation) < 1.0):
+        raise InputError(f"option '--perturbation': must be finite and below 1 in size, "
+                         f"got {perturbation:g}")
+    orbit = exact.periodic_orbit(model, omega, alpha, tolerance=tol)
+    if start == "orbit" and not orbit.success:
+        raise click.ClickException(f"--start orbit: no periodic orbit at this point "
+                                   f"({orbit.message}); use --start kinematic")
+    initial = orbit.initial_state if start == "orbit" else None
+    sim = exact.simulate(model, omega, alpha, periods, perturbation, initial, orbit)
+    stem = f"{conf.name or 'seed'}_sim_omega{omega:g}_alpha{alpha:g}"
+    with AtomicOutputs(out_dir) as out:
+        _write_history_csv(model, sim, out.path(f"{stem}.csv"))
+        _simulation_figure(sim).savefig(out.path(f"{stem}.png"), format="png", dpi=150)
+    if orbit.success:
+        growth = sim.growth_per_period()
+        summary = (f"exact max|ρ| = {orbit.rho_max:.6f} ({_verdict(orbit.stable, orbit.zone)}), "
+                   f"measured growth per period {growth:.6f}")
+    else:
+        summary = f"no periodic orbit ({orbit.message}), no growth prediction"
+    click.echo(f"Ω = {omega:g}, α = {alpha:g} rad: {sim.message}; {summary}")
+    if not sim.success:
+        click.echo("the history stops where the motion left the range of the equations")
+    click.echo(f"wrote {out.written[1]} and {out.written[0]}")
+
+
+def _write_history_csv(model, sim, path):
+    p, q = model.elements
+    names = ([f"theta{i}" for i in range(1, 2 * p + 1)] + [f"Phi{i}" for i in range(1, 2 * q + 1)])
+    header = (["tau", "revolutions", "twist_shaft1", "twist_shaft2", "speed_fluctuation",
+               "orbit_twist_shaft1", "orbit_twist_shaft2", "orbit_speed_fluctuation",
+               "deviation"] + names + [f"d{name}" for name in names])
+    columns = np.column_stack([sim.tau, sim.revolutions, sim.twist, sim.speed_fluctuation,
+                               sim.orbit_twist, sim.orbit_speed_fluctuation, sim.deviation,
+                               sim.state])
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        for row in columns:
+            writer.writerow(["" if np.isnan(v) else f"{v:.10g}" for v in row])
+
+
+def _simulation_figure(sim):
+    """Twist of each shaft, output-speed fluctuation and distance from the orbit."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9, 9), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(4, 1, sharex=True)
+    x = sim.revolutions
+    orbit = sim.orbit
+    rho = orbit.rho_max if orbit.success else np.nan
+    signals = [(sim.twist[:, 0], sim.orbit_twist[:, 0], "twist of shaft 1 [rad]"),
+               (sim.twist[:, 1], sim.orbit_twist[:, 1], "twist of shaft 2 [rad]"),
+               (sim.speed_fluctuation, sim.orbit_speed_fluctuation,
+                "output speed fluctuation Φ'_2q − 1 [-]")]
+    first = sim.tau <= np.pi
+    for ax, (signal, periodic, label) in zip(axes, signals):
+        ax.plot(x, signal, color="tab:blue", linewidth=0.8, label="simulation")
+        if orbit.success:
+            ax.plot(x, periodic, color="0.5", linewidth=0.8, label="periodic orbit")
+            amplitude = np.nanmax(np.abs(signal - periodic)[first])
+            envelope = amplitude * rho ** (sim.tau / np.pi)
+            ax.plot(x, periodic + envelope, color="tab:red", linestyle="--", linewidth=0.8,
+                    label=f"orbit ± growth max|ρ|^(τ/π), max|ρ| = {rho:.4f}")
+            ax.plot(x, periodic - envelope, color="tab:red", linestyle="--", linewidth=0.8)
+            low, high = np.nanmin(signal), np.nanmax(signal)
+            pad = 0.1 * (high - low) if high > low else 1e-3
+            ax.set_ylim(low - pad, high + pad)
+        ax.set_ylabel(label, fontsize=8)
+    axes[0].legend(fontsize=7, loc="upper left")
+    ax = axes[3]
+    if orbit.success:
+        strobe = sim.strobe_deviation()
+        k = np.arange(len(strobe))
+        ax.semilogy(x, sim.deviation, color="tab:blue", linewidth=0.6, label="|z − z_orbit|")
+        anchor = len(strobe) // 3  # where the dominant Floquet mode has taken over
+        ax.semilogy(k / 2.0, strobe[anchor] * rho ** (k - anchor), color="tab:red",
+                    linestyle="--", label=f"slope max|ρ| per period (max|ρ| = {rho:.4f})")
+        ax.legend(fontsize=7, loc="upper left")
+        ax.set_ylabel("distance from the orbit", fontsize=8)
+    else:
+        ax.text(0.5, 0.5, f"no periodic orbit: {orbit.message}", ha="center", va="center",
+                wrap=True, fontsize=8, transform=ax.transAxes)
+        ax.set_yticks([])
+    ax.set_xlabel("revolutions of the input shaft (τ / 2π)")
+    verdict = (f"exact orbit max|ρ| = {rho:.4f} ({_verdict(orbit.stable, orbit.zone)})"
+               if orbit.success else "no periodic orbit found")
+    fig.suptitle(f"Exact equations, Ω = {sim.omega:g}, α = {sim.alpha:g} rad: {verdict}"
+                 + ("" if sim.success else f"\n{sim.message}"), fontsize=10)
+    return fig
