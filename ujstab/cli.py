@@ -14,7 +14,7 @@ from . import config as cfg
 from . import floquet
 from .errors import OutputExistsError, UjstabError
 from .physical import PhysicalSpec
-from .report import write_frequency_tables, write_sweep_outputs
+from .report import write_compare_outputs, write_frequency_tables, write_sweep_outputs
 from .resonance import natural_frequencies, resonance_lines
 from .sweep import check_grid, run_sweep
 from .templates import write_template
@@ -219,6 +219,9 @@ def _solver_options(fn):
                       help="Integrator: magnus6 (fast, |Δρ| ≤ 1e-8) or dop853 (slow reference).")(fn)
     fn = click.option("--tolerance", type=float, default=None,
                       help="Unstable where max|ρ| > 1 + tolerance [default: config, 1e-6].")(fn)
+    fn = click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
+                      help="Linearize about the kinematic motion (the seed's method, default) "
+                           "or the exact periodic orbit (MODEL.md §10).")(fn)
     return fn
 
 
@@ -233,11 +236,12 @@ def _solver_options(fn):
               help="Joint angle α [°] instead of --alpha.")
 @_solver_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def point(config, omega, rpm, alpha, alpha_deg, tolerance, method, resolution, as_json):
+def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolution, as_json):
     """Floquet multipliers, max|ρ|, verdict and zone type at one operating point.
 
     The speed is --omega (dimensionless) or, with a [physical] CONFIG, --rpm; the joint
-    angle is --alpha [rad] or --alpha-deg [°].
+    angle is --alpha [rad] or --alpha-deg [°]. With --about orbit the multipliers are those
+    of the exact periodic orbit (found by shooting; where none is found there is no verdict).
 
     Example: ujstab point --omega 0.786 --alpha 0.3
     """
@@ -249,25 +253,42 @@ def point(config, omega, rpm, alpha, alpha_deg, tolerance, method, resolution, a
         raise InputError(f"option '--tolerance': must be > 0, got {tolerance:g}")
     if resolution is not None and not resolution > 0:
         raise InputError(f"option '--resolution': must be > 0, got {resolution:g}")
-    conf = cfg.with_overrides(conf, tolerance=tolerance, method=method, resolution=resolution)
+    conf = cfg.with_overrides(conf, tolerance=tolerance, method=method, resolution=resolution,
+                              about=about)
     model = _model(conf)
     try:
         result = floquet.analyze_point(model, omega, alpha, conf.solver.tolerance,
                                        conf.solver.resolution, conf.solver.method)
     except floquet.SolverRangeError as exc:
         raise InputError(f"options '--omega', '--alpha': {exc}") from None
+    orbit = None
+    if conf.solver.about == "orbit":
+        from . import exact
+
+        orbit = exact.periodic_orbit(model, omega, alpha, tolerance=conf.solver.tolerance,
+                                     resolution=conf.solver.resolution)
+        result = orbit
     if as_json:
         out = {"omega": omega, "alpha": alpha}
         if physical is not None:
             out.update(speed_rpm=float(physical.rpm_from_omega(omega)),
                        alpha_deg=math.degrees(alpha))
+        has_verdict = orbit is None or orbit.success
         out.update({
             "model": conf.model.to_toml(), "solver": conf.to_toml()["solver"],
-            "multipliers": [[float(r.real), float(r.imag)] for r in result.multipliers],
-            "rho_max": result.rho_max, "stable": result.stable, "zone": result.zone,
+            "multipliers": [[float(r.real), float(r.imag)] for r in result.multipliers]
+            if has_verdict else None,
+            "rho_max": result.rho_max if has_verdict else None,
+            "stable": result.stable if has_verdict else None, "zone": result.zone,
             "steps": result.steps,
         })
+        if orbit is not None:
+            out.update(orbit=orbit.message, converged=orbit.success, residual=orbit.residual,
+                       peak_twist=[float(t) for t in orbit.peak_twist])
         click.echo(json.dumps(out, indent=2))
+        return
+    if orbit is not None and not orbit.success:
+        click.echo(f"Ω = {omega:g}, α = {alpha:g} rad   no verdict: {orbit.message}")
         return
     verdict = "stable" if result.stable else f"UNSTABLE ({result.zone} type)"
     where = f"Ω = {omega:g}, α = {alpha:g} rad"
@@ -275,7 +296,12 @@ def point(config, omega, rpm, alpha, alpha_deg, tolerance, method, resolution, a
         where = (f"Ω = {omega:g} ({physical.rpm_from_omega(omega):.6g} rpm), "
                  f"α = {alpha:g} rad ({math.degrees(alpha):.4g}°)")
     click.echo(f"{where}   max|ρ| = {result.rho_max:.10f}   {verdict}")
-    click.echo(f"tolerance {result.tolerance:g}, method {conf.solver.method}, "
+    if orbit is not None:
+        click.echo(f"about the exact periodic orbit: {orbit.message}; peak twist "
+                   f"{orbit.peak_twist[0]:.4g} rad (shaft 1), {orbit.peak_twist[1]:.4g} rad "
+                   "(shaft 2)")
+    method = "rk8 shooting" if orbit is not None else conf.solver.method
+    click.echo(f"tolerance {result.tolerance:g}, method {method}, "
                f"{result.steps} steps per period")
     click.echo(f"{'multiplier ρ':>34}  {'|ρ|':>12}  {'arg ρ / π':>10}")
     for rho in result.multipliers:
@@ -365,7 +391,10 @@ class _Progress:
 @click.option("--jobs", type=int, default=2, show_default=True, help="Parallel workers.")
 @click.option("--grid", default=None, metavar="NXxNY",
               help="Override the number of Ω and y points, e.g. 100x50 for a quick preview.")
-def sweep(config, out_dir, jobs, grid):
+@click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
+              help="Linearize about the kinematic motion (the seed's method) or the exact "
+                   "periodic orbit (MODEL.md §10) [default: config, kinematic].")
+def sweep(config, out_dir, jobs, grid, about):
     """Compute a stability chart over the grid of CONFIG's [sweep] table.
 
     Writes into --out: NAME.png (the chart with Eq. 26 lines and zone labels), NAME_grid.csv
@@ -374,8 +403,57 @@ def sweep(config, out_dir, jobs, grid):
     (unstable Ω intervals per row with their resonance label) and NAME.toml (the resolved
     config). Files appear only when all are complete.
 
+    With --about orbit (or [solver] about = "orbit") each point is analysed about the exact
+    periodic orbit, continued along Ω; points where no orbit is found are marked in the grid
+    CSV (orbit = failed), drawn in their own colour, and counted in the summary.
+
     Example: ujstab sweep configs/fig2.toml --grid 200x100
     """
+    conf = _sweep_config(config, jobs, grid, out_dir, about=about)
+    result = run_sweep(conf, jobs=jobs, progress=_Progress())
+    try:
+        written = write_sweep_outputs(conf, result, out_dir)
+    except OSError as exc:
+        raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
+    click.echo(_summary(conf.name, result, jobs, written[0]))
+
+
+@main.command()
+@click.argument("config", type=click.Path(dir_okay=False))
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="outputs",
+              show_default=True, help="Directory for NAME_compare.png and NAME_compare.csv.")
+@click.option("--jobs", type=int, default=2, show_default=True, help="Parallel workers.")
+@click.option("--grid", default=None, metavar="NXxNY",
+              help="Override the number of Ω and y points, e.g. 100x50.")
+def compare(config, out_dir, jobs, grid):
+    """Compare the seed's linearization with the exact-orbit analysis on one grid.
+
+    Runs CONFIG's sweep twice, about the kinematic motion (MODEL.md §5) and about the exact
+    periodic orbit (§10), and writes NAME_compare.png (stable in both, unstable in both,
+    unstable only kinematic, unstable only orbit, no orbit found) and NAME_compare.csv (both
+    max|ρ| and the class of every point). The summary gives the share of points where the
+    verdicts disagree. The orbit analysis is slow: about 15 ms per point on 2 cores.
+
+    Example: ujstab compare configs/fig2.toml --grid 100x50
+    """
+    conf = _sweep_config(config, jobs, grid, out_dir)
+    progress = _Progress()
+    kinematic = run_sweep(cfg.with_overrides(conf, about="kinematic"), jobs=jobs)
+    orbit = run_sweep(cfg.with_overrides(conf, about="orbit"), jobs=jobs, progress=progress)
+    try:
+        written, disagree = write_compare_outputs(conf, kinematic, orbit, out_dir)
+    except OSError as exc:
+        raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
+    ny, nx = kinematic.shape
+    click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}); verdicts disagree at "
+               f"{100 * disagree:.1f}% of the points with an orbit "
+               f"({int(orbit.failed.sum())} without one); unstable {100 * kinematic.unstable_fraction:.1f}% "
+               f"kinematic, {100 * orbit.unstable_fraction:.1f}% orbit; "
+               f"{kinematic.seconds + orbit.seconds:.1f} s → {written[0]}")
+
+
+def _sweep_config(config, jobs, grid, out_dir, **solver):
+    """Load and check everything a sweep needs before any computation starts."""
     conf = _load(config)
     if conf.sweep is None:
         raise InputError(f"{config}: key 'sweep': missing; a sweep needs a [sweep] table")
@@ -386,21 +464,23 @@ def sweep(config, out_dir, jobs, grid):
     if grid is not None:
         nx, ny = _parse_grid(grid)
         conf = cfg.with_grid(conf, nx, ny)
+    conf = cfg.with_overrides(conf, **solver)
     _model(conf)
     try:
         check_grid(conf)
     except UjstabError as exc:
         raise InputError(f"{config}: key 'sweep': {exc}") from None
     _check_writable(out_dir)
-    result = run_sweep(conf, jobs=jobs, progress=_Progress())
-    try:
-        written = write_sweep_outputs(conf, result, out_dir)
-    except OSError as exc:
-        raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
+    return conf
+
+
+def _summary(name, result, jobs, path):
     ny, nx = result.shape
-    click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}), "
-               f"{100 * result.unstable_fraction:.1f}% unstable, {result.seconds:.1f} s "
-               f"with {jobs} job{'s' if jobs > 1 else ''} → {written[0]}")
+    failed = int(result.failed.sum())
+    orbit = f", {failed} without a periodic orbit" if result.about == "orbit" else ""
+    return (f"{name}: {nx * ny} points ({nx} × {ny}), {100 * result.unstable_fraction:.1f}% "
+            f"unstable{orbit}, {result.seconds:.1f} s with {jobs} "
+            f"job{'s' if jobs > 1 else ''} → {path}")
 
 
 @main.command()

@@ -33,7 +33,7 @@ DEFAULTS = {
         "length_ratio": None, "inertia_ratio": 1.0, "rigidity_ratio": 1.0,
     },
     "solver": {"tolerance": DEFAULT_TOLERANCE, "method": "magnus6",
-               "resolution": DEFAULT_RESOLUTION},
+               "resolution": DEFAULT_RESOLUTION, "about": "kinematic"},
     # [physical]: SI units; damping as the seed's ζ, ν1, ν2, ϑ2 or as Rayleigh a_i, b_i
     "physical": {
         "shaft1": None, "shaft2": None, "yoke_inertia": 0.0,
@@ -53,6 +53,8 @@ PLOT_LINES = ("alpha0", "averaged")
 PLOT_SHADES = ("binary", "growth")
 """[plot] shade: unstable points in one grey, or by their Floquet exponent ln(max|ρ|)/π."""
 
+ABOUT = ("kinematic", "orbit")
+"""[solver] about: linearize about the kinematic motion (MODEL.md §5) or the exact orbit (§10)."""
 _TOP_KEYS = ("name", "title", "model", "physical", "sweep", "solver", "plot")
 _SWEEP_KEYS = ("omega", "speed_rpm", "alpha", "alpha_deg", "length_ratio")
 HALF_PI = math.pi / 2
@@ -143,9 +145,14 @@ class SweepSpec:
 
 @dataclass(frozen=True)
 class SolverSpec:
+    """[solver]: verdict threshold, integrator, step multiplier, and what to linearize about
+    ("kinematic": the rigid kinematic motion, the seed's method, MODEL.md §5; "orbit": the
+    exact periodic orbit, MODEL.md §10)."""
+
     tolerance: float = DEFAULT_TOLERANCE
     method: str = "magnus6"
     resolution: float = DEFAULT_RESOLUTION
+    about: str = "kinematic"
 
 
 @dataclass(frozen=True)
@@ -405,10 +412,14 @@ def _read_solver(reader, data):
     method = table.get("method", d["method"])
     if method not in METHODS:
         reader.fail("solver.method", f"must be one of {', '.join(METHODS)}, got {method!r}")
+    about = table.get("about", d["about"])
+    if about not in ABOUT:
+        reader.fail("solver.about", f"must be one of {', '.join(ABOUT)}, got {about!r}")
     return SolverSpec(
         tolerance=reader.number(table, "tolerance", "solver.", d["tolerance"], positive=True),
         method=method,
         resolution=reader.number(table, "resolution", "solver.", d["resolution"], positive=True),
+        about=about,
     )
 
 

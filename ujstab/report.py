@@ -30,6 +30,7 @@ ZONE_COLUMNS = ("alpha", "length_ratio", "omega_start", "omega_end", "omega_peak
 """The zones CSV's columns; physical charts append the speeds in rpm and α in degrees."""
 ZONE_RPM_COLUMNS = ("speed_rpm_start", "speed_rpm_end", "speed_rpm_peak", "line_speed_rpm")
 DPI = 150
+FAILED_COLOUR = "#f2a541"  # points without a periodic orbit (about = "orbit"): no verdict
 _LABEL_MIN_ROWS = 3  # a zone label needs this many consecutive unstable rows
 _AVERAGED_SAMPLES = 41  # rows at which time-averaged frequencies are computed, then interpolated
 
@@ -172,7 +173,7 @@ def zones(result, lines_per_row):
     §7), then distance to the peak. The label combines both (:func:`zone_label`).
     """
     out = []
-    unstable = ~result.stable
+    unstable = result.unstable
     for row in range(result.shape[0]):
         for lo, hi in _runs(unstable[row], result.zone[row]):
             segment = slice(lo, hi)
@@ -195,22 +196,29 @@ def zones(result, lines_per_row):
 
 def write_grid_csv(result, path):
     """One row per grid point: omega, alpha, length_ratio, rho_max, stable, zone; then
-    speed_rpm [rpm] for a physical model and alpha_deg [°] where α is reported in degrees."""
+    speed_rpm [rpm] for a physical model, alpha_deg [°] where α is reported in degrees, and
+    orbit (converged / failed) for an analysis about the exact orbit. A failed point has empty
+    rho_max, stable and zone: it has no verdict."""
     rpm, degrees = result.speed_rpm, result.alpha_deg
+    orbit = result.about == "orbit"
     columns = GRID_COLUMNS + (() if rpm is None else ("speed_rpm",)) \
-        + (() if degrees is None else ("alpha_deg",))
+        + (() if degrees is None else ("alpha_deg",)) + (("orbit",) if orbit else ())
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(columns)
-        stable = result.stable
+        stable, failed = result.stable, result.failed
         for row in range(result.shape[0]):
             a, r = _fmt(result.alpha[row]), _fmt(result.length_ratio[row])
             extra_row = () if degrees is None else (_fmt(degrees[row]),)
             for col, w in enumerate(result.omega):
                 extra = () if rpm is None else (_fmt(rpm[col]),)
-                writer.writerow((_fmt(w), a, r, f"{result.rho_max[row, col]:.10g}",
-                                 "true" if stable[row, col] else "false",
-                                 result.zone[row, col]) + extra + extra_row)
+                if failed[row, col]:
+                    verdict = ("", "", "")
+                else:
+                    verdict = (f"{result.rho_max[row, col]:.10g}",
+                               "true" if stable[row, col] else "false", result.zone[row, col])
+                status = (("failed" if failed[row, col] else "converged"),) if orbit else ()
+                writer.writerow((_fmt(w), a, r) + verdict + extra + extra_row + status)
 
 
 def write_resonance_csv(lines, path, rpm_per_omega=None):
@@ -315,10 +323,13 @@ def _chart_axes(config, result):
 
 def _shade(fig, ax, config, result, xs, ys):
     """Unstable points in grey, or (``shade = "growth"``) by ln(max|ρ|)/π with a colour bar."""
-    unstable = ~result.stable
+    unstable = result.unstable
+    if result.failed.any():  # no periodic orbit found: no verdict, drawn in its own colour
+        ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_where(~result.failed, result.failed),
+                      cmap=ListedColormap([FAILED_COLOUR]), vmin=0, vmax=1, rasterized=True)
     if config.plot.shade == "binary" or not unstable.any():
-        ax.pcolormesh(_edges(xs), _edges(ys), unstable.astype(float),
-                      cmap=ListedColormap(["white", "0.35"]), vmin=0, vmax=1, rasterized=True)
+        ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_where(~unstable, unstable),
+                      cmap=ListedColormap(["0.35"]), vmin=0, vmax=1, rasterized=True)
         return False
     growth = np.ma.masked_where(~unstable, np.log(np.maximum(result.rho_max, 1.0)) / np.pi)
     top = float(growth.max())
@@ -418,6 +429,9 @@ def chart(config, result, lines_per_row, title=None):
         second.set_ylabel(label, fontsize=9)
     handles = [] if growth else \
         [Patch(facecolor="0.35", label=f"unstable (max|ρ| > 1 + {result.tolerance:g})")]
+    if result.failed.any():
+        handles.append(Patch(facecolor=FAILED_COLOUR,
+                             label=f"no periodic orbit found ({result.failed.sum()} points)"))
     used = {l.type for l in lines_per_row[0]}
     names = {"harmonic": "harmonic ω_i/2k", "subharmonic": "subharmonic ω_i/(2k−1)",
              "sum": "sum (ω_i+ω_j)/2k", "difference": "difference (ω_j−ω_i)/2k"}
@@ -454,3 +468,66 @@ def write_sweep_outputs(config, result, directory):
                         result.rpm_per_omega, result.degrees)
         write_config_toml(config, out.path(f"{name}.toml"))
     return out.written
+
+
+COMPARE_CLASSES = ("stable in both", "unstable in both", "unstable only kinematic",
+                   "unstable only orbit", "no periodic orbit")
+"""Classes of a comparison chart, in the order of their codes 0–4."""
+_COMPARE_COLOURS = ("white", "0.35", "#4e79a7", "#e15759", FAILED_COLOUR)
+COMPARE_COLUMNS = ("omega", "alpha", "length_ratio", "rho_kinematic", "rho_orbit", "class")
+
+
+def compare_classes(kinematic, orbit):
+    """(ny, nx) class codes (indices into :data:`COMPARE_CLASSES`) of two analyses of one grid,
+    and the share of points with a verdict in both where the verdicts differ."""
+    codes = np.where(kinematic.unstable, 1, 0)
+    codes = np.where(kinematic.unstable != orbit.unstable,
+                     np.where(kinematic.unstable, 2, 3), codes)
+    codes = np.where(orbit.failed, 4, codes)
+    judged = ~orbit.failed
+    disagree = float(np.mean(np.isin(codes[judged], (2, 3)))) if judged.any() else 0.0
+    return codes, disagree
+
+
+def compare_chart(config, kinematic, orbit, codes, disagree):
+    """One chart with the classes of :func:`compare_classes` and the Eq. 26 lines."""
+    fig = Figure(figsize=(11, 6.5), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    axes = _chart_axes(config, kinematic)
+    xs, ys = kinematic.omega * axes.x_scale, kinematic.y * axes.y_scale
+    ax.pcolormesh(_edges(xs), _edges(ys), codes, cmap=ListedColormap(_COMPARE_COLOURS),
+                  vmin=-0.5, vmax=len(COMPARE_CLASSES) - 0.5, rasterized=True)
+    _draw_lines(ax, config, kinematic, row_lines(config, kinematic), axes, ys)
+    ax.set_xlim(xs[0], xs[-1])
+    ax.set_ylim(ys[0], ys[-1])
+    ax.set_xlabel(axes.x_label)
+    ax.set_ylabel(axes.y_label)
+    handles = [Patch(facecolor=c, edgecolor="0.6", label=f"{name} ({np.sum(codes == k)})")
+               for k, (name, c) in enumerate(zip(COMPARE_CLASSES, _COMPARE_COLOURS))]
+    fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False,
+               title=f"kinematic (MODEL.md §5) vs exact orbit (§10)\nverdicts differ at "
+                     f"{100 * disagree:.1f}% of points\nwith an orbit; tolerance "
+                     f"{kinematic.tolerance:g}", title_fontsize=8, alignment="left")
+    ax.set_title(f"{config.name}: stability about the kinematic motion vs the exact orbit",
+                 pad=28, parse_math=False)
+    return fig
+
+
+def write_compare_outputs(config, kinematic, orbit, directory):
+    """``<name>_compare.png`` and ``<name>_compare.csv``; returns (paths, disagreement)."""
+    codes, disagree = compare_classes(kinematic, orbit)
+    with AtomicOutputs(directory) as out:
+        write_chart(compare_chart(config, kinematic, orbit, codes, disagree),
+                    out.path(f"{config.name}_compare.png"))
+        with open(out.path(f"{config.name}_compare.csv"), "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(COMPARE_COLUMNS)
+            for row in range(codes.shape[0]):
+                a, r = _fmt(kinematic.alpha[row]), _fmt(kinematic.length_ratio[row])
+                for col, w in enumerate(kinematic.omega):
+                    rho = orbit.rho_max[row, col]
+                    writer.writerow((_fmt(w), a, r, f"{kinematic.rho_max[row, col]:.10g}",
+                                     "" if np.isnan(rho) else f"{rho:.10g}",
+                                     COMPARE_CLASSES[codes[row, col]]))
+    return out.written, disagree

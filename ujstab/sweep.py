@@ -17,6 +17,7 @@ from .resonance import natural_frequencies
 from .physical import PhysicalSpec
 
 _ROWS_PER_TASK = 2  # small tasks keep both workers busy and the progress bar moving
+_ORBIT_TASKS = 4  # orbit sweeps: rows of one task are shot together, so few large tasks
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,10 @@ class SweepResult:
     seconds : wall time of the computation. [s]
     rpm_per_omega : input speed at Ω = 1 for a physical model, else None. [rpm]
     degrees : whether α is also reported in degrees (physical model or a sweep in degrees).
+    about : "kinematic" (linearized about the rigid kinematic motion, MODEL.md §5) or "orbit"
+        (about the exact periodic orbit, MODEL.md §10).
+    converged : (ny, nx) False where no periodic orbit was found: such points have NaN
+        multipliers and no verdict (neither stable nor unstable). All True for "kinematic".
     """
 
     omega: np.ndarray
@@ -48,6 +53,8 @@ class SweepResult:
     seconds: float
     rpm_per_omega: float | None = None
     degrees: bool = False
+    about: str = "kinematic"
+    converged: np.ndarray | None = None
 
     @property
     def speed_rpm(self):
@@ -65,11 +72,23 @@ class SweepResult:
 
     @property
     def stable(self):
+        """(ny, nx) True where max|ρ| ≤ 1 + tolerance (False where there is no verdict)."""
         return self.rho_max <= 1.0 + self.tolerance
 
     @property
+    def unstable(self):
+        """(ny, nx) True where max|ρ| > 1 + tolerance (False where there is no verdict)."""
+        return self.rho_max > 1.0 + self.tolerance
+
+    @property
+    def failed(self):
+        """(ny, nx) True where no periodic orbit was found (about = "orbit" only)."""
+        return np.zeros(self.shape, dtype=bool) if self.converged is None else ~self.converged
+
+    @property
     def unstable_fraction(self):
-        return float(np.mean(~self.stable))
+        """Share of all grid points that are unstable."""
+        return float(np.mean(self.unstable))
 
     @property
     def shape(self):
@@ -105,8 +124,51 @@ def compute_row(model_spec, solver, omegas, alpha, length_ratio):
     return rho, np.array(zones, dtype="<U11"), steps
 
 
+def compute_orbit_rows(model_spec, solver, omegas, rows):
+    """Rows analysed about the exact periodic orbit (MODEL.md §10), continued along Ω.
+
+    Each point starts Newton from the previous point's orbit in its row (falling back to the
+    kinematic motion); rows of one model are shot together in one batch. Per row returns
+    (multipliers, zones, steps, converged); where Newton fails the multipliers are NaN and
+    the zone is "" — such a point has no verdict.
+    """
+    from . import exact  # only orbit sweeps need it
+
+    out = [None] * len(rows)
+    by_model = {}
+    for i, (_, ratio) in enumerate(rows):
+        by_model.setdefault(ratio, []).append(i)
+    for ratio, index in by_model.items():
+        model = model_spec.model(ratio)
+        system = exact.exact_system(model)
+        alphas = np.array([rows[i][0] for i in index])
+        d = 2 * model.n_free
+        rho = np.full((len(index), len(omegas), d), np.nan, dtype=complex)
+        zone = np.full((len(index), len(omegas)), "", dtype="<U11")
+        steps = np.zeros((len(index), len(omegas)), dtype=int)
+        converged = np.zeros((len(index), len(omegas)), dtype=bool)
+        guesses = None
+        for col, omega in enumerate(omegas):
+            found = exact.periodic_orbits(model, omega, alphas, guesses, solver.tolerance,
+                                          resolution=solver.resolution, system=system)
+            guesses = np.array([f.initial_state if f.success else np.full(d, np.nan)
+                                for f in found])
+            for k, orbit in enumerate(found):
+                steps[k, col] = orbit.steps
+                if orbit.success:
+                    converged[k, col] = True
+                    rho[k, col] = orbit.multipliers
+                    zone[k, col] = orbit.zone
+        for k, i in enumerate(index):
+            out[i] = (rho[k], zone[k], steps[k], converged[k])
+    return out
+
+
 def _compute_rows(model_spec, solver, omegas, rows):
-    return [compute_row(model_spec, solver, omegas, a, r) for a, r in rows]
+    if solver.about == "orbit":
+        return compute_orbit_rows(model_spec, solver, omegas, rows)
+    return [compute_row(model_spec, solver, omegas, a, r) + (np.ones(len(omegas), bool),)
+            for a, r in rows]
 
 
 def run_sweep(config, jobs=2, progress=None):
@@ -119,7 +181,9 @@ def run_sweep(config, jobs=2, progress=None):
     omegas = sweep.omega.values()
     rows = grid_rows(config)
     total = len(rows) * len(omegas)
-    chunks = [rows[i : i + _ROWS_PER_TASK] for i in range(0, len(rows), _ROWS_PER_TASK)]
+    # Task sizes depend on the grid only, never on ``jobs``, so results do not either.
+    size = -(-len(rows) // _ORBIT_TASKS) if config.solver.about == "orbit" else _ROWS_PER_TASK
+    chunks = [rows[i : i + size] for i in range(0, len(rows), size)]
     start = time.perf_counter()
     tasks = (joblib.delayed(_compute_rows)(config.model, config.solver, omegas, chunk)
              for chunk in chunks)
@@ -148,4 +212,5 @@ def run_sweep(config, jobs=2, progress=None):
         tolerance=config.solver.tolerance, seconds=seconds,
         rpm_per_omega=None if physical is None else physical.rpm_from_omega(1.0),
         degrees=physical is not None or sweep.alpha_deg is not None,
+        about=config.solver.about, converged=np.stack([c[3] for c in computed]),
     )

@@ -1,0 +1,117 @@
+"""Charts about the exact periodic orbit (issue 8): continuation, failures, comparison.
+
+The orbit multipliers themselves are checked against an independent DOP853 shooting in
+test_exact.py; here the sweep machinery built on them.
+"""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from ujstab.cli import main
+from ujstab.config import parse_config, with_overrides
+from ujstab.report import COMPARE_CLASSES, compare_classes
+from ujstab.sweep import run_sweep
+
+# Ω ∈ [0.5, 3], α ∈ [0, 0.9] at spacing 0.1: the seed's model, undamped.
+GRID = {"omega": [0.5, 3.0, 26], "alpha": [0.0, 0.9, 10]}
+
+
+@pytest.fixture(scope="module")
+def both():
+    conf = parse_config({"name": "c", "sweep": GRID})
+    return run_sweep(conf, jobs=2), run_sweep(with_overrides(conf, about="orbit"), jobs=2)
+
+
+def test_analyses_agree_at_small_angles_and_disagree_at_large(both):
+    kinematic, orbit = both
+    codes, disagree = compare_classes(kinematic, orbit)
+    small, large = kinematic.alpha <= 0.2 + 1e-12, kinematic.alpha >= 0.7 - 1e-12
+    assert np.all(np.isin(codes[small], (0, 1))), "verdicts differ at α ≤ 0.2"
+    assert np.any(np.isin(codes[large], (2, 3))), "no disagreement at α ≥ 0.7"
+    assert 0 < disagree < 0.5
+    # α = 0: both are the same constant-coefficient system (MODEL.md §6)
+    np.testing.assert_allclose(orbit.rho_max[0], kinematic.rho_max[0], atol=1e-9, rtol=0)
+    # α ≤ 0.2: max|ρ| within 2e-3 wherever an orbit exists (observed 4e-5)
+    judged = small[:, None] & ~orbit.failed
+    assert np.max(np.abs(orbit.rho_max - kinematic.rho_max)[judged]) <= 2e-3
+
+
+def test_failed_orbits_have_no_verdict(both):
+    _, orbit = both
+    failed = orbit.failed
+    assert failed.any(), "this grid crosses Ω = 1.2 ≈ ω2/2, where no orbit exists at α = 0.3"
+    assert np.all(np.isnan(orbit.rho_max[failed]))
+    assert not orbit.stable[failed].any() and not orbit.unstable[failed].any()
+    assert np.all(orbit.zone[failed] == "")
+    codes, _ = compare_classes(*both)
+    assert np.all(codes[failed] == COMPARE_CLASSES.index("no periodic orbit"))
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+SMALL = """
+name = "o"
+[sweep]
+omega = [1.0, 1.4, 5]
+alpha = [0.25, 0.35, 2]
+"""
+
+
+def test_orbit_sweep_marks_failures_in_the_grid_csv(tmp_path):
+    conf = tmp_path / "o.toml"
+    conf.write_text(SMALL)
+    result = run("sweep", conf, "--about", "orbit", "--out", tmp_path / "a", "--jobs", 1)
+    assert result.exit_code == 0, result.output
+    assert "without a periodic orbit" in result.output
+    with open(tmp_path / "a" / "o_grid.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0])[-1] == "orbit"
+    failed = [r for r in rows if r["orbit"] == "failed"]
+    assert failed, "Ω = 1.2, α ≈ 0.3 has no orbit"
+    assert all(r["rho_max"] == r["stable"] == r["zone"] == "" for r in failed)
+    assert all(r["rho_max"] != "" for r in rows if r["orbit"] == "converged")
+    # the resolved config remembers the choice
+    assert 'about = "orbit"' in (tmp_path / "a" / "o.toml").read_text()
+    again = run("sweep", conf, "--about", "orbit", "--out", tmp_path / "b", "--jobs", 2)
+    assert again.exit_code == 0
+    assert (tmp_path / "a" / "o_grid.csv").read_bytes() == \
+        (tmp_path / "b" / "o_grid.csv").read_bytes()
+
+
+def test_point_about_orbit_json_has_the_same_keys_plus_the_orbit(tmp_path):
+    base = json.loads(run("point", "--omega", 2.55, "--alpha", 0.8, "--json").output)
+    orbit = json.loads(run("point", "--omega", 2.55, "--alpha", 0.8, "--json",
+                           "--about", "orbit").output)
+    assert set(base) <= set(orbit)
+    assert {"residual", "peak_twist"} <= set(orbit)
+    assert orbit["residual"] <= 1e-10 and orbit["stable"] is False and base["stable"] is True
+    assert orbit["rho_max"] == pytest.approx(1.181, abs=1e-3)  # MODEL.md §10
+    failed = json.loads(run("point", "--omega", 1.2, "--alpha", 0.3, "--json",
+                            "--about", "orbit").output)
+    assert failed["stable"] is None and failed["rho_max"] is None
+
+
+def test_compare_writes_chart_and_table(tmp_path):
+    conf = tmp_path / "o.toml"
+    conf.write_text(SMALL)
+    result = run("compare", conf, "--out", tmp_path / "c", "--jobs", 1)
+    assert result.exit_code == 0, result.output
+    assert "verdicts disagree at" in result.output
+    assert sorted(p.name for p in (tmp_path / "c").iterdir()) == ["o_compare.csv",
+                                                                 "o_compare.png"]
+    with open(tmp_path / "c" / "o_compare.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 10 and {r["class"] for r in rows} <= set(COMPARE_CLASSES)
+
+
+def test_about_is_validated(tmp_path):
+    conf = tmp_path / "o.toml"
+    conf.write_text(SMALL + "[solver]\nabout = 'orbits'\n")
+    result = run("sweep", conf, "--out", tmp_path / "x")
+    assert result.exit_code == 2 and "solver.about" in result.output
