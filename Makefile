@@ -29,9 +29,10 @@ bench: $(STAMP)           ## speed figures of the README (several minutes)
 
 FIGURES := fig2 fig3a fig3b fig4a fig4b damped
 
-figures: $(STAMP)         ## reproduce the seed's Tables I-II and Figs. 2-4 into outputs/
+figures: $(STAMP)         ## reproduce the seed's Tables I-II and Figs. 2-4 into outputs/ (~10 min)
 	$(BIN)/ujstab frequencies --out outputs
 	for f in $(FIGURES); do $(BIN)/ujstab sweep configs/$$f.toml --out outputs || exit 1; done
+	$(BIN)/ujstab compare configs/fig2.toml --grid 200x100 --out outputs
 
 golden: $(STAMP)          ## regenerate tests/data/ golden grids; review the diff before committing
 	$(BIN)/python tests/make_golden.py

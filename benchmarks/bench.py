@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ujstab import floquet
-from ujstab.config import load_config, with_grid
+from ujstab.config import load_config, with_grid, with_overrides
 from ujstab.model import Model
 from ujstab.sweep import run_sweep
 
@@ -164,7 +164,18 @@ def main():
     print("    the chart and CSV output)")
     print()
 
-    print("4. larger models: batched row of 200 Ω at α = 0.5, one core")
+    print("4. about the exact periodic orbit (issue 8): fig2 at 200 x 100, 2 jobs")
+    small = with_grid(conf, 50, 25) if quick else with_grid(conf, 200, 100)
+    kin = run_sweep(small, jobs=2)
+    orb = run_sweep(with_overrides(small, about="orbit"), jobs=2)
+    print(f"{'analysis':>10} {'wall s':>8} {'ms/point':>9} {'failed':>7}")
+    for name, r in (("kinematic", kin), ("orbit", orb)):
+        print(f"{name:>10} {r.seconds:>8.2f} {1e3 * r.seconds / r.rho_max.size:>9.3f} "
+              f"{int(r.failed.sum()):>7}")
+    print(f"   orbit / kinematic cost: {orb.seconds / kin.seconds:.0f}x")
+    print()
+
+    print("5. larger models: batched row of 200 Ω at α = 0.5, one core")
     print(f"{'p = q':>6} {'states':>7} {'ms/point':>9}")
     for n in (1, 2, 4):
         m = Model(elements=(n, n))
