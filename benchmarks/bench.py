@@ -29,21 +29,18 @@ FIG2 = ROOT / "configs" / "fig2.toml"
 
 
 def tree_rss_bytes(pid):
-    """Resident memory of a process and all its descendants (Linux /proc). [B]"""
-    children = {}
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as fh:
-                    fields = fh.read().rsplit(")", 1)[1].split()
-                children.setdefault(int(fields[1]), []).append(int(entry))
-            except OSError:
-                pass
+    """Resident memory of a process and all its descendants (Linux /proc). [B]
+
+    Walks /proc/PID/task/*/children from ``pid`` down, so a poll costs little CPU next to
+    the workers being measured.
+    """
     total, stack = 0, [pid]
     while stack:
         p = stack.pop()
-        stack.extend(children.get(p, []))
         try:
+            for task in os.listdir(f"/proc/{p}/task"):
+                with open(f"/proc/{p}/task/{task}/children") as fh:
+                    stack.extend(int(c) for c in fh.read().split())
             with open(f"/proc/{p}/status") as fh:
                 for line in fh:
                     if line.startswith("VmRSS:"):
@@ -65,7 +62,7 @@ def run_cli_sweep(config, jobs, grid=None):
         peak = 0
         while proc.poll() is None:
             peak = max(peak, tree_rss_bytes(proc.pid))
-            time.sleep(0.05)
+            time.sleep(0.2)
         wall = time.perf_counter() - start
         if proc.returncode != 0:
             raise SystemExit(f"sweep failed: {proc.stderr.read().decode()}")

@@ -384,13 +384,24 @@ class _Progress:
             click.echo("", err=True)
 
 
+def _grid_options(out_help):
+    """CONFIG, --out, --jobs and --grid: shared by the commands that compute a chart."""
+
+    def decorate(fn):
+        fn = click.option("--grid", default=None, metavar="NXxNY",
+                          help="Override the number of Ω and y points, e.g. 100x50 for a "
+                               "quick preview.")(fn)
+        fn = click.option("--jobs", type=int, default=2, show_default=True,
+                          help="Parallel workers.")(fn)
+        fn = click.option("--out", "out_dir", type=click.Path(file_okay=False),
+                          default="outputs", show_default=True, help=out_help)(fn)
+        return click.argument("config", type=click.Path(dir_okay=False))(fn)
+
+    return decorate
+
+
 @main.command()
-@click.argument("config", type=click.Path(dir_okay=False))
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="outputs",
-              show_default=True, help="Directory for the chart, tables and resolved config.")
-@click.option("--jobs", type=int, default=2, show_default=True, help="Parallel workers.")
-@click.option("--grid", default=None, metavar="NXxNY",
-              help="Override the number of Ω and y points, e.g. 100x50 for a quick preview.")
+@_grid_options("Directory for the chart, tables and resolved config.")
 @click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
               help="Linearize about the kinematic motion (the seed's method) or the exact "
                    "periodic orbit (MODEL.md §10) [default: config, kinematic].")
@@ -419,12 +430,7 @@ def sweep(config, out_dir, jobs, grid, about):
 
 
 @main.command()
-@click.argument("config", type=click.Path(dir_okay=False))
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="outputs",
-              show_default=True, help="Directory for NAME_compare.png and NAME_compare.csv.")
-@click.option("--jobs", type=int, default=2, show_default=True, help="Parallel workers.")
-@click.option("--grid", default=None, metavar="NXxNY",
-              help="Override the number of Ω and y points, e.g. 100x50.")
+@_grid_options("Directory for NAME_compare.png and NAME_compare.csv.")
 def compare(config, out_dir, jobs, grid):
     """Compare the seed's linearization with the exact-orbit analysis on one grid.
 

@@ -21,7 +21,6 @@ reference the fast method is checked against.
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from . import model as mdl
 from .errors import UjstabError
@@ -289,6 +288,8 @@ def dop853_monodromy(model, omega, alpha, rtol=1e-12):
 
     Adaptive, so accurate to about ``rtol``, but 100–1000 times slower than Magnus-6.
     """
+    from scipy.integrate import solve_ivp  # only the reference needs it (slow to import)
+
     d = 2 * model.n_free
     full = mdl.full_matrices(model)
 

@@ -399,7 +399,7 @@ def _scaling(scale):
     return (lambda v: v * scale), (lambda v: v / scale)
 
 
-def chart(config, result, lines_per_row, title=None):
+def chart(config, result, lines_per_row, title=None, zone_list=None):
     """The stability chart as a matplotlib Figure: speed on x; α or l2/l1 on y.
 
     Physical sweeps (speed_rpm, alpha_deg) are drawn in rpm and degrees with Ω and α [rad] on
@@ -413,7 +413,8 @@ def chart(config, result, lines_per_row, title=None):
     xs, ys = result.omega * axes.x_scale, result.y * axes.y_scale
     growth = _shade(fig, ax, config, result, xs, ys)
     _draw_lines(ax, config, result, lines_per_row, axes, ys)
-    _label_zones(ax, zones(result, lines_per_row), axes, result)
+    found = zones(result, lines_per_row) if zone_list is None else zone_list
+    _label_zones(ax, found, axes, result)
     ax.set_xlim(xs[0], xs[-1])
     ax.set_ylim(ys[0], ys[-1])
     ax.set_xlabel(axes.x_label)
@@ -460,11 +461,12 @@ def write_sweep_outputs(config, result, directory):
     ratio = config.sweep.length_ratio if result.y_name == "alpha" else None
     table = resonance_lines(natural_frequencies(config.model.model(ratio)), RESONANCE_TYPES,
                             config.plot.orders)
+    found = zones(result, lines)
     with AtomicOutputs(directory) as out:
-        write_chart(chart(config, result, lines, config.title), out.path(f"{name}.png"))
+        write_chart(chart(config, result, lines, config.title, found), out.path(f"{name}.png"))
         write_grid_csv(result, out.path(f"{name}_grid.csv"))
         write_resonance_csv(table, out.path(f"{name}_resonances.csv"), result.rpm_per_omega)
-        write_zones_csv(zones(result, lines), out.path(f"{name}_zones.csv"),
+        write_zones_csv(found, out.path(f"{name}_zones.csv"),
                         result.rpm_per_omega, result.degrees)
         write_config_toml(config, out.path(f"{name}.toml"))
     return out.written

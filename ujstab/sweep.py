@@ -190,12 +190,19 @@ def run_sweep(config, jobs=2, progress=None):
     if jobs == 1:
         outputs = (_compute_rows(config.model, config.solver, omegas, chunk) for chunk in chunks)
     else:
+        # Rows get costlier with α, so hand out the last chunks first: no worker is left with
+        # a long task at the end. Results come back in dispatch order; undo it below.
+        tasks = list(tasks)[::-1]
         outputs = joblib.Parallel(n_jobs=jobs, return_as="generator")(tasks)
-    computed = []
+    computed, done = [], 0
     for out in outputs:
-        computed.extend(out)
+        computed.append(out)
+        done += len(out) * len(omegas)
         if progress is not None:
-            progress(len(computed) * len(omegas), total)
+            progress(done, total)
+    if jobs != 1:
+        computed.reverse()
+    computed = [row for chunk in computed for row in chunk]
     seconds = time.perf_counter() - start
 
     rho = np.stack([c[0] for c in computed])
