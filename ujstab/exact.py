@@ -295,24 +295,6 @@ def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION):
     return (quantum * np.ceil(raw / quantum)).astype(int)
 
 
-def _step_mesh(alpha, steps, stop):
-    """Meshes uniform in τ + F(τ) from 0 to ``stop``: shape (B, steps + 1) for α of shape (B,).
-
-    The same rule as :mod:`ujstab.floquet`: step density 1 + η, dense where η peaks.
-    """
-    cos_alpha = np.cos(np.asarray(alpha, dtype=float))[:, None]
-    s = np.linspace(0.0, 1.0, steps + 1)[None] * (stop + _output_angle(stop, cos_alpha))
-    tau = s * stop / s[:, -1:]
-    for _ in range(50):
-        eta = cos_alpha / (1.0 - (1.0 - cos_alpha**2) * np.sin(tau) ** 2)
-        update = (tau + _output_angle(tau, cos_alpha) - s) / (1.0 + eta)
-        tau = np.clip(tau - update, 0.0, stop)
-        if np.max(np.abs(update)) < 1e-15:
-            break
-    tau[:, 0], tau[:, -1] = 0.0, stop
-    return tau
-
-
 def _integrate(system, state, omega, alpha, mesh, variational=False, record=False):
     """March z (and Z with Z' = (∂g/∂z) Z, Z(0) = I) over ``mesh`` with the RK8 tableau.
 
@@ -569,7 +551,7 @@ def _newton_group(system, z0, omegas, alphas, group, steps, symmetric, start, bo
     n = system.n
     d = 2 * n
     stop = mdl.PERIOD / 2 if symmetric else mdl.PERIOD
-    mesh_all = _step_mesh(alphas[group], steps // 2 if symmetric else steps, stop)
+    mesh_all = floquet.step_mesh(alphas[group], steps // 2 if symmetric else steps, stop)
     active = np.arange(len(group))
     eye = np.eye(d)
     r = _reversal(n)
@@ -766,7 +748,7 @@ def simulate(model, omega, alpha, periods=30, perturbation=1e-3, initial=None, o
     start = kinematic_state(model, alpha) if initial is None else np.asarray(initial, float)
     start = start + np.broadcast_to(np.asarray(perturbation, dtype=float), start.shape) - offset
     steps = int(step_count(omega, alpha, system.omega_max, resolution))
-    mesh = _step_mesh(np.array([alpha]), steps, mdl.PERIOD)[0]
+    mesh = floquet.step_mesh(np.array([alpha]), steps, mdl.PERIOD)[0]
 
     # March the perturbed start and the orbit together, one period at a time.
     states = start[None] if not orbit.success else np.stack([start, orbit.initial_state - offset])

@@ -97,20 +97,26 @@ def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION):
     return np.where(raw <= 64, 8 * np.ceil(raw / 8), ladder).astype(int)
 
 
-def _step_mesh(alpha, steps, start, stop):
-    """``steps + 1`` points from ``start`` to ``stop`` uniform in s = τ + F(τ) (density 1 + η)."""
-    s = np.linspace(start + mdl.output_angle(start, alpha), stop + mdl.output_angle(stop, alpha),
-                    steps + 1)
+def step_mesh(alpha, steps, stop):
+    """Step mesh from τ = 0 to ``stop``, uniform in s = τ + F(τ) (step density 1 + η).
+
+    alpha : joint angle, scalar or shape (B,). [rad]
+    Returns ``steps + 1`` points, shape (steps + 1,) or (B, steps + 1). Dense where the speed
+    ratio η peaks at large α; uniform at α = 0. Used by both the Magnus engine and the exact
+    shooting of :mod:`ujstab.exact`.
+    """
+    alphas = np.asarray(alpha, dtype=float).reshape(-1, 1)
+    s = np.linspace(0.0, stop + mdl.output_angle(stop, alphas)[:, 0], steps + 1, axis=-1)
     # s(τ) is increasing with slope 1 + η ≥ 1 + cos α: Newton from a linear guess converges fast.
-    tau = start + (s - s[0]) * (stop - start) / (s[-1] - s[0])
+    tau = s * stop / s[:, -1:]
     for _ in range(50):
-        eta, _, _ = mdl.speed_ratio(tau, alpha)
-        update = (tau + mdl.output_angle(tau, alpha) - s) / (1.0 + eta)
-        tau = np.clip(tau - update, start, stop)
+        eta, _, _ = mdl.speed_ratio(tau, alphas)
+        update = (tau + mdl.output_angle(tau, alphas) - s) / (1.0 + eta)
+        tau = np.clip(tau - update, 0.0, stop)
         if np.max(np.abs(update)) < 1e-15:
             break
-    tau[0], tau[-1] = start, stop
-    return tau
+    tau[:, 0], tau[:, -1] = 0.0, stop
+    return tau[0] if np.ndim(alpha) == 0 else tau
 
 
 def _commutator(a, b):
@@ -249,7 +255,7 @@ def _canonical_monodromies(model, omegas, alpha, steps):
     reversible = not model.damped
     stop = mdl.PERIOD / 2 if reversible else mdl.PERIOD
     mesh_steps = steps // 2 if reversible else steps
-    tau = _step_mesh(alpha, mesh_steps, 0.0, stop)
+    tau = step_mesh(alpha, mesh_steps, stop)
     h = np.diff(tau)
     nodes = (tau[:-1, None] + _GAUSS3[None] * h[:, None]).ravel()
     pieces = mdl.canonical_pieces(model, alpha, nodes).reshape(3, mesh_steps, 3, d, d)
