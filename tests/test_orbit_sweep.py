@@ -115,3 +115,47 @@ def test_about_is_validated(tmp_path):
     conf.write_text(SMALL + "[solver]\nabout = 'orbits'\n")
     result = run("sweep", conf, "--out", tmp_path / "x")
     assert result.exit_code == 2 and "solver.about" in result.output
+
+
+def strict_json(text):
+    def refuse(constant):
+        raise ValueError(f"not JSON: {constant}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_failed_orbit_json_is_strict_json_with_nulls():
+    out = strict_json(run("point", "--omega", 1.2, "--alpha", 0.3, "--json", "--about",
+                          "orbit").output)
+    assert out["converged"] is False and out["peak_twist"] == [None, None]
+    verify = strict_json(run("verify", "--omega", 1.2, "--alpha", 0.3, "--json").output)
+    assert verify["orbit"]["success"] is False and verify["agree"] is None
+
+
+def test_orbit_chart_shows_failed_points_and_says_what_it_is(both):
+    from ujstab.report import chart, row_lines
+
+    _, orbit = both
+    conf = with_overrides(parse_config({"name": "c", "sweep": GRID}), about="orbit")
+    fig = chart(conf, orbit, row_lines(conf, orbit))
+    texts = [t.get_text() for legend in fig.legends for t in legend.get_texts()]
+    assert any("no periodic orbit found" in t for t in texts)
+    assert any("about the exact orbit" in t for t in texts)
+
+
+@pytest.mark.parametrize("args", [
+    ("verify", "--omega", 1e-4, "--alpha", 0.3),
+    ("point", "--omega", 1e-4, "--alpha", 0.3, "--about", "orbit"),
+    ("simulate", "--omega", 2.55, "--alpha", 0.8, "--periods", 1, "--out", "/proc/ujstab-x"),
+    ("frequencies", "--out", "/proc/ujstab-x"),
+])
+def test_out_of_range_or_unwritable_is_exit_2_before_computing(args):
+    result = run(*args)
+    assert result.exit_code == 2, result.output
+    assert len(result.output.strip().splitlines()) == 1 and "Traceback" not in result.output
+
+
+def test_init_with_an_odd_file_name_still_writes_a_valid_config(tmp_path):
+    path = tmp_path / 'a"b.toml'
+    assert run("init", path).exit_code == 0
+    assert run("frequencies", path).exit_code == 0

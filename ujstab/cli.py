@@ -26,6 +26,21 @@ class InputError(click.ClickException):
     exit_code = 2
 
 
+def json_text(obj):
+    """JSON with every non-finite number (NaN, inf: no value) written as null."""
+
+    def clean(value):
+        if isinstance(value, float) and not math.isfinite(value):
+            return None
+        if isinstance(value, dict):
+            return {k: clean(v) for k, v in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [clean(v) for v in value]
+        return value
+
+    return json.dumps(clean(obj), indent=2, allow_nan=False)
+
+
 def _load(config_path):
     try:
         return cfg.load_config(config_path) if config_path else cfg.default_config()
@@ -100,7 +115,12 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
     physical = _physical(conf)
     rpm = None if physical is None else physical.rpm_from_omega(1.0)
     if out_dir is not None:
-        write_frequency_tables(omegas, lines, out_dir, rpm)
+        _check_writable(out_dir)
+        try:
+            write_frequency_tables(omegas, lines, out_dir, rpm)
+        except OSError as exc:
+            raise click.ClickException(f"cannot write the tables into {out_dir}: {exc}") \
+                from None
     if as_json:
         out = {
             "alpha": alpha,
@@ -114,7 +134,7 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
                 entry["speed_rpm"] = float(physical.rpm_from_omega(r.omega))
         if verbose:
             out["derived"] = _derived(conf)
-        click.echo(json.dumps(out, indent=2))
+        click.echo(json_text(out))
         return
     if verbose:
         click.echo(_derived_table(conf))
@@ -265,8 +285,11 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     if conf.solver.about == "orbit":
         from . import exact
 
-        orbit = exact.periodic_orbit(model, omega, alpha, tolerance=conf.solver.tolerance,
-                                     resolution=conf.solver.resolution)
+        try:
+            orbit = exact.periodic_orbit(model, omega, alpha, tolerance=conf.solver.tolerance,
+                                         resolution=conf.solver.resolution)
+        except floquet.SolverRangeError as exc:
+            raise InputError(f"options '--omega', '--alpha': {exc}") from None
         result = orbit
     if as_json:
         out = {"omega": omega, "alpha": alpha}
@@ -285,7 +308,7 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         if orbit is not None:
             out.update(orbit=orbit.message, converged=orbit.success, residual=orbit.residual,
                        peak_twist=[float(t) for t in orbit.peak_twist])
-        click.echo(json.dumps(out, indent=2))
+        click.echo(json_text(out))
         return
     if orbit is not None and not orbit.success:
         click.echo(f"Ω = {omega:g}, α = {alpha:g} rad   no verdict: {orbit.message}")
@@ -510,7 +533,8 @@ def init(path, physical, force):
     except OutputExistsError as exc:
         raise InputError(str(exc)) from None
     except OSError as exc:
-        raise click.ClickException(f"{path}: cannot write ({exc.strerror})") from None
+        raise InputError(f"{path}: cannot write into {Path(path).parent or '.'} "
+                         f"({exc.strerror})") from None
     kind = "physical (SI units)" if physical else "dimensionless"
     click.echo(f"wrote {written} ({kind} template); run: ujstab sweep {written}")
 

@@ -6,7 +6,6 @@ files (a PNG through matplotlib's Figure API and a CSV, both renamed into place 
 """
 
 import csv
-import json
 
 import click
 import numpy as np
@@ -20,6 +19,7 @@ def _point_inputs(config, omega, alpha, tolerance):
     """Config, model and the checked point; bad input raises the CLI's one-line error."""
     from .cli import InputError, _check_alpha, _check_omega, _load
     from .errors import UjstabError
+    from .resonance import natural_frequencies
 
     conf = _load(config)
     _check_omega(omega)
@@ -28,8 +28,10 @@ def _point_inputs(config, omega, alpha, tolerance):
         raise InputError(f"option '--tolerance': must be > 0, got {tolerance:g}")
     try:
         model = conf.model.model()
+        exact.step_count(omega, alpha, natural_frequencies(model)[-1])
     except UjstabError as exc:
-        raise InputError(str(exc)) from None
+        raise InputError(f"options '--omega', '--alpha': {exc}" if isinstance(
+            exc, floquet.SolverRangeError) else str(exc)) from None
     return conf, model, conf.solver.tolerance if tolerance is None else tolerance
 
 
@@ -63,6 +65,8 @@ def verify(config, omega, alpha, tolerance, reference, as_json):
 
     Example: ujstab verify --omega 2.55 --alpha 0.8
     """
+    from .cli import json_text
+
     conf, model, tol = _point_inputs(config, omega, alpha, tolerance)
     linear = floquet.analyze_point(model, omega, alpha, tol, conf.solver.resolution,
                                    conf.solver.method)
@@ -70,7 +74,7 @@ def verify(config, omega, alpha, tolerance, reference, as_json):
                                  method="dop853" if reference else "rk8")
     agree = None if orbit.stable is None else bool(orbit.stable == linear.stable)
     if as_json:
-        click.echo(json.dumps({
+        click.echo(json_text({
             "omega": omega, "alpha": alpha, "model": conf.model.to_toml(), "tolerance": tol,
             "linearized": {"multipliers": _complex_pairs(linear.multipliers),
                            "rho_max": linear.rho_max, "stable": bool(linear.stable),
@@ -85,7 +89,7 @@ def verify(config, omega, alpha, tolerance, reference, as_json):
                       "peak_speed_fluctuation":
                           orbit.peak_speed_fluctuation if orbit.success else None},
             "agree": agree,
-        }, indent=2))
+        }))
         return
 
     click.echo(f"Ω = {omega:g}, α = {alpha:g} rad   (tolerance {tol:g})")
@@ -139,10 +143,11 @@ def simulate(config, omega, alpha, periods, perturbation, start, out_dir):
 
     Example: ujstab simulate --omega 2.55 --alpha 0.8 --periods 30
     """
-    from .cli import InputError
+    from .cli import InputError, _check_writable
     from .report import AtomicOutputs
 
     conf, model, tol = _point_inputs(config, omega, alpha, None)
+    _check_writable(out_dir)
     if periods < 1:
         raise InputError(f"option '--periods': must be ≥ 1, got {periods}")
     if not (np.isfinite(perturbation) and abs(perturbation) < 1.0):

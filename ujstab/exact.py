@@ -290,6 +290,11 @@ def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION):
     phase = np.pi * omega_max / np.asarray(omega, dtype=float)
     raw = resolution * (_STEPS_BASE + _STEPS_PER_RADIAN * phase ** (9.0 / 8.0)
                         + _STEPS_JOINT * (1.0 / np.cos(alpha) - 1.0))
+    if np.any(~(raw <= floquet.MAX_STEPS)):  # also catches inf/NaN from Ω → 0
+        raise floquet.SolverRangeError(
+            f"Ω = {float(np.min(omega)):g} at α = {float(np.max(alpha)):g} rad needs more than "
+            f"{floquet.MAX_STEPS} Runge–Kutta steps per period for the exact orbit: Ω is too "
+            "small, or α too close to π/2, for this model")
     raw = np.maximum(raw, 16.0)
     quantum = 2.0 ** (np.floor(np.log2(raw)) - 2.0)
     return (quantum * np.ceil(raw / quantum)).astype(int)

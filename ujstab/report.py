@@ -428,8 +428,9 @@ def chart(config, result, lines_per_row, title=None, zone_list=None):
         scale, label = axes.y_secondary
         second = ax.secondary_yaxis("right", functions=_scaling(scale))
         second.set_ylabel(label, fontsize=9)
+    about = " about the exact orbit" if result.about == "orbit" else ""
     handles = [] if growth else \
-        [Patch(facecolor="0.35", label=f"unstable (max|ρ| > 1 + {result.tolerance:g})")]
+        [Patch(facecolor="0.35", label=f"unstable{about} (max|ρ| > 1 + {result.tolerance:g})")]
     if result.failed.any():
         handles.append(Patch(facecolor=FAILED_COLOUR,
                              label=f"no periodic orbit found ({result.failed.sum()} points)"))

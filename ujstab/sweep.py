@@ -105,14 +105,16 @@ def grid_rows(config):
 
 def check_grid(config):
     """Raise :class:`ujstab.floquet.SolverRangeError` before any computation if a grid point
-    needs more Magnus steps than the solver allows (the smallest Ω of each row decides)."""
-    if config.solver.method != "magnus6":
-        return
+    needs more steps than the solver allows (the smallest Ω of each row decides)."""
     omega_min = float(config.sweep.omega.values().min())
     for alpha, length_ratio in grid_rows(config):
-        model = config.model.model(length_ratio)
-        floquet.step_count(omega_min, alpha, natural_frequencies(model)[-1],
-                           config.solver.resolution)
+        omega_max = natural_frequencies(config.model.model(length_ratio))[-1]
+        if config.solver.about == "orbit":
+            from . import exact
+
+            exact.step_count(omega_min, alpha, omega_max, config.solver.resolution)
+        elif config.solver.method == "magnus6":
+            floquet.step_count(omega_min, alpha, omega_max, config.solver.resolution)
 
 
 def compute_row(model_spec, solver, omegas, alpha, length_ratio):

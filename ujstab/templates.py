@@ -5,6 +5,7 @@ default and meaning, so a new user edits rather than writes. The tests load and 
 """
 
 import os
+import re
 import string
 import tempfile
 from pathlib import Path
@@ -109,7 +110,9 @@ def template(path, physical=False):
     """The template text for a config file at ``path`` (its stem becomes ``name``)."""
     path = Path(path)
     stem = path.stem
-    name = stem if stem and not stem.startswith(".") else "ujstab"
+    # the stem becomes a TOML string that must pass config's name rules; else a safe default
+    plain = re.fullmatch(r"[A-Za-z0-9_\-+.]{1,100}", stem) and not stem.startswith(".")
+    name = stem if plain else "ujstab"
     text = PHYSICAL if physical else DIMENSIONLESS
     return text.substitute(name=name, path=path)
 
