@@ -276,21 +276,19 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     conf = cfg.with_overrides(conf, tolerance=tolerance, method=method, resolution=resolution,
                               about=about)
     model = _model(conf)
+    orbit = None
     try:
-        result = floquet.analyze_point(model, omega, alpha, conf.solver.tolerance,
-                                       conf.solver.resolution, conf.solver.method)
+        if conf.solver.about == "orbit":
+            from . import exact
+
+            orbit = result = exact.periodic_orbit(model, omega, alpha,
+                                                  tolerance=conf.solver.tolerance,
+                                                  resolution=conf.solver.resolution)
+        else:
+            result = floquet.analyze_point(model, omega, alpha, conf.solver.tolerance,
+                                           conf.solver.resolution, conf.solver.method)
     except floquet.SolverRangeError as exc:
         raise InputError(f"options '--omega', '--alpha': {exc}") from None
-    orbit = None
-    if conf.solver.about == "orbit":
-        from . import exact
-
-        try:
-            orbit = exact.periodic_orbit(model, omega, alpha, tolerance=conf.solver.tolerance,
-                                         resolution=conf.solver.resolution)
-        except floquet.SolverRangeError as exc:
-            raise InputError(f"options '--omega', '--alpha': {exc}") from None
-        result = orbit
     if as_json:
         out = {"omega": omega, "alpha": alpha}
         if physical is not None:
