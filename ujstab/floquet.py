@@ -30,6 +30,7 @@ DEFAULT_RESOLUTION = 1.0
 METHODS = ("magnus6", "dop853")
 
 ZONES = ("harmonic", "subharmonic", "combination")
+"""Zone types of an unstable point (MODEL.md §6); "" marks a stable one."""
 
 # Gauss–Legendre nodes on [0, 1] for the sixth-order Magnus method.
 _GAUSS3 = np.array([0.5 - np.sqrt(15) / 10, 0.5, 0.5 + np.sqrt(15) / 10])
