@@ -187,15 +187,14 @@ def run_sweep(config, jobs=2, progress=None):
     size = -(-len(rows) // _ORBIT_TASKS) if config.solver.about == "orbit" else _ROWS_PER_TASK
     chunks = [rows[i : i + size] for i in range(0, len(rows), size)]
     start = time.perf_counter()
-    tasks = (joblib.delayed(_compute_rows)(config.model, config.solver, omegas, chunk)
-             for chunk in chunks)
     if jobs == 1:
         outputs = (_compute_rows(config.model, config.solver, omegas, chunk) for chunk in chunks)
     else:
         # Rows get costlier with α, so hand out the last chunks first: no worker is left with
         # a long task at the end. Results come back in dispatch order; undo it below.
-        tasks = list(tasks)[::-1]
-        outputs = joblib.Parallel(n_jobs=jobs, return_as="generator")(tasks)
+        outputs = joblib.Parallel(n_jobs=jobs, return_as="generator")(
+            joblib.delayed(_compute_rows)(config.model, config.solver, omegas, chunk)
+            for chunk in reversed(chunks))
     computed, done = [], 0
     for out in outputs:
         computed.append(out)
