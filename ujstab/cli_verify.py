@@ -71,6 +71,7 @@ def verify(config, omega, alpha, tolerance, reference, as_json):
     linear = floquet.analyze_point(model, omega, alpha, tol, conf.solver.resolution,
                                    conf.solver.method)
     orbit = exact.periodic_orbit(model, omega, alpha, tolerance=tol,
+                                 resolution=conf.solver.resolution,
                                  method="dop853" if reference else "rk8")
     agree = None if orbit.stable is None else bool(orbit.stable == linear.stable)
     if as_json:
