@@ -512,12 +512,6 @@ def _result(model, omega, alpha, z0, shot, tolerance, steps):
                        peak_speed, float(tolerance), steps, monodromy)
 
 
-def _reversal(n):
-    """R = diag(I, −I): under τ → −τ a symmetric orbit's variations map by δz ↦ R δz (up to
-    sign), so Φ(π) = R Φ(π/2)⁻¹ R Φ(π/2) for the variational equation about it."""
-    return np.diag(np.concatenate([np.ones(n), -np.ones(n)]))
-
-
 def _newton_step(matrix, residual):
     """Solve matrix Δ = −residual for a batch; NaN rows where the matrix is singular."""
     with np.errstate(all="ignore"):
@@ -559,7 +553,7 @@ def _newton_group(system, z0, omegas, alphas, group, steps, symmetric, start, bo
     mesh_all = floquet.step_mesh(alphas[group], steps // 2 if symmetric else steps, stop)
     active = np.arange(len(group))
     eye = np.eye(d)
-    r = _reversal(n)
+    r = floquet.reversal(n)  # the same R = diag(I, −I) for the variational equation
     for iteration in range(max_iterations + 1):
         idx = group[active]
         mesh = mesh_all[active]

@@ -244,7 +244,7 @@ def monodromy(state_matrix, period, steps):
     return chain_product(expm_batch(magnus6_generators(a.reshape(steps, 3, d, d), h)))
 
 
-def _reversal(n):
+def reversal(n):
     """The involution R = diag(I, −I) of the canonical state under τ → −τ."""
     return np.diag(np.concatenate([np.ones(n), -np.ones(n)]))
 
@@ -279,7 +279,7 @@ def _canonical_monodromies(model, omegas, alpha, steps):
             out[lo : lo + chunk] = chain_product(expm_batch(generator.evaluate(x[lo : lo + chunk])))
     if reversible:
         # Φ(π) = Φ(π, π/2) Φ(π/2, 0) and Φ(π, π/2) = R Φ(π/2, 0)⁻¹ R (period + reversibility).
-        r = _reversal(n)
+        r = reversal(n)
         out = r @ np.linalg.inv(out) @ r @ out
     return out
 

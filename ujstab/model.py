@@ -184,8 +184,9 @@ class Coefficients:
     """M(τ), C(τ), K(τ) of MODEL.md §5 at a set of τ, split by powers of 1/Ω.
 
     ``C = damping_free + damping/Ω`` and ``K = stiffness0 + stiffness1/Ω + stiffness2/Ω²``;
-    each array has shape (T, n, n). ``gyro`` is B = Gᵀ Mf G', ``gyro_sq`` is G'ᵀ Mf G', and
-    ``damping_shift`` is Gᵀ (Ω·Cf) G' — pieces the canonical form needs.
+    each array has shape (T, n, n). ``gyro`` is B = Gᵀ Mf G', ``gyro_sq`` is G'ᵀ Mf G',
+    ``damping_shift`` is Gᵀ (Ω·Cf) G' and ``inertial_shift`` is Gᵀ Mf G'' — pieces the
+    canonical form needs.
     """
 
     mass: np.ndarray
@@ -197,6 +198,7 @@ class Coefficients:
     gyro: np.ndarray
     gyro_sq: np.ndarray
     damping_shift: np.ndarray
+    inertial_shift: np.ndarray
 
 
 def coefficients(model, tau, alpha, full=None):
@@ -227,11 +229,12 @@ def coefficients(model, tau, alpha, full=None):
     e[full.theta_end - 1] = 1.0  # θ_2p in free coordinates
     eet = np.outer(e, e)
 
-    stiffness0 = gt @ mf @ g2 + (eta1 * torque_mass)[:, None, None] * eet
+    inertial_shift = gt @ mf @ g2
+    stiffness0 = inertial_shift + (eta1 * torque_mass)[:, None, None] * eet
     stiffness1 = damping_shift + (eta1 * torque_damping)[:, None, None] * eet
     stiffness2 = gt @ kf @ g
     return Coefficients(mass, damping_free, damping, stiffness0, stiffness1, stiffness2, gyro,
-                        np.swapaxes(g1, 1, 2) @ mf @ g1, damping_shift)
+                        np.swapaxes(g1, 1, 2) @ mf @ g1, damping_shift, inertial_shift)
 
 
 def first_order_matrix(model, omega, alpha, tau, full=None):
@@ -268,13 +271,8 @@ def canonical_pieces(model, alpha, tau):
     minv = np.linalg.inv(co.mass)
     b = co.gyro
     bt = np.swapaxes(b, 1, 2)
-    eta, eta1, eta2 = speed_ratio(tau, alpha)
-    full = full_matrices(model)
-    g = constraint_matrices(model, eta)
-    g2 = constraint_derivative(model, eta2)
-    gt = np.swapaxes(g, 1, 2)
     # K_s: stiffness minus the G'' and Cf G' projections, split by power of 1/Ω.
-    ks0 = co.stiffness0 - gt @ full.mass @ g2
+    ks0 = co.stiffness0 - co.inertial_shift
     ks1 = co.stiffness1 - co.damping_shift
     ks2 = co.stiffness2
 
