@@ -253,10 +253,10 @@ def _canonical_monodromies(model, omegas, alpha, steps):
     """Monodromies in canonical coordinates for all ``omegas`` sharing one step count."""
     n = model.n_free
     d = 2 * n
-    reversible = not model.damped
+    reversible = _reversible(model, alpha)
     stop = mdl.PERIOD / 2 if reversible else mdl.PERIOD
     mesh_steps = steps // 2 if reversible else steps
-    tau = step_mesh(alpha, mesh_steps, stop)
+    tau = _mesh(model, alpha, mesh_steps, stop)
     h = np.diff(tau)
     nodes = (tau[:-1, None] + _GAUSS3[None] * h[:, None]).ravel()
     pieces = mdl.canonical_pieces(model, alpha, nodes).reshape(3, mesh_steps, 3, d, d)
@@ -284,6 +284,23 @@ def _canonical_monodromies(model, omegas, alpha, steps):
     return out
 
 
+def _reversible(model, alpha):
+    """Undamped two-shaft models are time-reversible; a chain (:mod:`ujstab.chain`) says."""
+    return model.reversible(alpha) if hasattr(model, "reversible") else not model.damped
+
+
+def _mesh(model, alpha, steps, stop):
+    """:func:`step_mesh`, or the chain's own mesh (docs/theory.md §13)."""
+    if hasattr(model, "step_mesh"):
+        return model.step_mesh(alpha, steps, stop)
+    return step_mesh(alpha, steps, stop)
+
+
+def _step_alpha(model, alpha):
+    """The joint angle that sets the step count: α, or a chain's equivalent angle."""
+    return model.step_alpha(alpha) if hasattr(model, "step_alpha") else alpha
+
+
 def _to_state_coordinates(model, alpha, canonical):
     """Φ_z = S(0)⁻¹ Φ_w S(0): same multipliers, expressed for z = [x; x'] of MODEL.md §5."""
     s = mdl.canonical_transform(model, alpha, 0.0)
@@ -298,7 +315,7 @@ def dop853_monodromy(model, omega, alpha, rtol=1e-12):
     from scipy.integrate import solve_ivp  # only the reference needs it (slow to import)
 
     d = 2 * model.n_free
-    full = mdl.full_matrices(model)
+    full = None if hasattr(model, "coefficients") else mdl.full_matrices(model)
 
     def rhs(tau, y):
         a = mdl.first_order_matrix(model, omega, alpha, [tau], full)[0]
@@ -324,7 +341,8 @@ def monodromies(model, omegas, alpha, resolution=DEFAULT_RESOLUTION, method="mag
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     from .resonance import natural_frequencies  # frequencies set the step count
 
-    steps = step_count(omegas, alpha, natural_frequencies(model)[-1], resolution)
+    steps = step_count(omegas, _step_alpha(model, alpha), natural_frequencies(model)[-1],
+                       resolution)
     canonical = np.empty((len(omegas), d, d))
     for count in np.unique(steps):
         where = np.flatnonzero(steps == count)

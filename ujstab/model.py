@@ -206,6 +206,8 @@ def coefficients(model, tau, alpha, full=None):
 
     ``full`` may pass precomputed :func:`full_matrices` (for callers evaluating many times).
     """
+    if hasattr(model, "coefficients"):  # a chain of shafts (ujstab.chain, docs/theory.md §13)
+        return model.coefficients(tau, alpha)
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
     full = full_matrices(model) if full is None else full
     eta, eta1, eta2 = speed_ratio(tau, alpha)

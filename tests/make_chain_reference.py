@@ -1,0 +1,55 @@
+"""Regenerate tests/data/chain_reference.json: multipliers of three-shaft chains computed by the
+independent derivation of tests/chain_reference.py alone (complex-step linearization of the
+exact constrained equations, DOP853 at rtol = atol = 1e-12). Nothing from ujstab is used.
+
+    .venv/bin/python tests/make_chain_reference.py      # about a minute
+
+The file holds the chains, the speeds and the multipliers; tests/test_chain.py compares
+ujstab's Magnus-6 engine with them (and recomputes one point live, so the file stays honest).
+"""
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+import chain_reference as ref
+
+# Undamped: a Z arrangement (equal angles, ψ_2 = π/2) and unequal angles with a phase error.
+Z = {"elements": [1, 1, 1], "gamma": [0.8, 1.1], "mu": [1.25, 0.9], "theta": [1.0, 1.0],
+     "nu": [0.0, 0.0, 0.0], "lam": [0.05, 0.05], "alpha": [0.5, 0.5],
+     "phase": [0.0, math.pi / 2], "zeta": 0.0}
+B = {"elements": [1, 2, 1], "gamma": [0.6, 1.3], "mu": [1.6, 0.75], "theta": [1.0, 1.0],
+     "nu": [0.0, 0.0, 0.0], "lam": [0.1, 0.02], "alpha": [0.6, 0.35],
+     "phase": [0.0, math.pi / 2 + 0.5], "zeta": 0.0}
+# Damped: every damping key away from its default, a general phase.
+C = {"elements": [2, 1, 1], "gamma": [0.9, 0.7], "mu": [1.1, 1.4], "theta": [0.8, 1.2],
+     "nu": [0.1, 0.05, 0.2], "lam": [0.05, 0.1], "alpha": [0.55, 0.45], "phase": [0.0, 1.2],
+     "zeta": 0.02}
+D = dict(B, zeta=0.015, nu=[0.05, 0.1, 0.0], theta=[1.1, 0.9])
+
+# (name, chain, Ω): tongues (Z 1.05, 2.2; B 0.53, 1.63; C 0.552, 1.78) and stable points.
+POINTS = [("Z", Z, 0.6), ("Z", Z, 1.05), ("Z", Z, 2.2), ("B", B, 0.53), ("B", B, 1.63),
+          ("B", B, 4.0), ("C", C, 0.552), ("C", C, 0.9), ("C", C, 1.78), ("C", C, 3.0),
+          ("D", D, 0.53), ("D", D, 2.2)]
+
+
+def main():
+    out = []
+    for name, chain, omega in POINTS:
+        start = time.perf_counter()
+        rho = ref.multipliers(chain, omega)
+        print(f"{name} Ω = {omega}: max|ρ| = {abs(rho[0]):.12f} "
+              f"({time.perf_counter() - start:.1f} s)")
+        out.append({"name": name, "chain": chain, "omega": omega,
+                    "multipliers": [[float(r.real), float(r.imag)] for r in rho]})
+    path = Path(__file__).parent / "data" / "chain_reference.json"
+    path.write_text(json.dumps({"generated_by": "tests/make_chain_reference.py",
+                                "points": out}, indent=1) + "\n")
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
