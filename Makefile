@@ -18,7 +18,8 @@ demo: $(STAMP)            ## set up, then run the main job: the seed's Fig. 2 ch
 	$(BIN)/ujstab sweep configs/fig2.toml --out outputs
 	@echo "chart: outputs/fig2.png   tables: outputs/fig2_grid.csv, outputs/fig2_zones.csv"
 
-test: $(STAMP)            ## run the whole test suite
+test: $(STAMP)            ## lint (ruff), then run the whole test suite
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
 clean:

@@ -124,7 +124,8 @@ def main():
     for jobs in (2, 1):
         wall, peak = run_cli_sweep(FIG2, jobs, grid)
         walls[jobs] = wall
-        print(f"{grid or '%dx%d' % full:>10} {jobs:>5} {wall:>8.2f} {chart_points / wall:>10.0f} "
+        size = grid or f"{full[0]}x{full[1]}"
+        print(f"{size:>10} {jobs:>5} {wall:>8.2f} {chart_points / wall:>10.0f} "
               f"{peak / 2**20:>8.0f}")
     print(f"   speed-up of 2 jobs over 1: {walls[1] / walls[2]:.2f}x")
     print()

@@ -192,7 +192,8 @@ def test_mathieu_transition_curves(q, kind, order, side, stable):
 @pytest.mark.parametrize("a, q, c", [(0.7, 1.0, 0.3), (3.0, 1.0, 0.2), (1.2, 2.0, 0.5),
                                      (6.5, 2.0, 0.1), (0.9, 0.5, 0.4)])
 def test_damped_mathieu_maps_to_undamped(a, q, c):
-    # y = e^(−cτ/2) w turns y'' + c y' + (a − 2q cos 2τ) y = 0 into w'' + (a − c²/4 − 2q cos 2τ) w = 0,
+    # y = e^(−cτ/2) w turns y'' + c y' + (a − 2q cos 2τ) y = 0
+    # into w'' + (a − c²/4 − 2q cos 2τ) w = 0,
     # so Φ_y = e^(−cπ/2) S Φ_w S⁻¹ with S = [[1, 0], [−c/2, 1]] and ρ_y = e^(−cπ/2) ρ_w.
     phi_y = floquet.monodromy(ref.mathieu_state(a, q, c), np.pi, MATHIEU_STEPS)
     phi_w = floquet.monodromy(ref.mathieu_state(a - c**2 / 4, q), np.pi, MATHIEU_STEPS)

@@ -236,7 +236,8 @@ def _solver_options(fn):
     fn = click.option("--resolution", type=float, default=None,
                       help="Multiply the Magnus step count (error ∝ resolution⁻⁶).")(fn)
     fn = click.option("--method", type=click.Choice(floquet.METHODS), default=None,
-                      help="Integrator: magnus6 (fast, |Δρ| ≤ 1e-8) or dop853 (slow reference).")(fn)
+                      help="Integrator: magnus6 (fast, |Δρ| ≤ 1e-8) or dop853 (slow "
+                           "reference).")(fn)
     fn = click.option("--tolerance", type=float, default=None,
                       help="Unstable where max|ρ| > 1 + tolerance [default: config, 1e-6].")(fn)
     fn = click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
@@ -474,7 +475,8 @@ def compare(config, out_dir, jobs, grid):
     ny, nx = kinematic.shape
     click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}); verdicts disagree at "
                f"{100 * disagree:.1f}% of the points with an orbit "
-               f"({int(orbit.failed.sum())} without one); unstable {100 * kinematic.unstable_fraction:.1f}% "
+               f"({int(orbit.failed.sum())} without one); unstable "
+               f"{100 * kinematic.unstable_fraction:.1f}% "
                f"kinematic, {100 * orbit.unstable_fraction:.1f}% orbit; "
                f"{kinematic.seconds + orbit.seconds:.1f} s → {written[0]}")
 

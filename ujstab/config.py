@@ -22,8 +22,15 @@ from pathlib import Path
 from .errors import ConfigError
 from .floquet import DEFAULT_RESOLUTION, DEFAULT_TOLERANCE, METHODS
 from .model import Model
-from .physical import (RAYLEIGH_KEYS, SEED_DAMPING_KEYS, SHAFT_UNITS, PhysicalSpec,
-                       RayleighDamping, SeedDamping, Shaft)
+from .physical import (
+    RAYLEIGH_KEYS,
+    SEED_DAMPING_KEYS,
+    SHAFT_UNITS,
+    PhysicalSpec,
+    RayleighDamping,
+    SeedDamping,
+    Shaft,
+)
 from .resonance import RESONANCE_TYPES
 
 DEFAULTS = {

@@ -224,7 +224,8 @@ def chain_product(steps):
     """
     while steps.shape[-3] > 1:
         if steps.shape[-3] % 2:
-            eye = np.broadcast_to(np.eye(steps.shape[-1]), steps.shape[:-3] + (1,) + steps.shape[-2:])
+            eye = np.broadcast_to(np.eye(steps.shape[-1]),
+                                  steps.shape[:-3] + (1,) + steps.shape[-2:])
             steps = np.concatenate([steps, eye], axis=-3)
         steps = steps[..., 1::2, :, :] @ steps[..., 0::2, :, :]
     return steps[..., 0, :, :]

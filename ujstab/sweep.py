@@ -13,8 +13,8 @@ import joblib
 import numpy as np
 
 from . import floquet
-from .resonance import natural_frequencies
 from .physical import PhysicalSpec
+from .resonance import natural_frequencies
 
 _ROWS_PER_TASK = 2  # small tasks keep both workers busy and the progress bar moving
 _ORBIT_TASKS = 4  # orbit sweeps: rows of one task are shot together, so few large tasks
