@@ -240,3 +240,29 @@ def test_reference_file_is_what_the_independent_code_computes(name, omega):
     rho = ref.multipliers(point["chain"], omega)
     stored = np.array([complex(*r) for r in point["multipliers"]])
     assert matched_distance(rho, stored) <= 1e-12
+
+
+# --- Z arrangement: what phasing removes and what it leaves ---------------------------------
+
+@pytest.mark.parametrize("omega", [0.786, 1.59, 2.395])
+def test_z_arrangement_with_a_light_rigid_intermediate_shaft_has_no_excitation_left(omega):
+    # Shaft 2 light and rigid (γ2 = 0.01, μ2 = 100: its own frequency ~100× the others): in
+    # phase (ψ2 = π/2, equal angles) the joints compose to the identity, the coupling of
+    # shaft 3 to shaft 1 is constant and nothing pulsates; the undamped multipliers stay on the
+    # unit circle to round-off. Crossed (ψ2 = 0) the same chain is unstable at these speeds
+    # (the tongues of the seed's model, shafts 1 and 3 alone, α = 0.5).
+    def chain(psi):
+        return ch.Chain(elements=(1, 1, 1), gamma=(0.01, 1.0), mu=(100.0, 1.0), lam=(0.0, 0.0),
+                        alpha=(0.5, 0.5), phase=(0.0, psi), axis="none")
+
+    in_phase = floquet.analyze_point(chain(HALF_PI), omega, 0.0)
+    crossed = floquet.analyze_point(chain(0.0), omega, 0.0)
+    assert in_phase.rho_max - 1.0 <= 1e-12  # measured ≤ 7e-16
+    assert crossed.rho_max - 1.0 >= 0.05  # measured 0.097, 0.077, 0.086
+    # and the in-phase multipliers are those of the seed's model at α = 0 (shafts 1 and 3
+    # joined straight), up to the 1 % inertia and compliance of shaft 2 (measured 0.11-0.28;
+    # 0.011-0.034 with γ2 = 1/μ2 = 0.001: first order in them)
+    straight = floquet.analyze_point(mdl.Model(), omega, 0.0).multipliers
+    cost = np.abs(straight[:, None] - in_phase.multipliers[None])
+    rows, cols = linear_sum_assignment(cost)
+    assert cost[rows, cols].max() <= 0.3

@@ -13,7 +13,6 @@ import numpy as np
 from . import config as cfg
 from . import floquet
 from .errors import OutputExistsError, UjstabError
-from .physical import PhysicalSpec
 from .report import write_compare_outputs, write_frequency_tables, write_sweep_outputs
 from .resonance import natural_frequencies, resonance_lines
 from .sweep import check_grid, run_sweep
@@ -69,8 +68,20 @@ def _model(config):
 
 
 def _physical(config):
-    """The config's :class:`PhysicalSpec`, or None for a dimensionless [model]."""
-    return config.model if isinstance(config.model, PhysicalSpec) else None
+    """The config's :class:`PhysicalSpec` (or physical chain), or None for a dimensionless
+    [model]."""
+    return config.model if config.model.table == "physical" else None
+
+
+def _is_chain(config):
+    """Whether the config describes a chain of shafts and joints (docs/theory.md §13)."""
+    return getattr(config.model, "joints", None) is not None
+
+
+def _refuse_chain_orbit(config, where):
+    if _is_chain(config) and config.solver.about == "orbit":
+        raise InputError(f"{where}: the exact-orbit analysis (about = orbit) is not available "
+                         "for chains of shafts yet; use about = kinematic")
 
 
 config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
@@ -147,6 +158,8 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
 def _derived(conf):
     """The dimensionless model and, for a physical config, what it is computed from."""
     m = _model(conf)
+    if _is_chain(conf):
+        return _derived_chain(conf, m)
     out = {"elements": list(m.elements), "gamma2": m.gamma2, "mu2": m.mu2, "lambda": m.lam,
            "zeta": m.zeta, "nu1": m.nu1, "nu2": m.nu2, "theta2": m.theta2}
     physical = _physical(conf)
@@ -161,7 +174,51 @@ def _derived(conf):
     return out
 
 
+def _derived_chain(conf, chain):
+    """The dimensionless chain (docs/theory.md §13) and, for SI units, the shaft values."""
+    out = {"elements": list(chain.elements), "gamma": [1.0, *chain.gamma],
+           "mu": [1.0, *chain.mu], "nu": list(chain.nu), "theta": [1.0, *chain.theta],
+           "zeta": chain.zeta, "lambda": list(chain.lam), "alpha": list(chain.alpha),
+           "phase": list(chain.phase)}
+    physical = _physical(conf)
+    if physical is not None:
+        out["shafts"] = [{"polar_moment_m4": s.shaft.polar_moment,
+                          "inertia_kg_m2": s.shaft.inertia,
+                          "stiffness_N_m_per_rad": s.shaft.stiffness} for s in physical.shafts]
+        out.update(speed_unit_rad_s=physical.speed_unit,
+                   rpm_per_omega=physical.rpm_from_omega(1.0))
+    return out
+
+
+def _derived_chain_table(conf):
+    d = _derived(conf)
+    physical = _physical(conf)
+    rows = [f"Chain of {len(d['elements'])} shafts and {len(d['alpha'])} U-joints "
+            "(docs/theory.md §13)"]
+    if physical is not None:
+        for i, s in enumerate(d["shafts"]):
+            rows.append(f"  shaft {i + 1}: I = {s['polar_moment_m4']:.5g} m⁴   "
+                        f"J = {s['inertia_kg_m2']:.5g} kg·m²   "
+                        f"k = {s['stiffness_N_m_per_rad']:.5g} N·m/rad")
+        rows.append(f"  √(k1/J1) = {d['speed_unit_rad_s']:.6g} rad/s: Ω = 1 is "
+                    f"{d['rpm_per_omega']:.6g} rpm, ω = 1 is "
+                    f"{physical.hz_from_omega(1.0):.6g} Hz")
+    rows.append(f"  {'shaft':>7}{'elements':>10}{'γ = J/J1':>12}{'μ = k/k1':>12}{'ν':>9}"
+                f"{'ϑ':>9}")
+    for i in range(len(d["elements"])):
+        rows.append(f"  {i + 1:>7}{d['elements'][i]:>10}{d['gamma'][i]:>12.6g}"
+                    f"{d['mu'][i]:>12.6g}{d['nu'][i]:>9.4g}{d['theta'][i]:>9.4g}")
+    rows.append(f"  {'joint':>7}{'α [°]':>10}{'ψ [°]':>12}{'λ = J_d/J1':>12}")
+    for j in range(len(d["alpha"])):
+        rows.append(f"  {j + 1:>7}{math.degrees(d['alpha'][j]):>10.4g}"
+                    f"{math.degrees(d['phase'][j]):>12.6g}{d['lambda'][j]:>12.6g}")
+    rows.append(f"  ζ = {d['zeta']:.6g}")
+    return "\n".join(rows)
+
+
 def _derived_table(conf):
+    if _is_chain(conf):
+        return _derived_chain_table(conf)
     d = _derived(conf)
     rows = ["Dimensionless model (MODEL.md §2)"]
     physical = _physical(conf)
@@ -269,14 +326,19 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     conf = _load(config)
     physical = _physical(conf)
     omega = _point_speed(omega, rpm, physical)
-    alpha = _point_angle(alpha, alpha_deg)
+    chain = _is_chain(conf)
+    alpha = None if chain and alpha is None and alpha_deg is None else \
+        _point_angle(alpha, alpha_deg)
     if tolerance is not None and not tolerance > 0:
         raise InputError(f"option '--tolerance': must be > 0, got {tolerance:g}")
     if resolution is not None and not resolution > 0:
         raise InputError(f"option '--resolution': must be > 0, got {resolution:g}")
     conf = cfg.with_overrides(conf, tolerance=tolerance, method=method, resolution=resolution,
                               about=about)
+    _refuse_chain_orbit(conf, config or "point")
     model = _model(conf)
+    if chain:
+        model, alpha = _chain_point(conf, model, alpha)
     orbit = None
     try:
         if conf.solver.about == "orbit":
@@ -292,6 +354,9 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         raise InputError(f"options '--omega', '--alpha': {exc}") from None
     if as_json:
         out = {"omega": omega, "alpha": alpha}
+        if chain:
+            out.update(joint_alpha=[float(a) for a in model.angles(alpha)],
+                       joint_phase=[float(p) for p in model.phase])
         if physical is not None:
             out.update(speed_rpm=float(physical.rpm_from_omega(omega)),
                        alpha_deg=math.degrees(alpha))
@@ -314,7 +379,13 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         return
     verdict = "stable" if result.stable else f"UNSTABLE ({result.zone} type)"
     where = f"Ω = {omega:g}, α = {alpha:g} rad"
-    if physical is not None:
+    if chain:
+        angles = model.angles(alpha)
+        where = (f"Ω = {omega:g}" + (f" ({physical.rpm_from_omega(omega):.6g} rpm)"
+                                     if physical is not None else "")
+                 + ", joints α = " + ", ".join(f"{math.degrees(a):.4g}°" for a in angles)
+                 + ", ψ = " + ", ".join(f"{math.degrees(p):.4g}°" for p in model.phase))
+    elif physical is not None:
         where = (f"Ω = {omega:g} ({physical.rpm_from_omega(omega):.6g} rpm), "
                  f"α = {alpha:g} rad ({math.degrees(alpha):.4g}°)")
     click.echo(f"{where}   max|ρ| = {result.rho_max:.10f}   {verdict}")
@@ -329,6 +400,17 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     for rho in result.multipliers:
         click.echo(f"{rho.real:>16.10f} {rho.imag:+16.10f}i  {abs(rho):>12.10f}  "
                    f"{np.angle(rho) / np.pi:>10.6f}")
+
+
+def _chain_point(conf, chain, alpha):
+    """(chain, α) of a point: without --alpha the config's joint angles (α reports the angle
+    of the joint a sweep would vary); with it, the joints the sweep's α axis would set."""
+    sweep = conf.sweep
+    joint = None if sweep is None else sweep.joint
+    if alpha is None:
+        k = joint or chain.joints
+        return chain.with_axis("none"), float(chain.alpha[k - 1])
+    return chain.with_axis(joint or "all"), alpha
 
 
 def _point_speed(omega, rpm, physical):
@@ -465,6 +547,7 @@ def compare(config, out_dir, jobs, grid):
     Example: ujstab compare configs/fig2.toml --grid 100x50
     """
     conf = _sweep_config(config, jobs, grid, out_dir)
+    _refuse_chain_orbit(cfg.with_overrides(conf, about="orbit"), config)
     progress = _Progress()
     kinematic = run_sweep(cfg.with_overrides(conf, about="kinematic"), jobs=jobs)
     orbit = run_sweep(cfg.with_overrides(conf, about="orbit"), jobs=jobs, progress=progress)
@@ -494,6 +577,7 @@ def _sweep_config(config, jobs, grid, out_dir, **solver):
         nx, ny = _parse_grid(grid)
         conf = cfg.with_grid(conf, nx, ny)
     conf = cfg.with_overrides(conf, **solver)
+    _refuse_chain_orbit(conf, config)
     _model(conf)
     try:
         check_grid(conf)

@@ -22,6 +22,10 @@ def _point_inputs(config, omega, alpha, tolerance):
     from .resonance import natural_frequencies
 
     conf = _load(config)
+    if getattr(conf.model, "joints", None) is not None:
+        raise InputError(f"{config}: the exact equations (verify, simulate) are not available "
+                         "for chains of shafts yet; use ujstab point for the linearized "
+                         "analysis")
     _check_omega(omega)
     _check_alpha(alpha)
     if tolerance is not None and not tolerance > 0:

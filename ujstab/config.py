@@ -19,6 +19,13 @@ import tomllib
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
+from .chain_config import (
+    ChainSpec,
+    PhysicalChainSpec,
+    is_chain_table,
+    read_chain_model,
+    read_chain_physical,
+)
 from .errors import ConfigError
 from .floquet import DEFAULT_RESOLUTION, DEFAULT_TOLERANCE, METHODS
 from .model import Model
@@ -64,6 +71,7 @@ ABOUT = ("kinematic", "orbit")
 """[solver] about: linearize about the kinematic motion (MODEL.md §5) or the exact orbit (§10)."""
 _TOP_KEYS = ("name", "title", "model", "physical", "sweep", "solver", "plot")
 _SWEEP_KEYS = ("omega", "speed_rpm", "alpha", "alpha_deg", "length_ratio")
+_CHAIN_SWEEP_KEYS = ("phase", "phase_deg", "joint", "shaft")  # chains only (issue 16)
 HALF_PI = math.pi / 2
 
 
@@ -140,14 +148,24 @@ class SweepSpec:
     length_ratio: Axis | float | None
     speed_rpm: Axis | None = None
     alpha_deg: Axis | float | None = None
+    # Chains of shafts (docs/theory.md §13): ψ of joint ``joint`` [rad] (and [°] as given),
+    # the joint α sets (None: every joint), the shaft length_ratio varies (None: the last);
+    # ``alpha_given`` False where a chain sweep takes the joint angles from the model.
+    phase: Axis | None = None
+    phase_deg: Axis | None = None
+    joint: int | None = None
+    shaft: int | None = None
+    alpha_given: bool = True
 
     @property
     def y_name(self):
-        return "alpha" if isinstance(self.alpha, Axis) else "length_ratio"
+        if isinstance(self.alpha, Axis):
+            return "alpha"
+        return "phase" if self.phase is not None else "length_ratio"
 
     @property
     def y_axis(self):
-        return self.alpha if isinstance(self.alpha, Axis) else self.length_ratio
+        return {"alpha": self.alpha, "phase": self.phase}.get(self.y_name, self.length_ratio)
 
 
 @dataclass(frozen=True)
@@ -195,7 +213,11 @@ class Config:
             given = dict(omega=self.sweep.speed_rpm is None, speed_rpm=self.sweep.speed_rpm
                          is not None, alpha=self.sweep.alpha_deg is None,
                          alpha_deg=self.sweep.alpha_deg is not None, length_ratio=True)
-            for key in _SWEEP_KEYS:
+            given.update(phase=self.sweep.phase_deg is None, phase_deg=True, joint=True,
+                         shaft=True)
+            given["alpha"] = given["alpha"] and self.sweep.alpha_given
+            given["alpha_deg"] = given["alpha_deg"] and self.sweep.alpha_given
+            for key in _SWEEP_KEYS + _CHAIN_SWEEP_KEYS:
                 value = getattr(self.sweep, key)
                 if not given[key]:
                     continue  # the dimensionless twin of a physical axis
@@ -270,6 +292,8 @@ class _Reader:
 
 def _read_model(reader, data):
     table = reader.table(data, "model")
+    if is_chain_table(table):
+        return read_chain_model(reader, table)
     reader.check_keys(table, list(DEFAULTS["model"]), "model.")
     d = DEFAULTS["model"]
     elements = table.get("elements", d["elements"])
@@ -334,6 +358,8 @@ def _read_physical(reader, data):
         reader.fail("physical", "give either [model] (dimensionless) or [physical] (SI units), "
                     "not both")
     table = reader.table(data, "physical")
+    if is_chain_table(table):
+        return read_chain_physical(reader, table)
     d = DEFAULTS["physical"]
     reader.check_keys(table, list(d), "physical.")
     seed = [k for k in SEED_DAMPING_KEYS if k in table]
@@ -360,7 +386,7 @@ def _read_speed(reader, table, model_spec):
     if "omega" in table and "speed_rpm" in table:
         reader.fail("sweep.speed_rpm", "give either sweep.omega or sweep.speed_rpm, not both")
     if "speed_rpm" in table:
-        if not isinstance(model_spec, PhysicalSpec):
+        if model_spec.table != "physical":
             reader.fail("sweep.speed_rpm", "needs a [physical] table (the rpm scale comes from "
                         "the shaft data); give the dimensionless sweep.omega instead")
         rpm = reader.axis(table["speed_rpm"], "sweep.speed_rpm", positive=True)
@@ -377,7 +403,13 @@ def _read_sweep(reader, data, model_spec):
     if "sweep" not in data:
         return None
     table = reader.table(data, "sweep")
+    if isinstance(model_spec, (ChainSpec, PhysicalChainSpec)):
+        return _read_chain_sweep(reader, table, model_spec)
     reader.check_keys(table, list(_SWEEP_KEYS), "sweep.")
+    for key in _CHAIN_SWEEP_KEYS:
+        if key in table:
+            reader.fail(f"sweep.{key}", "only for a chain of shafts ([[model.shaft]] and "
+                        "[[model.joint]] tables, or [[physical.shaft]] and [[physical.joint]])")
     omega, speed_rpm = _read_speed(reader, table, model_spec)
     if "alpha" in table and "alpha_deg" in table:
         reader.fail("sweep.alpha_deg", "give either sweep.alpha [rad] or sweep.alpha_deg [°], "
@@ -410,6 +442,85 @@ def _read_sweep(reader, data, model_spec):
         reader.fail("sweep.length_ratio", "the model is given by gamma2/mu2; give "
                     "model.length_ratio (with inertia_ratio, rigidity_ratio) to vary l2/l1")
     return SweepSpec(omega, alpha, ratio, speed_rpm, alpha_deg)
+
+
+def _read_chain_sweep(reader, table, spec):
+    """[sweep] of a chain (docs/theory.md §13): Ω (or rpm) on x; on y exactly one range of
+    alpha/alpha_deg (every joint, or joint ``joint``), phase/phase_deg (ψ of joint ``joint``,
+    default the last) or length_ratio (l_k/l_1 of shaft ``shaft``, default the last).
+    Returns the SweepSpec; the spec's row binding is set by :func:`parse_config`."""
+    reader.check_keys(table, list(_SWEEP_KEYS + _CHAIN_SWEEP_KEYS), "sweep.")
+    omega, speed_rpm = _read_speed(reader, table, spec)
+    joints, shafts = len(spec.joints), len(spec.shafts)
+    picks = {}
+    for key, count in (("joint", joints), ("shaft", shafts)):
+        value = table.get(key)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int)
+                                  or not (1 + (key == "shaft") <= value <= count)):
+            low = 2 if key == "shaft" else 1
+            reader.fail(f"sweep.{key}", f"must be a {key} number {low}..{count}, got {value!r}")
+        picks[key] = value
+    given = {}
+    for key, twin in (("alpha", "alpha_deg"), ("phase", "phase_deg")):
+        if key in table and twin in table:
+            reader.fail(f"sweep.{twin}", f"give either sweep.{key} [rad] or sweep.{twin} [°], "
+                        "not both")
+        given[key] = twin if twin in table else key
+    ranges = [k for k in (given["alpha"], given["phase"], "length_ratio")
+              if isinstance(table.get(k), list)]
+    if len(ranges) != 1:
+        reader.fail("sweep", "exactly one of alpha (or alpha_deg), phase (or phase_deg) and "
+                    f"length_ratio must be a range [start, stop, num]; got {len(ranges)}")
+    y = ranges[0]
+    for key in (given["phase"], "length_ratio"):
+        if key in table and key != y:
+            reader.fail(f"sweep.{key}", "only as the y axis [start, stop, num]; set fixed "
+                        "values in the [[model.joint]] / [[model.shaft]] tables")
+    if picks["shaft"] is not None and y != "length_ratio":
+        reader.fail("sweep.shaft", "only with a length_ratio axis")
+    if y == "length_ratio":
+        k = picks["shaft"] or shafts
+        shaft = spec.shafts[k - 1]
+        if getattr(shaft, "gamma", None) is not None or getattr(shaft, "mu", None) is not None:
+            reader.fail("sweep.length_ratio", f"shaft {k} is given by gamma/mu; give its "
+                        "length_ratio (with inertia_ratio, rigidity_ratio) to vary it")
+    angle = given["alpha"]
+    degrees = angle == "alpha_deg"
+    below = 90.0 if degrees else HALF_PI
+    alpha_deg = None
+    if angle == y:
+        alpha = reader.axis(table[angle], f"sweep.{angle}", minimum=0.0, below=below)
+        if degrees:
+            alpha_deg = alpha
+            alpha = Axis(math.radians(alpha.start), math.radians(alpha.stop), alpha.num)
+    elif angle in table:
+        alpha = reader.number(table, angle, "sweep.", None, minimum=0.0, below=below)
+        if degrees:
+            alpha_deg, alpha = alpha, math.radians(alpha)
+    else:  # the joint angles of the model; α labels the rows with the swept joint's angle
+        alpha = spec.joints[(picks["joint"] or joints) - 1].alpha
+    phase = phase_deg = ratio = None
+    if y == given["phase"]:
+        phase = reader.axis(table[y], f"sweep.{y}")
+        if y == "phase_deg":
+            phase_deg = phase
+            phase = Axis(math.radians(phase.start), math.radians(phase.stop), phase.num)
+    elif y == "length_ratio":
+        ratio = reader.axis(table["length_ratio"], "sweep.length_ratio", positive=True)
+    return SweepSpec(omega, alpha, ratio, speed_rpm, alpha_deg, phase, phase_deg,
+                     picks["joint"], picks["shaft"], angle in table)
+
+
+def _bind_chain(spec, sweep):
+    """The chain spec with its rows bound to the sweep: what ``model(value)`` sets, and which
+    joint angles the engine's α sets (every joint, joint ``joint``, or none)."""
+    if sweep is None:
+        return spec
+    row = {"phase": "phase", "length_ratio": "length_ratio"}.get(sweep.y_name)
+    joint = sweep.joint or (len(spec.joints) if row == "phase" else None)
+    shaft = (sweep.shaft or len(spec.shafts)) if row == "length_ratio" else None
+    axis = "none" if not sweep.alpha_given else (sweep.joint or "all")
+    return spec.with_binding(row=row, joint=joint, shaft=shaft, axis=axis)
 
 
 def _read_solver(reader, data):
@@ -475,6 +586,8 @@ def parse_config(data, path=None):
     model_spec = _read_physical(reader, data) if "physical" in data else \
         _read_model(reader, data)
     sweep = _read_sweep(reader, data, model_spec)
+    if isinstance(model_spec, (ChainSpec, PhysicalChainSpec)):
+        model_spec = _bind_chain(model_spec, sweep)
     return Config(name, title, model_spec, sweep, _read_solver(reader, data),
                   _read_plot(reader, data), None if path is None else str(path))
 
@@ -512,7 +625,8 @@ def with_grid(config, nx, ny):
     changes = {"omega": replace(sweep.omega, num=nx)}
     if sweep.speed_rpm is not None:
         changes["speed_rpm"] = replace(sweep.speed_rpm, num=nx)
-    y_keys = ("alpha", "alpha_deg") if sweep.y_name == "alpha" else ("length_ratio",)
+    y_keys = {"alpha": ("alpha", "alpha_deg"), "phase": ("phase", "phase_deg")}.get(
+        sweep.y_name, ("length_ratio",))
     for key in y_keys:
         if isinstance(getattr(sweep, key), Axis):
             changes[key] = replace(getattr(sweep, key), num=ny)

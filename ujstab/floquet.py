@@ -297,7 +297,7 @@ def _mesh(model, alpha, steps, stop):
     return step_mesh(alpha, steps, stop)
 
 
-def _step_alpha(model, alpha):
+def step_angle(model, alpha):
     """The joint angle that sets the step count: α, or a chain's equivalent angle."""
     return model.step_alpha(alpha) if hasattr(model, "step_alpha") else alpha
 
@@ -342,7 +342,7 @@ def monodromies(model, omegas, alpha, resolution=DEFAULT_RESOLUTION, method="mag
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     from .resonance import natural_frequencies  # frequencies set the step count
 
-    steps = step_count(omegas, _step_alpha(model, alpha), natural_frequencies(model)[-1],
+    steps = step_count(omegas, step_angle(model, alpha), natural_frequencies(model)[-1],
                        resolution)
     canonical = np.empty((len(omegas), d, d))
     for count in np.unique(steps):

@@ -112,6 +112,13 @@ def row_lines(config, result):
     kinds, orders = config.plot.resonances, config.plot.orders
     sweep = config.sweep
     averaged = config.plot.lines == "averaged"
+    if result.y_name == "phase":  # a chain's phase sweep (docs/theory.md §13)
+        if not averaged:  # at α = 0 no phase matters: the same lines in every row
+            lines = resonance_lines(natural_frequencies(config.model.model()), kinds, orders)
+            return [lines] * len(result.y)
+        table = _sampled(lambda ph: natural_frequencies(config.model.model(ph), sweep.alpha),
+                         result.phase)
+        return [resonance_lines(w, kinds, orders) for w in table]
     if result.y_name == "alpha":
         model = config.model.model(sweep.length_ratio)
         if not averaged:
@@ -140,6 +147,7 @@ class Zone:
     line: str
     line_omega: float
     label: str
+    phase: float = float("nan")  # ψ of the swept joint in a chain's phase sweep [rad]
 
 
 def zone_label(kind, line, compatible):
@@ -190,7 +198,8 @@ def zones(result, lines_per_row):
                             float(w0), float(w1), float(result.omega[peak]),
                             float(result.rho_max[row, peak]), kind,
                             best.label if best else "", float(best.omega) if best else float("nan"),
-                            zone_label(kind, best, bool(compatible))))
+                            zone_label(kind, best, bool(compatible)),
+                            float("nan") if result.phase is None else float(result.phase[row])))
     return out
 
 
@@ -201,8 +210,10 @@ def write_grid_csv(result, path):
     rho_max, stable and zone: it has no verdict."""
     rpm, degrees = result.speed_rpm, result.alpha_deg
     orbit = result.about == "orbit"
+    phase = result.phase  # a chain's phase sweep: ψ [rad] and [°] of the swept joint
     columns = GRID_COLUMNS + (() if rpm is None else ("speed_rpm",)) \
-        + (() if degrees is None else ("alpha_deg",)) + (("orbit",) if orbit else ())
+        + (() if degrees is None else ("alpha_deg",)) + (("orbit",) if orbit else ()) \
+        + (() if phase is None else ("phase", "phase_deg"))
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(columns)
@@ -210,6 +221,8 @@ def write_grid_csv(result, path):
         for row in range(result.shape[0]):
             a, r = _fmt(result.alpha[row]), _fmt(result.length_ratio[row])
             extra_row = () if degrees is None else (_fmt(degrees[row]),)
+            phase_row = () if phase is None else (_fmt(phase[row]),
+                                                  _fmt(float(np.degrees(phase[row]))))
             for col, w in enumerate(result.omega):
                 extra = () if rpm is None else (_fmt(rpm[col]),)
                 if failed[row, col]:
@@ -218,7 +231,8 @@ def write_grid_csv(result, path):
                     verdict = (f"{result.rho_max[row, col]:.10g}",
                                "true" if stable[row, col] else "false", result.zone[row, col])
                 status = (("failed" if failed[row, col] else "converged"),) if orbit else ()
-                writer.writerow((_fmt(w), a, r) + verdict + extra + extra_row + status)
+                writer.writerow((_fmt(w), a, r) + verdict + extra + extra_row + status
+                                + phase_row)
 
 
 def write_resonance_csv(lines, path, rpm_per_omega=None):
@@ -250,11 +264,11 @@ def write_frequency_tables(frequencies, lines, directory, rpm_per_omega=None):
     return out.written
 
 
-def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False):
+def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False, phase=False):
     """The zones table; with ``rpm_per_omega`` [rpm at Ω = 1] also the speeds in rpm, with
-    ``degrees`` also α in degrees."""
+    ``degrees`` also α in degrees, with ``phase`` (a chain's phase sweep) ψ in rad and °."""
     columns = ZONE_COLUMNS + (() if rpm_per_omega is None else ZONE_RPM_COLUMNS) \
-        + (("alpha_deg",) if degrees else ())
+        + (("alpha_deg",) if degrees else ()) + (("phase", "phase_deg") if phase else ())
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(columns)
@@ -267,6 +281,8 @@ def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False):
                              (z.omega_start, z.omega_end, z.omega_peak, z.line_omega))
             if degrees:
                 row += (_fmt(float(np.degrees(z.alpha))),)
+            if phase:
+                row += (_fmt(z.phase), _fmt(float(np.degrees(z.phase))))
             writer.writerow(row)
 
 
@@ -308,17 +324,46 @@ def _chart_axes(config, result):
     else:
         x_scale, x_label = 1.0, _OMEGA_LABEL
         x_secondary = None if rpm is None else (rpm, "Ω0 [rpm]")
-    if result.y_name == "alpha" and sweep.alpha_deg is not None:
+    chain = getattr(config.model, "joints", None) is not None  # docs/theory.md §13
+    if chain and result.y_name != "length_ratio":
+        y_scale, y_label, y_secondary = _chain_y_axis(config, result)
+    elif result.y_name == "alpha" and sweep.alpha_deg is not None:
         y_scale, y_label, y_secondary = 180.0 / np.pi, "joint angle α [°]", \
             (np.pi / 180.0, "α [rad]")
     elif result.y_name == "alpha":
         y_scale, y_label = 1.0, "joint angle α [rad]"
         y_secondary = (180.0 / np.pi, "α [°]") if result.degrees else None
+    elif chain:
+        k = config.model.shaft
+        first = config.model.shafts[0]
+        y_scale, y_label = 1.0, f"length ratio l{k}/l1 of shaft {k}"
+        y_secondary = (first.shaft.length, f"length of shaft {k} [m]") \
+            if config.model.table == "physical" else None
     else:
         shaft1 = getattr(config.model, "shaft1", None)  # a physical model: l2 = r·l1
         y_scale, y_label = 1.0, "length ratio l2/l1"
         y_secondary = None if shaft1 is None else (shaft1.length, "driven shaft length l2 [m]")
     return _Axes(x_scale, y_scale, x_label, y_label, x_secondary, y_secondary)
+
+
+def _chain_y_axis(config, result):
+    """(scale, label, secondary) of a chain's α or ψ axis: which joint(s) the rows vary. A phase
+    axis gets the phase error from the in-phase arrangement (ψ_k − ψ_{k−1} − 90°) beside it."""
+    sweep, spec = config.sweep, config.model
+    degrees = (sweep.phase_deg if result.y_name == "phase" else sweep.alpha_deg) is not None
+    unit, scale, back = ("°", 180.0 / np.pi, np.pi / 180.0) if degrees else ("rad", 1.0, 1.0)
+    if result.y_name == "alpha":
+        which = "every joint" if sweep.joint is None else f"joint {sweep.joint}"
+        other = ("α [rad]", back) if degrees else ("α [°]", 180.0 / np.pi)
+        return scale, f"joint angle α of {which} [{unit}]", \
+            (other[1], other[0]) if (degrees or result.degrees) else None
+    k = spec.joint
+    label = f"phase ψ{k} of joint {k} [{unit}] (input yoke vs joint 1's)"
+    if k == 1:
+        return scale, label, None
+    # ψ_k − ψ_{k−1} − 90° is an offset, not a scale: show it as a second axis by its own ticks
+    return scale, label, ("offset", np.degrees(spec.joints[k - 2].phase) + 90.0, degrees,
+                          f"phase error ψ{k} − ψ{k - 1} − 90° [°]")
 
 
 def _shade(fig, ax, config, result, xs, ys):
@@ -351,7 +396,7 @@ def _draw_lines(ax, config, result, lines_per_row, axes, ys):
     else curves through each row's line positions."""
     x0, x1 = result.omega[0], result.omega[-1]
     top = blended_transform_factory(ax.transData, ax.transAxes)
-    straight = result.y_name == "alpha" and config.plot.lines == "alpha0"
+    straight = result.y_name in ("alpha", "phase") and config.plot.lines == "alpha0"
     for index, line in enumerate(lines_per_row[0]):
         style = _LINE_STYLE[line.type]
         width = 1.3 if line.k == 1 else 0.8
@@ -376,7 +421,7 @@ def _label_zones(ax, zone_list, axes, result):
     by_label = {}
     for z in zone_list:
         if z.label:
-            y = z.alpha if result.y_name == "alpha" else z.length_ratio
+            y = {"alpha": z.alpha, "phase": z.phase}.get(result.y_name, z.length_ratio)
             by_label.setdefault(z.label, {}).setdefault(index[y], []).append(z)
     shortest = max(_LABEL_MIN_ROWS, len(result.y) // 25)
     for label, rows in by_label.items():
@@ -424,7 +469,13 @@ def chart(config, result, lines_per_row, title=None, zone_list=None):
         second = ax.secondary_xaxis(-0.13, functions=_scaling(scale))
         second.set_xlabel(label, fontsize=9)
         second.tick_params(labelsize=8)
-    if axes.y_secondary is not None:
+    if axes.y_secondary is not None and axes.y_secondary[0] == "offset":
+        _, offset, degrees, label = axes.y_secondary  # a chain's phase error axis
+        to_deg = 1.0 if degrees else 180.0 / np.pi
+        second = ax.secondary_yaxis("right", functions=(lambda v: v * to_deg - offset,
+                                                        lambda v: (v + offset) / to_deg))
+        second.set_ylabel(label, fontsize=9)
+    elif axes.y_secondary is not None:
         scale, label = axes.y_secondary
         second = ax.secondary_yaxis("right", functions=_scaling(scale))
         second.set_ylabel(label, fontsize=9)
@@ -468,7 +519,7 @@ def write_sweep_outputs(config, result, directory):
         write_grid_csv(result, out.path(f"{name}_grid.csv"))
         write_resonance_csv(table, out.path(f"{name}_resonances.csv"), result.rpm_per_omega)
         write_zones_csv(found, out.path(f"{name}_zones.csv"),
-                        result.rpm_per_omega, result.degrees)
+                        result.rpm_per_omega, result.degrees, result.phase is not None)
         write_config_toml(config, out.path(f"{name}.toml"))
     return out.written
 

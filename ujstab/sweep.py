@@ -13,7 +13,6 @@ import joblib
 import numpy as np
 
 from . import floquet
-from .physical import PhysicalSpec
 from .resonance import natural_frequencies
 
 _ROWS_PER_TASK = 2  # small tasks keep both workers busy and the progress bar moving
@@ -25,7 +24,7 @@ class SweepResult:
     """A computed stability chart.
 
     omega : (nx,) dimensionless speeds Ω (x axis). [-]
-    y_name : "alpha" or "length_ratio" — what the rows vary.
+    y_name : "alpha", "length_ratio" or (chains) "phase" — what the rows vary.
     alpha, length_ratio : (ny,) value of each row. [rad], [-]
     multipliers : (ny, nx, 2n) complex, sorted by decreasing modulus. [-]
     rho_max : (ny, nx) largest multiplier modulus. [-]
@@ -39,6 +38,8 @@ class SweepResult:
         (about the exact periodic orbit, MODEL.md §10).
     converged : (ny, nx) False where no periodic orbit was found: such points have NaN
         multipliers and no verdict (neither stable nor unstable). All True for "kinematic".
+    phase : (ny,) ψ of the swept joint in each row for a phase sweep of a chain
+        (docs/theory.md §13), else None. [rad]
     """
 
     omega: np.ndarray
@@ -55,6 +56,7 @@ class SweepResult:
     degrees: bool = False
     about: str = "kinematic"
     converged: np.ndarray | None = None
+    phase: np.ndarray | None = None
 
     @property
     def speed_rpm(self):
@@ -68,6 +70,8 @@ class SweepResult:
 
     @property
     def y(self):
+        if self.y_name == "phase":
+            return self.phase
         return self.alpha if self.y_name == "alpha" else self.length_ratio
 
     @property
@@ -96,11 +100,14 @@ class SweepResult:
 
 
 def grid_rows(config):
-    """(alpha, length_ratio) of every row of ``config.sweep``; length_ratio None = model's."""
+    """(alpha, length_ratio) of every row of ``config.sweep``; length_ratio None = model's.
+
+    For a chain the second entry is the row value its spec's ``model(value)`` applies: the
+    length ratio of the swept shaft or the phase of the swept joint (docs/theory.md §13)."""
     sweep = config.sweep
     if sweep.y_name == "alpha":
         return [(float(a), sweep.length_ratio) for a in sweep.alpha.values()]
-    return [(sweep.alpha, float(r)) for r in sweep.length_ratio.values()]
+    return [(sweep.alpha, float(r)) for r in sweep.y_axis.values()]
 
 
 def check_grid(config):
@@ -114,7 +121,9 @@ def check_grid(config):
 
             exact.step_count(omega_min, alpha, omega_max, config.solver.resolution)
         elif config.solver.method == "magnus6":
-            floquet.step_count(omega_min, alpha, omega_max, config.solver.resolution)
+            model = config.model.model(length_ratio)
+            floquet.step_count(omega_min, floquet.step_angle(model, alpha), omega_max,
+                               config.solver.resolution)
 
 
 def compute_row(model_spec, solver, omegas, alpha, length_ratio):
@@ -207,9 +216,13 @@ def run_sweep(config, jobs=2, progress=None):
     seconds = time.perf_counter() - start
 
     rho = np.stack([c[0] for c in computed])
-    physical = config.model if isinstance(config.model, PhysicalSpec) else None
+    physical = config.model if config.model.table == "physical" else None
     default_ratio = config.model.effective_length_ratio
     alpha = np.array([a for a, _ in rows], dtype=float)
+    phase = None
+    if sweep.y_name == "phase":  # a chain's phase sweep: the rows carry ψ, not l2/l1
+        phase = np.array([r for _, r in rows], dtype=float)
+        rows = [(a, None) for a, _ in rows]
     # NaN where the model is given by γ2, μ2 that do not correspond to a known l2/l1
     ratio = np.array([(np.nan if default_ratio is None else default_ratio) if r is None else r
                       for _, r in rows], dtype=float)
@@ -220,5 +233,5 @@ def run_sweep(config, jobs=2, progress=None):
         tolerance=config.solver.tolerance, seconds=seconds,
         rpm_per_omega=None if physical is None else physical.rpm_from_omega(1.0),
         degrees=physical is not None or sweep.alpha_deg is not None,
-        about=config.solver.about, converged=np.stack([c[3] for c in computed]),
+        about=config.solver.about, converged=np.stack([c[3] for c in computed]), phase=phase,
     )

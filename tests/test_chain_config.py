@@ -1,0 +1,263 @@
+"""Chain configs ([[model.shaft]], [[model.joint]], [[physical.shaft]], [[physical.joint]]),
+their sweep axes (alpha with `joint`, phase/phase_deg, length_ratio with `shaft`) and the
+commands that take them (docs/theory.md §13)."""
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from ujstab import chain as ch
+from ujstab import floquet
+from ujstab.cli import main
+from ujstab.config import ConfigError, load_config, parse_config
+from ujstab.physical import PhysicalSpec, RayleighDamping, Shaft
+from ujstab.sweep import run_sweep
+
+CHAIN = {
+    "zeta": 0.01,
+    "shaft": [{"elements": 1, "nu": 0.1},
+              {"elements": 2, "length_ratio": 1.4, "inertia_ratio": 1.2, "nu": 0.05,
+               "theta": 0.9},
+              {"elements": 1, "gamma": 0.8, "mu": 1.3}],
+    "joint": [{"alpha": 0.3, "phase": 0.0, "lambda": 0.1},
+              {"alpha_deg": 20.0, "phase_deg": 90.0, "lambda": 0.05}],
+}
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def chain_config(sweep=None, **model):
+    data = {"model": {**CHAIN, **model}}
+    if sweep is not None:
+        data.update(name="c", sweep=sweep)
+    return parse_config(data)
+
+
+def test_model_tables_give_the_chain():
+    chain = chain_config().model.model()
+    assert chain.elements == (1, 2, 1)
+    assert chain.gamma == pytest.approx((1.2 * 1.4, 0.8))
+    assert chain.mu == pytest.approx((1 / 1.4, 1.3))
+    assert chain.nu == (0.1, 0.05, 0.0) and chain.theta == (0.9, 1.0)
+    assert chain.lam == (0.1, 0.05) and chain.zeta == 0.01
+    assert chain.alpha == pytest.approx((0.3, math.radians(20.0)))
+    assert chain.phase == pytest.approx((0.0, math.pi / 2))
+
+
+def test_two_shaft_chain_config_is_the_two_shaft_model():
+    two = parse_config({"model": {"elements": [2, 1], "length_ratio": 0.7, "lambda": 0.1,
+                                  "zeta": 0.02, "nu1": 0.1, "nu2": 0.2, "theta2": 0.8}})
+    chain = parse_config({"model": {"zeta": 0.02, "shaft": [
+        {"elements": 2, "nu": 0.1},
+        {"elements": 1, "length_ratio": 0.7, "nu": 0.2, "theta": 0.8}],
+        "joint": [{"alpha": 0.0, "lambda": 0.1}]}})
+    model, as_chain = two.model.model(), chain.model.model()
+    assert as_chain == ch.Chain.from_model(model)
+    for omega, alpha in ((0.9, 0.3), (2.4, 0.7)):
+        a = floquet.analyze_point(model, omega, alpha).multipliers
+        b = floquet.analyze_point(as_chain, omega, alpha).multipliers
+        assert np.max(np.abs(a - b)) <= 1e-13
+
+
+def test_physical_tables_convert_like_the_two_shaft_physical_model():
+    tube = {"outer_diameter": 0.09, "inner_diameter": 0.084, "shear_modulus": 80e9,
+            "density": 7850.0}
+    chain = parse_config({"physical": {
+        "shaft": [{"length": 1.2, **tube, "a": 0.5, "b": 4e-6},
+                  {"length": 1.0, **tube, "elements": 2, "a": 0.3, "b": 5e-6}],
+        "joint": [{"alpha_deg": 10.0, "yoke_inertia": 0.012}]}}).model
+    two = PhysicalSpec(Shaft(1.2, 0.09, 80e9, 7850.0, 0.084),
+                       Shaft(1.0, 0.09, 80e9, 7850.0, 0.084, elements=2), 0.012,
+                       RayleighDamping(0.5, 0.3, 4e-6, 5e-6))
+    model = two.model()
+    expected = ch.Chain.from_model(model, math.radians(10.0))
+    got = chain.model()
+    for key in ("elements", "gamma", "mu", "lam", "nu", "theta", "alpha", "phase"):
+        assert getattr(got, key) == pytest.approx(getattr(expected, key), rel=1e-14), key
+    assert got.zeta == pytest.approx(expected.zeta, rel=1e-14)
+    assert chain.rpm_from_omega(1.0) == pytest.approx(two.rpm_from_omega(1.0), rel=1e-14)
+
+
+@pytest.mark.parametrize("change, key", [
+    ({"joint": CHAIN["joint"][:1]}, "model.joint"),
+    ({"shaft": CHAIN["shaft"][:1], "joint": []}, "model.shaft"),
+    ({"shaft": [{"elements": 1, "gamma": 2.0}] + CHAIN["shaft"][1:]}, "model.shaft[1].gamma"),
+    ({"shaft": CHAIN["shaft"][:1] + [{"elemnts": 2}] + CHAIN["shaft"][2:]},
+     "model.shaft[2].elemnts"),
+    ({"shaft": CHAIN["shaft"][:2] + [{"gamma": 1.0, "length_ratio": 1.0}]},
+     "model.shaft[3].gamma"),
+    ({"joint": [{"alpha": 1.6}, CHAIN["joint"][1]]}, "model.joint[1].alpha"),
+    ({"joint": [{"alpha": 0.1, "alpha_deg": 5.0}, CHAIN["joint"][1]]},
+     "model.joint[1].alpha_deg"),
+    ({"joint": [CHAIN["joint"][0], {"phase": "x"}]}, "model.joint[2].phase"),
+    ({"shaft": "x"}, "model.shaft"),
+    ({"gamma2": 1.0}, "model.gamma2"),
+])
+def test_bad_chain_tables_name_the_key(change, key):
+    with pytest.raises(ConfigError) as info:
+        chain_config(**change)
+    assert info.value.key == key
+
+
+@pytest.mark.parametrize("sweep, key", [
+    ({"omega": [0.5, 1, 3], "alpha": [0, 0.5, 3], "joint": 3}, "sweep.joint"),
+    ({"omega": [0.5, 1, 3], "alpha": [0, 0.5, 3], "shaft": 2}, "sweep.shaft"),
+    ({"omega": [0.5, 1, 3], "phase": [0, 1, 3], "phase_deg": [0, 9, 3]}, "sweep.phase_deg"),
+    ({"omega": [0.5, 1, 3], "alpha": [0, 0.5, 3], "phase": [0, 1, 3]}, "sweep"),
+    ({"omega": [0.5, 1, 3], "alpha": [0, 0.5, 3], "phase": 1.0}, "sweep.phase"),
+    ({"omega": [0.5, 1, 3], "length_ratio": [0.5, 2, 3], "shaft": 3}, "sweep.length_ratio"),
+    ({"omega": [0.5, 1, 3], "length_ratio": [0.5, 2, 3], "shaft": 1}, "sweep.shaft"),
+])
+def test_bad_chain_sweeps_name_the_key(sweep, key):
+    with pytest.raises(ConfigError) as info:
+        chain_config(sweep)
+    assert info.value.key == key
+
+
+def test_chain_sweep_keys_need_a_chain():
+    with pytest.raises(ConfigError) as info:
+        parse_config({"sweep": {"omega": [0.5, 1, 3], "alpha": [0, 0.5, 3], "joint": 1}})
+    assert info.value.key == "sweep.joint"
+
+
+def _rows_match_points(result, chain_at_row):
+    for row in range(result.shape[0]):
+        chain, alpha = chain_at_row(row)
+        phi, _ = floquet.monodromies(chain, result.omega, alpha)
+        rho = floquet.sorted_multipliers(phi)
+        assert np.max(np.abs(rho - result.multipliers[row])) <= 1e-13
+
+
+def test_alpha_axis_sets_every_joint_or_the_named_one():
+    base = chain_config().model.model()
+    everyone = chain_config({"omega": [0.8, 2.0, 3], "alpha": [0.1, 0.4, 2]})
+    result = run_sweep(everyone, jobs=1)
+    _rows_match_points(result, lambda r: (ch.Chain(**{**_fields(base), "axis": "none",
+                                                    "alpha": (result.alpha[r],) * 2}), 0.0))
+    second = chain_config({"omega": [0.8, 2.0, 3], "alpha": [0.1, 0.4, 2], "joint": 2})
+    result = run_sweep(second, jobs=1)
+    _rows_match_points(result, lambda r: (ch.Chain(**{**_fields(base), "axis": "none",
+                                                    "alpha": (0.3, result.alpha[r])}), 0.0))
+
+
+def _fields(chain):
+    keys = ("elements", "gamma", "mu", "lam", "zeta", "nu", "theta", "alpha", "phase")
+    return {k: getattr(chain, k) for k in keys}
+
+
+def test_phase_axis_sweeps_the_last_joint_with_the_model_angles():
+    conf = chain_config({"omega": [0.8, 2.0, 3], "phase_deg": [90, 135, 3]})
+    result = run_sweep(conf, jobs=1)
+    assert result.y_name == "phase"
+    assert result.phase == pytest.approx(np.radians([90, 112.5, 135]))
+    base = chain_config().model.model()
+    _rows_match_points(result, lambda r: (ch.Chain(**{**_fields(base), "axis": "none",
+                                                    "phase": (0.0, result.phase[r])}), 0.0))
+    # the resolved config keeps the sweep as given (no alpha: the joint angles of the model)
+    again = parse_config(conf.to_toml())
+    assert again.sweep == conf.sweep and again.model == conf.model
+
+
+def test_length_ratio_axis_takes_the_shaft():
+    conf = chain_config({"omega": [0.8, 2.0, 3], "length_ratio": [0.8, 1.6, 2], "shaft": 2,
+                         "alpha": 0.2})
+    result = run_sweep(conf, jobs=1)
+    assert list(result.length_ratio) == [0.8, 1.6]
+    base = chain_config().model.model()
+
+    def chain_at(row):
+        r = result.length_ratio[row]
+        return ch.Chain(**{**_fields(base), "axis": "none", "alpha": (0.2, 0.2),
+                           "gamma": (1.2 * r, 0.8), "mu": (1 / r, 1.3)}), 0.0
+
+    _rows_match_points(result, chain_at)
+
+
+# --- commands --------------------------------------------------------------------------------
+
+def write_chain(tmp_path, sweep_text=""):
+    text = """name = "chain"
+[model]
+zeta = 0.0
+[[model.shaft]]
+elements = 1
+[[model.shaft]]
+elements = 1
+length_ratio = 0.8
+[[model.shaft]]
+elements = 1
+length_ratio = 1.1
+[[model.joint]]
+alpha = 0.4
+lambda = 0.05
+[[model.joint]]
+alpha = 0.4
+phase_deg = 90
+lambda = 0.05
+""" + sweep_text
+    path = tmp_path / "chain.toml"
+    path.write_text(text)
+    return path
+
+
+def test_point_uses_the_config_angles_or_sets_the_axis_joints(tmp_path):
+    path = write_chain(tmp_path)
+    chain = load_config(path).model.model()
+    out = json.loads(run("point", path, "--omega", 1.2, "--json").output)
+    assert out["joint_alpha"] == [0.4, 0.4] and out["joint_phase"][1] == pytest.approx(np.pi / 2)
+    direct = floquet.analyze_point(chain.with_axis("none"), 1.2, 0.0)
+    assert out["rho_max"] == pytest.approx(direct.rho_max, abs=1e-14)
+    out = json.loads(run("point", path, "--omega", 1.2, "--alpha", 0.6, "--json").output)
+    assert out["joint_alpha"] == [0.6, 0.6]
+    text = run("point", path, "--omega", 1.2).output
+    assert "joints α = 22.92°, 22.92°" in text and "max|ρ|" in text
+
+
+def test_frequencies_of_a_chain(tmp_path):
+    path = write_chain(tmp_path)
+    out = json.loads(run("frequencies", path, "--json", "--verbose").output)
+    assert len(out["frequencies"]) == 6
+    assert out["derived"]["gamma"] == pytest.approx([1.0, 0.8, 1.1])
+    # one material, straight joints, no yokes would be one bar of length 2.9; the yokes lower it
+    text = run("frequencies", path, "--verbose").output
+    assert "Chain of 3 shafts and 2 U-joints" in text
+
+
+def test_phase_sweep_writes_phase_columns_and_a_labeled_chart(tmp_path):
+    path = write_chain(tmp_path, '[sweep]\nomega = [0.5, 3.0, 12]\nphase_deg = [90, 180, 4]\n')
+    result = run("sweep", path, "--out", tmp_path / "out", "--jobs", 1)
+    assert result.exit_code == 0, result.output
+    with open(tmp_path / "out" / "chain_grid.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 48 and float(rows[-1]["phase_deg"]) == pytest.approx(180.0)
+    with open(tmp_path / "out" / "chain_zones.csv") as fh:
+        header = next(csv.reader(fh))
+    assert header[-2:] == ["phase", "phase_deg"]
+    assert (tmp_path / "out" / "chain.png").stat().st_size > 10000
+
+
+@pytest.mark.parametrize("args", [
+    ("verify", "--omega", 1.0, "--alpha", 0.3),
+    ("simulate", "--omega", 1.0, "--alpha", 0.3),
+    ("point", "--omega", 1.0, "--about", "orbit"),
+])
+def test_exact_analyses_refuse_chains_in_one_line(tmp_path, args):
+    path = write_chain(tmp_path)
+    result = run(args[0], path, *args[1:])
+    assert result.exit_code == 2
+    assert "chains of shafts" in result.output and len(result.output.strip().splitlines()) == 1
+
+
+def test_bundled_truck_configs_load():
+    for name in ("truck_two_joint", "truck_two_joint_phasing"):
+        conf = load_config(f"configs/{name}.toml")
+        chain = conf.model.model()
+        assert chain.shafts == 3 and chain.alpha == pytest.approx((math.radians(10),) * 2)
+        assert chain.phase == pytest.approx((0.0, math.pi / 2))
+    assert load_config("configs/truck_two_joint_phasing.toml").sweep.y_name == "phase"
