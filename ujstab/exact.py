@@ -13,7 +13,8 @@ P(z0) = z(π) − s − z0 disappears. Public results give states in §9's coord
 where Φ = ψ and Φ' = ψ' + 1. Variations δz (and so monodromies) are the same in both.
 
 Integrator. One fixed-step explicit Runge–Kutta method of order 8 (the 12-stage Dormand–Prince
-8 tableau of scipy's DOP853) for the trajectory and its variational equation together, with
+tableau of DOP853, kept in :mod:`ujstab.dop853_tableau`) for the trajectory and its
+variational equation together, with
 the analytic Jacobian of the right-hand side. The monodromy is then the exact derivative of
 the discrete one-period map, so Newton converges quadratically to its fixed point. Steps are
 uniform in τ + F(τ) (as in :mod:`ujstab.floquet`), their number set by :func:`step_count`.
@@ -35,10 +36,12 @@ from typing import NamedTuple
 
 import numpy as np
 from scipy.integrate import solve_ivp
-from scipy.integrate._ivp import dop853_coefficients as _dop853
 
 from . import floquet
 from . import model as mdl
+from .dop853_tableau import A as _RK_A
+from .dop853_tableau import B as _RK_B
+from .dop853_tableau import C as _RK_C
 
 DEFAULT_RESIDUAL = 1e-10
 DEFAULT_MAX_ITERATIONS = 12
@@ -56,11 +59,6 @@ STATUS_MESSAGES = {
               "response), no isolated periodic orbit",
     BLEW_UP: "the trajectory left the range of the equations (non-finite values)",
 }
-
-# Fixed-step 8th-order Runge–Kutta: the 12 stages of Dormand–Prince 8(5,3).
-_RK_A = _dop853.A[:_dop853.N_STAGES, :_dop853.N_STAGES]
-_RK_B = _dop853.B
-_RK_C = _dop853.C[:_dop853.N_STAGES]
 
 # Step-count rule for a monodromy error ≤ 1e-9 (relative to max(1, |Φ|)), measured against
 # the same integrator at 3× the steps over Ω ∈ [0.15, 6], α ∈ [0, 1.25] rad (seed model):
