@@ -19,7 +19,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from ujstab import chain as ch
-from ujstab import floquet
+from ujstab import chain_exact, floquet
 from ujstab import model as mdl
 from ujstab.errors import ConfigError
 
@@ -266,3 +266,38 @@ def test_z_arrangement_with_a_light_rigid_intermediate_shaft_has_no_excitation_l
     cost = np.abs(straight[:, None] - in_phase.multipliers[None])
     rows, cols = linear_sum_assignment(cost)
     assert cost[rows, cols].max() <= 0.3
+
+
+# --- exact chain equations (docs/theory.md §13.5) --------------------------------------------
+
+EXACT = ch.Chain(elements=(1, 1, 1), gamma=(0.8, 1.1), mu=(1.25, 0.9), lam=(0.05, 0.05),
+                 phase=(0.0, 1.2))
+EXACT_DAMPED = ch.Chain(elements=(1, 1, 1), gamma=(0.9, 0.7), mu=(1.1, 1.4), lam=(0.05, 0.1),
+                        zeta=0.02, nu=(0.1, 0.05, 0.2), theta=(0.8, 1.2), phase=(0.0, 1.2))
+
+
+@pytest.mark.parametrize("chain", [EXACT, EXACT_DAMPED], ids=["undamped", "damped"])
+def test_exact_equations_linearize_to_the_chain_model_at_zero_angle(chain):
+    # At α = 0 the kinematic motion solves the exact equations and their Jacobian there is the
+    # state matrix of the linearized chain: two derivations, one from G and T-terms, one
+    # from complex steps of the exact constrained equations.
+    omega = 1.3
+    equations = chain_exact.ChainEquations(chain, omega, 0.0)
+    z = equations.kinematic_state()
+    for tau in (0.0, 0.7, 2.1):
+        if not any(chain.nu):  # mass-proportional damping needs a steady drag twist
+            assert np.max(np.abs(equations.rhs(tau, z[None])[0])) <= 1e-14
+        linear = mdl.first_order_matrix(chain, omega, 0.0, [tau])[0]
+        assert np.max(np.abs(equations.jacobian(tau, z) - linear)) <= 1e-12
+
+
+def test_kinematic_and_exact_orbit_analyses_agree_as_the_angles_vanish():
+    omega = 1.3
+    distances = []
+    for alpha in (0.0, 0.1):
+        orbit = chain_exact.periodic_orbit(EXACT, omega, alpha)
+        assert orbit.success, orbit.message
+        kinematic = floquet.analyze_point(EXACT, omega, alpha)
+        distances.append(matched_distance(orbit.multipliers, kinematic.multipliers))
+    assert distances[0] <= 1e-9  # measured 6e-12: at α = 0 the orbit is the kinematic motion
+    assert 1e-6 <= distances[1] <= 1e-3  # measured 9e-5: the orbit's forced twist, O(α²)

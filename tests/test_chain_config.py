@@ -243,7 +243,6 @@ def test_phase_sweep_writes_phase_columns_and_a_labeled_chart(tmp_path):
 
 
 @pytest.mark.parametrize("args", [
-    ("verify", "--omega", 1.0, "--alpha", 0.3),
     ("simulate", "--omega", 1.0, "--alpha", 0.3),
     ("point", "--omega", 1.0, "--about", "orbit"),
 ])
@@ -261,3 +260,13 @@ def test_bundled_truck_configs_load():
         assert chain.shafts == 3 and chain.alpha == pytest.approx((math.radians(10),) * 2)
         assert chain.phase == pytest.approx((0.0, math.pi / 2))
     assert load_config("configs/truck_two_joint_phasing.toml").sweep.y_name == "phase"
+
+
+def test_verify_checks_a_chain_against_its_exact_equations(tmp_path):
+    path = write_chain(tmp_path)
+    result = run("verify", path, "--omega", 1.3, "--alpha", 0.1, "--json")
+    assert result.exit_code == 0, result.output
+    out = json.loads(result.output)
+    assert out["joint_alpha"] == [0.1, 0.1] and out["orbit"]["success"]
+    assert out["agree"] is True
+    assert abs(out["orbit"]["rho_max"] - out["linearized"]["rho_max"]) <= 1e-3

@@ -15,17 +15,16 @@ from . import exact, floquet
 config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
 
 
-def _point_inputs(config, omega, alpha, tolerance):
+def _point_inputs(config, omega, alpha, tolerance, chain_ok=False):
     """Config, model and the checked point; bad input raises the CLI's one-line error."""
     from .cli import InputError, _check_alpha, _check_omega, _load
     from .errors import UjstabError
     from .resonance import natural_frequencies
 
     conf = _load(config)
-    if getattr(conf.model, "joints", None) is not None:
-        raise InputError(f"{config}: the exact equations (verify, simulate) are not available "
-                         "for chains of shafts yet; use ujstab point for the linearized "
-                         "analysis")
+    if getattr(conf.model, "joints", None) is not None and not chain_ok:
+        raise InputError(f"{config}: simulate is not available for chains of shafts yet; "
+                         "ujstab verify checks a chain's point against its exact equations")
     _check_omega(omega)
     _check_alpha(alpha)
     if tolerance is not None and not tolerance > 0:
@@ -71,7 +70,10 @@ def verify(config, omega, alpha, tolerance, reference, as_json):
     """
     from .cli import json_text
 
-    conf, model, tol = _point_inputs(config, omega, alpha, tolerance)
+    conf, model, tol = _point_inputs(config, omega, alpha, tolerance, chain_ok=True)
+    if getattr(conf.model, "joints", None) is not None:
+        _verify_chain(conf, model, omega, alpha, tol, as_json)
+        return
     linear = floquet.analyze_point(model, omega, alpha, tol, conf.solver.resolution,
                                    conf.solver.method)
     orbit = exact.periodic_orbit(model, omega, alpha, tolerance=tol,
@@ -115,6 +117,58 @@ def verify(config, omega, alpha, tolerance, reference, as_json):
     click.echo(f"orbit: {orbit.message}; peak twist shaft 1 {twist1:.4g} rad, shaft 2 "
                f"{twist2:.4g} rad; peak output speed fluctuation "
                f"{orbit.peak_speed_fluctuation:.4g}")
+    click.echo(f"{'linearized ρ':>30} {'|ρ|':>10}   {'exact-orbit ρ':>30} {'|ρ|':>10}")
+    for a, b in zip(linear.multipliers, orbit.multipliers):
+        click.echo(f"{a.real:>14.9f} {a.imag:+14.9f}i {abs(a):>10.7f}   "
+                   f"{b.real:>14.9f} {b.imag:+14.9f}i {abs(b):>10.7f}")
+
+
+def _verify_chain(conf, chain, omega, alpha, tol, as_json):
+    """verify for a chain of shafts (docs/theory.md §13.5): the exact chain equations, their
+    periodic orbit by Newton shooting with DOP853 (rtol 1e-12), against the linearization."""
+    from . import chain_exact
+    from .cli import json_text
+
+    sweep = conf.sweep
+    chain = chain.with_axis((sweep.joint if sweep is not None else None) or "all")
+    linear = floquet.analyze_point(chain, omega, alpha, tol, conf.solver.resolution,
+                                   conf.solver.method)
+    orbit = chain_exact.periodic_orbit(chain, omega, alpha, tolerance=tol)
+    agree = None if orbit.stable is None else bool(orbit.stable == linear.stable)
+    angles = [float(a) for a in chain.angles(alpha)]
+    if as_json:
+        click.echo(json_text({
+            "omega": omega, "alpha": alpha, "joint_alpha": angles,
+            "joint_phase": [float(p) for p in chain.phase], "model": conf.model.to_toml(),
+            "tolerance": tol,
+            "linearized": {"multipliers": _complex_pairs(linear.multipliers),
+                           "rho_max": linear.rho_max, "stable": bool(linear.stable),
+                           "zone": linear.zone},
+            "orbit": {"success": orbit.success, "message": orbit.message,
+                      "residual": orbit.residual, "iterations": orbit.iterations,
+                      "method": "dop853",
+                      "multipliers": _complex_pairs(orbit.multipliers) if orbit.success else None,
+                      "rho_max": orbit.rho_max if orbit.success else None,
+                      "stable": orbit.stable, "zone": orbit.zone,
+                      "peak_twist": list(orbit.peak_twist) if orbit.success else None},
+            "agree": agree,
+        }))
+        return
+    click.echo(f"Ω = {omega:g}, joints α = " + ", ".join(f"{a:g}" for a in angles)
+               + " rad, ψ = " + ", ".join(f"{p:g}" for p in chain.phase)
+               + f" rad   (tolerance {tol:g})")
+    click.echo(f"{'':<10}{'linearized (§13.3)':>30}  {'exact orbit (§13.5)':>30}")
+    exact_rho = f"{orbit.rho_max:.10f}" if orbit.success else "—"
+    click.echo(f"{'max|ρ|':<10}{linear.rho_max:>30.10f}  {exact_rho:>30}")
+    click.echo(f"{'verdict':<10}{_verdict(linear.stable, linear.zone):>30}  "
+               f"{_verdict(orbit.stable, orbit.zone):>30}")
+    if agree is None:
+        click.echo(f"verdicts: cannot compare — no periodic orbit found: {orbit.message}")
+        return
+    click.echo("verdicts agree" if agree else "verdicts DISAGREE: the orbit's forced twist "
+               "changes the stability; trust the exact orbit")
+    click.echo(f"orbit: {orbit.message}; peak twist per shaft "
+               + ", ".join(f"{t:.4g}" for t in orbit.peak_twist) + " rad")
     click.echo(f"{'linearized ρ':>30} {'|ρ|':>10}   {'exact-orbit ρ':>30} {'|ρ|':>10}")
     for a, b in zip(linear.multipliers, orbit.multipliers):
         click.echo(f"{a.real:>14.9f} {a.imag:+14.9f}i {abs(a):>10.7f}   "

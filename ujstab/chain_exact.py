@@ -1,0 +1,202 @@
+"""Exact nonlinear equations of a chain of shafts and joints, and its periodic orbit
+(docs/theory.md §13.5; the chain version of MODEL.md §9–10).
+
+Free coordinates are the absolute angles X of every node but the first of each shaft; inside
+this module they are measured from τ, u = X − τ, so the periodic orbit is strictly π-periodic
+(every shaft advances by π per period, as each joint's output does). The first node of shaft
+j + 1 stands at Y = ψ_j + F(X_end,j − ψ_j; α_j), so with J = ∂Y/∂X (identity on the free rows,
+η_j at the first node of shaft j + 1 and the column of the end node of shaft j)
+
+    Y′ = J X′ + ∂Y/∂τ,   Y″ = J X″ + a,   a_j = η_Θ(X_end,j − ψ_j) X_end,j′² (joint rows)
+    (Jᵀ Mf J) X″ = −Jᵀ (Mf a + Cf Y′ + Kf Y).
+
+This is a reference implementation: plain numpy, one operating point at a time, the Jacobian
+of the right-hand side by complex steps (exact to round-off), scipy's DOP853 at rtol = atol =
+1e-12 for the trajectory and its variational equation together. Accurate (multipliers to about
+1e-10) but slow, seconds per point: for ``ujstab verify``-style checks, not for charts.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from . import floquet
+from . import model as mdl
+from .chain import nominal_motion
+
+RTOL = ATOL = 1e-12
+_STEP = 1e-30  # complex step
+_MAX_ITERATIONS = 10
+_RESIDUAL = 1e-10
+
+
+@dataclass(frozen=True)
+class ChainOrbit:
+    """The periodic orbit of the exact chain equations at one point, and its multipliers.
+
+    success, message : whether Newton converged, and how (or why not).
+    initial_state : z(0) = [u; u′] with u = X − τ, shape (2n,). [rad, -]
+    multipliers : (2n,) complex, sorted by decreasing modulus (NaN without an orbit). [-]
+    rho_max, stable, zone : as :class:`ujstab.floquet.FloquetResult` (None/"" without orbit).
+    residual : max |z(π) − z(0)| at the last iterate; iterations : integrations done.
+    peak_twist : (S,) largest twist X_end − X_start of each shaft along the orbit. [rad]
+    """
+
+    omega: float
+    alpha: float
+    success: bool
+    message: str
+    initial_state: np.ndarray = field(repr=False)
+    multipliers: np.ndarray = field(repr=False)
+    rho_max: float = float("nan")
+    stable: bool | None = None
+    zone: str = ""
+    residual: float = float("nan")
+    iterations: int = 0
+    peak_twist: tuple = ()
+    monodromy: np.ndarray = field(default=None, repr=False)
+
+
+class ChainEquations:
+    """The exact equations of ``chain`` at joint angles ``chain.angles(alpha)`` and speed Ω."""
+
+    def __init__(self, chain, omega, alpha):
+        full = chain.full_matrices()
+        self.chain = chain
+        self.omega = float(omega)
+        self.alpha = float(alpha)
+        self.angles = chain.angles(alpha)
+        self.phases = np.array(chain.phase, dtype=float)
+        self.n = chain.n_free
+        self.free = full.free
+        self.starts, self.ends = full.starts, full.ends
+        self.mass = full.mass
+        self.damping = full.damping / self.omega
+        self.stiffness = full.stiffness / self.omega**2
+        self.size = len(full.mass)
+
+    def _joints(self, u, tau):
+        """(F, η, η_Θ) at each joint for states u (B, n): arrays (B, J), complex-safe."""
+        out = []
+        for j, (alpha, psi) in enumerate(zip(self.angles, self.phases)):
+            x = tau + u[:, self.ends[j]] - psi
+            c, s2 = np.cos(alpha), np.sin(alpha) ** 2
+            d = 1.0 - s2 * np.sin(x) ** 2
+            f = x + np.arctan((c - 1.0) * np.sin(x) * np.cos(x) / (np.cos(x) ** 2
+                                                                   + c * np.sin(x) ** 2))
+            out.append((psi + f - tau, c / d, c * s2 * np.sin(2.0 * x) / d**2))
+        return out
+
+    def rhs(self, tau, z):
+        """z′ = g(τ, z) for a batch of states z = [u; u′] (B, 2n), real or complex."""
+        n = self.n
+        u, w = z[:, :n], z[:, n:]
+        batch = len(z)
+        dtype = z.dtype
+        dev = np.zeros((batch, self.size), dtype=dtype)  # Y − τ
+        speed = np.ones((batch, self.size), dtype=dtype)  # Y′
+        accel = np.zeros((batch, self.size), dtype=dtype)  # a (the part of Y″ not J X″)
+        jac = np.zeros((batch, self.size, n), dtype=dtype)
+        dev[:, self.free] = u
+        speed[:, self.free] = 1.0 + w
+        jac[:, self.free, np.arange(n)] = 1.0
+        for j, (angle, eta, eta_theta) in enumerate(self._joints(u, tau)):
+            r, k = self.starts[j], self.ends[j]
+            dev[:, r] = angle
+            speed[:, r] = eta * (1.0 + w[:, k])
+            accel[:, r] = eta_theta * (1.0 + w[:, k]) ** 2
+            jac[:, r, k] = eta
+        force = accel @ self.mass.T + speed @ self.damping.T + dev @ self.stiffness.T
+        jt = np.swapaxes(jac, 1, 2)
+        lhs = jt @ self.mass @ jac
+        acc = np.linalg.solve(lhs, -(jt @ force[:, :, None]))[:, :, 0]
+        return np.concatenate([w, acc], axis=1)
+
+    def jacobian(self, tau, z):
+        """∂g/∂z at one state z (2n,) by complex steps: (2n, 2n)."""
+        d = 2 * self.n
+        probe = z[None].astype(complex) + 1j * _STEP * np.eye(d)
+        return np.imag(self.rhs(tau, probe)).T / _STEP
+
+    def kinematic_state(self):
+        """The rigid kinematic motion at τ = 0: u = Φ̄ − τ and u′ = c − 1 per shaft node."""
+        motion = nominal_motion(np.zeros(1), self.angles, self.phases)
+        shaft = np.searchsorted(self.chain.full_matrices().offsets, self.free, side="right") - 1
+        angle = np.concatenate([[0.0], motion.outputs[:, 0]])[shaft]
+        speed = motion.speed[:, 0][shaft]
+        return np.concatenate([angle, speed - 1.0])
+
+    def period_map(self, z0):
+        """(z(π), Φ) for the start z0: the state after one period and the monodromy."""
+        d = 2 * self.n
+
+        def both(tau, y):
+            z = y[:d]
+            g = self.rhs(tau, z[None])[0]
+            big = self.jacobian(tau, z) @ y[d:].reshape(d, d)
+            return np.concatenate([g, big.ravel()])
+
+        sol = solve_ivp(both, (0.0, mdl.PERIOD), np.concatenate([z0, np.eye(d).ravel()]),
+                        method="DOP853", rtol=RTOL, atol=ATOL)
+        end = sol.y[:, -1]
+        return end[:d], end[d:].reshape(d, d), sol
+
+    def twist(self, taus, states):
+        """Twist X_end − X_start of each shaft at times ``taus`` (T,) for states (T, 2n):
+        shape (T, S). [rad]"""
+        u = states[:, : self.n]
+        offsets = self.chain.full_matrices().offsets
+        position = {int(i): c for c, i in enumerate(self.free)}
+        joints = self._joints(u, np.asarray(taus, dtype=float))
+        out = []
+        for s in range(self.chain.shafts):
+            end = u[:, position[int(offsets[s] + 2 * self.chain.elements[s])]]
+            out.append(end if s == 0 else end - joints[s - 1][0])
+        return np.array(out).T
+
+
+def periodic_orbit(chain, omega, alpha, tolerance=floquet.DEFAULT_TOLERANCE, guess=None):
+    """Newton shooting for the periodic orbit of the exact chain equations at (Ω, α).
+
+    chain : :class:`ujstab.chain.Chain`; ``alpha`` sets its :attr:`axis` joints. [rad]
+    guess : start state z(0) (default: the kinematic motion). Returns a :class:`ChainOrbit`.
+    """
+    eq = ChainEquations(chain, omega, alpha)
+    d = 2 * eq.n
+    z0 = eq.kinematic_state() if guess is None else np.asarray(guess, dtype=float)
+    start = z0.copy()
+    residual = np.inf
+    for iteration in range(1, _MAX_ITERATIONS + 1):
+        with np.errstate(all="ignore"):
+            end, phi, sol = eq.period_map(z0)
+        if not (sol.success and np.all(np.isfinite(end))):
+            return _failed(eq, "the trajectory left the range of the equations", z0,
+                           residual, iteration)
+        gap = end - z0
+        residual = float(np.max(np.abs(gap)))
+        if residual <= _RESIDUAL:
+            rho = floquet.sorted_multipliers(phi)
+            stable, zone = floquet.classify(rho, tolerance)
+            twist = eq.twist(sol.t, sol.y[:d].T)
+            return ChainOrbit(eq.omega, eq.alpha, True,
+                              f"converged in {iteration - 1} Newton steps "
+                              f"(residual {residual:.1e})", z0, rho, float(abs(rho[0])),
+                              bool(stable), zone, residual, iteration,
+                              tuple(float(t) for t in np.max(np.abs(twist), axis=0)), phi)
+        if np.linalg.cond(phi - np.eye(d)) > 1e13:
+            return _failed(eq, "Φ − I is singular (a multiplier at +1)", z0, residual,
+                           iteration)
+        z0 = z0 - np.linalg.solve(phi - np.eye(d), gap)
+        if np.max(np.abs(z0 - start)) > np.pi:
+            return _failed(eq, "Newton diverged: no periodic orbit near the starting guess",
+                           z0, residual, iteration)
+    return _failed(eq, f"Newton did not converge in {_MAX_ITERATIONS} integrations", z0,
+                   residual, _MAX_ITERATIONS)
+
+
+def _failed(eq, message, z0, residual, iterations):
+    d = 2 * eq.n
+    return ChainOrbit(eq.omega, eq.alpha, False, message, z0,
+                      np.full(d, np.nan + 1j * np.nan), residual=residual,
+                      iterations=iterations)
