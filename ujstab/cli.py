@@ -12,8 +12,10 @@ import numpy as np
 
 from . import config as cfg
 from . import floquet
+from . import mesh
 from .errors import OutputExistsError, UjstabError
 from .physical import PhysicalSpec
+from .reduction import EXACT_REFUSAL
 from .report import write_compare_outputs, write_frequency_tables, write_sweep_outputs
 from .resonance import natural_frequencies, resonance_lines
 from .sweep import check_grid, run_sweep
@@ -110,7 +112,9 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
     """
     conf = _load(config)
     _check_alpha(alpha)
-    omegas = natural_frequencies(_model(conf), alpha)
+    model = _model(conf)
+    omegas = natural_frequencies(model, alpha)
+    errors = mesh.frequency_errors(model)
     lines = resonance_lines(omegas, orders=(1, 2))
     physical = _physical(conf)
     rpm = None if physical is None else physical.rpm_from_omega(1.0)
@@ -125,6 +129,7 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
         out = {
             "alpha": alpha,
             "frequencies": [float(w) for w in omegas],
+            "frequency_error": [float(e) for e in errors],
             "resonances": [{"type": r.type, "i": r.i, "j": r.j, "k": r.k,
                             "omega": float(r.omega)} for r in lines],
         }
@@ -139,7 +144,7 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
     if verbose:
         click.echo(_derived_table(conf))
         click.echo()
-    click.echo(_frequency_table(omegas, alpha, physical))
+    click.echo(_frequency_table(omegas, alpha, physical, errors))
     click.echo()
     click.echo(_resonance_table(lines, len(omegas), rpm))
 
@@ -187,15 +192,22 @@ def _derived_table(conf):
     return "\n".join(rows)
 
 
-def _frequency_table(omegas, alpha, physical=None):
+def _frequency_table(omegas, alpha, physical=None, errors=None):
+    """The frequency table; ``errors`` adds the estimated mesh error column (ujstab/mesh.py)."""
     head = "Natural frequencies" + (f" (time-averaged, α = {alpha:g} rad)" if alpha else "")
-    if physical is None:
-        rows = [head, f"{'mode':>6}  {'ω':>10}"]
-        rows += [f"{i + 1:>6}  {w:>10.6f}" for i, w in enumerate(omegas)]
-    else:
-        rows = [head, f"{'mode':>6}  {'ω':>10}  {'f [Hz]':>10}"]
-        rows += [f"{i + 1:>6}  {w:>10.6f}  {physical.hz_from_omega(w):>10.2f}"
-                 for i, w in enumerate(omegas)]
+    rows = [head, f"{'mode':>6}  {'ω':>10}" + ("" if physical is None else f"  {'f [Hz]':>10}")
+            + ("" if errors is None else f"  {'mesh error':>10}")]
+    for i, w in enumerate(omegas):
+        row = f"{i + 1:>6}  {w:>10.6f}"
+        if physical is not None:
+            row += f"  {physical.hz_from_omega(w):>10.2f}"
+        if errors is not None:
+            row += f"  {100 * errors[i]:>9.3g}%"
+        rows.append(row)
+    if errors is not None:
+        rows.append(f"mesh error: estimated relative error of ω at α = 0, against a mesh "
+                    f"{mesh.REFINEMENT}× finer; above {100 * mesh.RESOLVED:g} % a mode is not "
+                    "resolved")
     return "\n".join(rows)
 
 
@@ -275,7 +287,11 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         raise InputError(f"option '--resolution': must be > 0, got {resolution:g}")
     conf = cfg.with_overrides(conf, tolerance=tolerance, method=method, resolution=resolution,
                               about=about)
+    conf = cfg.with_omega_range(conf, omega, omega)
     model = _model(conf)
+    if conf.solver.about == "orbit":
+        _refuse_reduced(conf, config)
+    _mesh_warning([model], omega, omega, point=True)
     orbit = None
     try:
         if conf.solver.about == "orbit":
@@ -328,6 +344,28 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     for rho in result.multipliers:
         click.echo(f"{rho.real:>16.10f} {rho.imag:+16.10f}i  {abs(rho):>12.10f}  "
                    f"{np.angle(rho) / np.pi:>10.6f}")
+
+
+def _refuse_reduced(conf, config):
+    """The exact analyses work on the nodal mesh only: a one-line error for a reduced model."""
+    if conf.model.modes is not None:
+        raise InputError(f"{config}: key '{conf.model.table}.modes': {EXACT_REFUSAL}")
+
+
+def _mesh_warning(models, omega_min, omega_max, point=False):
+    """One ``warning:`` line on stderr when the range reaches unresolved modes (mesh.py)."""
+    found = mesh.check(models, omega_min, omega_max, point=point)
+    if found is not None:
+        click.echo(found.message(), err=True)
+
+
+def _chart_models(conf):
+    """The models of a chart's rows: one for an α sweep, five sampled rows for l2/l1."""
+    sweep = conf.sweep
+    if sweep.y_name == "alpha":
+        return [_model(conf)]
+    ratios = np.linspace(sweep.length_ratio.start, sweep.length_ratio.stop, 5)
+    return [conf.model.model(float(r)) for r in ratios]
 
 
 def _point_speed(omega, rpm, physical):
@@ -463,7 +501,7 @@ def compare(config, out_dir, jobs, grid):
 
     Example: ujstab compare configs/fig2.toml --grid 100x50
     """
-    conf = _sweep_config(config, jobs, grid, out_dir)
+    conf = _sweep_config(config, jobs, grid, out_dir, exact=True)
     progress = _Progress()
     kinematic = run_sweep(cfg.with_overrides(conf, about="kinematic"), jobs=jobs)
     orbit = run_sweep(cfg.with_overrides(conf, about="orbit"), jobs=jobs, progress=progress)
@@ -479,8 +517,9 @@ def compare(config, out_dir, jobs, grid):
                f"{kinematic.seconds + orbit.seconds:.1f} s → {written[0]}")
 
 
-def _sweep_config(config, jobs, grid, out_dir, **solver):
-    """Load and check everything a sweep needs before any computation starts."""
+def _sweep_config(config, jobs, grid, out_dir, exact=False, **solver):
+    """Load and check everything a sweep needs before any computation starts; ``exact``:
+    the command also analyses about the exact orbit (compare)."""
     conf = _load(config)
     if conf.sweep is None:
         raise InputError(f"{config}: key 'sweep': missing; a sweep needs a [sweep] table")
@@ -492,12 +531,15 @@ def _sweep_config(config, jobs, grid, out_dir, **solver):
         nx, ny = _parse_grid(grid)
         conf = cfg.with_grid(conf, nx, ny)
     conf = cfg.with_overrides(conf, **solver)
-    _model(conf)
+    model = _model(conf)
+    if conf.solver.about == "orbit" or exact:
+        _refuse_reduced(conf, config)
     try:
         check_grid(conf)
     except UjstabError as exc:
         raise InputError(f"{config}: key 'sweep': {exc}") from None
     _check_writable(out_dir)
+    _mesh_warning(_chart_models(conf), conf.sweep.omega.start, conf.sweep.omega.stop)
     return conf
 
 

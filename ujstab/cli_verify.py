@@ -26,6 +26,10 @@ def _point_inputs(config, omega, alpha, tolerance):
     _check_alpha(alpha)
     if tolerance is not None and not tolerance > 0:
         raise InputError(f"option '--tolerance': must be > 0, got {tolerance:g}")
+    if conf.model.modes is not None:
+        from .reduction import EXACT_REFUSAL
+
+        raise InputError(f"{config}: key '{conf.model.table}.modes': {EXACT_REFUSAL}")
     try:
         model = conf.model.model()
         exact.step_count(omega, alpha, natural_frequencies(model)[-1])

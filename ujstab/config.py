@@ -22,6 +22,7 @@ from pathlib import Path
 from .errors import ConfigError
 from .floquet import DEFAULT_RESOLUTION, DEFAULT_TOLERANCE, METHODS
 from .model import Model
+from .reduction import parse_modes, reduced_model
 from .physical import (RAYLEIGH_KEYS, SEED_DAMPING_KEYS, SHAFT_UNITS, PhysicalSpec,
                        RayleighDamping, SeedDamping, Shaft)
 from .resonance import RESONANCE_TYPES
@@ -31,6 +32,7 @@ DEFAULTS = {
         "elements": [1, 1], "gamma2": 1.0, "mu2": 1.0, "lambda": 0.0, "zeta": 0.0,
         "nu1": 0.0, "nu2": 0.0, "theta2": 1.0,
         "length_ratio": None, "inertia_ratio": 1.0, "rigidity_ratio": 1.0,
+        "modes": None,  # None: the nodal model; [m1, m2] or "auto": reduced (theory §12)
     },
     "solver": {"tolerance": DEFAULT_TOLERANCE, "method": "magnus6",
                "resolution": DEFAULT_RESOLUTION, "about": "kinematic"},
@@ -38,7 +40,7 @@ DEFAULTS = {
     "physical": {
         "shaft1": None, "shaft2": None, "yoke_inertia": 0.0,
         "zeta": 0.0, "nu1": 0.0, "nu2": 0.0, "theta2": 1.0,
-        "a1": 0.0, "a2": 0.0, "b1": 0.0, "b2": 0.0,
+        "a1": 0.0, "a2": 0.0, "b1": 0.0, "b2": 0.0, "modes": None,
     },
     # [physical.shaft1], [physical.shaft2]; None = required
     "shaft": {"length": None, "outer_diameter": None, "inner_diameter": 0.0,
@@ -75,6 +77,8 @@ class ModelSpec:
     length_ratio: float | None = None
     inertia_ratio: float = 1.0
     rigidity_ratio: float = 1.0
+    modes: tuple | str | None = None
+    omega_range: tuple | None = None  # (Ω_min, Ω_max) for modes = "auto"; not in the file
 
     table = "model"  # the config table this spec is read from and written to
 
@@ -84,8 +88,9 @@ class ModelSpec:
         gamma2, mu2 = self.gamma2, self.mu2
         if r is not None:
             gamma2, mu2 = self.inertia_ratio * r, self.rigidity_ratio / r
-        return Model(tuple(self.elements), gamma2, mu2, self.lam, self.zeta, self.nu1,
-                     self.nu2, self.theta2)
+        model = Model(tuple(self.elements), gamma2, mu2, self.lam, self.zeta, self.nu1,
+                      self.nu2, self.theta2)
+        return reduced_model(model, self.modes, self.omega_range)
 
     @property
     def effective_length_ratio(self):
@@ -103,6 +108,8 @@ class ModelSpec:
                        rigidity_ratio=self.rigidity_ratio)
         out.update({"lambda": self.lam, "zeta": self.zeta, "nu1": self.nu1, "nu2": self.nu2,
                     "theta2": self.theta2})
+        if self.modes is not None:
+            out["modes"] = self.modes if isinstance(self.modes, str) else list(self.modes)
         return out
 
 
@@ -284,6 +291,7 @@ def _read_model(reader, data):
         return reader.number(table, key, "model.", d[key], **kw)
 
     return ModelSpec(
+        modes=_read_modes(reader, table, "model.modes"),
         elements=tuple(elements),
         gamma2=num("gamma2", positive=True), mu2=num("mu2", positive=True),
         lam=num("lambda", minimum=0.0), zeta=num("zeta", minimum=0.0),
@@ -293,6 +301,20 @@ def _read_model(reader, data):
         inertia_ratio=num("inertia_ratio", positive=True),
         rigidity_ratio=num("rigidity_ratio", positive=True),
     )
+
+
+def _read_modes(reader, table, key):
+    try:
+        return parse_modes(table.get("modes"))
+    except ConfigError as exc:
+        reader.fail(key, exc.message)
+
+
+def with_omega_range(config, omega_min, omega_max):
+    """A copy of ``config`` whose reduced model (modes = "auto") is chosen for this Ω range."""
+    if config.model.modes is None:
+        return config
+    return replace(config, model=replace(config.model, omega_range=(omega_min, omega_max)))
 
 
 def _read_shaft(reader, table, which):
@@ -343,7 +365,8 @@ def _read_physical(reader, data):
         (SeedDamping, SEED_DAMPING_KEYS)
     try:
         return PhysicalSpec(shaft1, shaft2, num("yoke_inertia"),
-                            damping_type(**{k: num(k) for k in keys}))
+                            damping_type(**{k: num(k) for k in keys}),
+                            modes=_read_modes(reader, table, "physical.modes"))
     except ConfigError as exc:
         reader.fail(exc.key, exc.message)
 
@@ -468,8 +491,11 @@ def parse_config(data, path=None):
     model_spec = _read_physical(reader, data) if "physical" in data else \
         _read_model(reader, data)
     sweep = _read_sweep(reader, data, model_spec)
-    return Config(name, title, model_spec, sweep, _read_solver(reader, data),
-                  _read_plot(reader, data), None if path is None else str(path))
+    config = Config(name, title, model_spec, sweep, _read_solver(reader, data),
+                    _read_plot(reader, data), None if path is None else str(path))
+    if sweep is not None:
+        config = with_omega_range(config, sweep.omega.start, sweep.omega.stop)
+    return config
 
 
 def load_config(path):

@@ -205,7 +205,11 @@ def coefficients(model, tau, alpha, full=None):
     """Evaluate the Ω-independent pieces of M, C, K (MODEL.md §5) at each τ in ``tau``.
 
     ``full`` may pass precomputed :func:`full_matrices` (for callers evaluating many times).
+    A reduced model (docs/theory.md §12, :mod:`ujstab.reduction`) supplies its own projected
+    coefficients, so every consumer of these pieces works on it unchanged.
     """
+    if hasattr(model, "coefficients"):
+        return model.coefficients(tau, alpha)
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
     full = full_matrices(model) if full is None else full
     eta, eta1, eta2 = speed_ratio(tau, alpha)

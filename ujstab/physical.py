@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 
 from .errors import ConfigError
 from .model import Model
+from .reduction import reduced_model
 
 RPM = 2.0 * math.pi / 60.0
 """One revolution per minute in rad/s."""
@@ -196,6 +197,8 @@ class PhysicalSpec:
     shaft1, shaft2 : the driving and the driven :class:`Shaft`.
     yoke_inertia : J_d, inertia of each yoke. [kg·m²]
     damping : :class:`SeedDamping` or :class:`RayleighDamping`.
+    modes : None (the nodal model), (m1, m2) or "auto": a reduced model (docs/theory.md §12).
+    omega_range : (Ω_min, Ω_max) for modes = "auto" (set from [sweep] or the point). [-]
 
     Offers the interface of :class:`ujstab.config.ModelSpec` (``model(length_ratio)``,
     ``effective_length_ratio``, ``to_toml()``); a length ratio r means l2 = r·l1 with shaft 2's
@@ -206,6 +209,8 @@ class PhysicalSpec:
     shaft2: Shaft
     yoke_inertia: float = 0.0
     damping: SeedDamping | RayleighDamping = SeedDamping()
+    modes: tuple | str | None = None
+    omega_range: tuple | None = None
 
     table = "physical"  # the config table this spec is read from and written to
 
@@ -236,7 +241,7 @@ class PhysicalSpec:
 
     def model(self, length_ratio=None):
         """The dimensionless :class:`Model`, optionally with l2 = ``length_ratio`` · l1."""
-        return self.derived(length_ratio).model
+        return reduced_model(self.derived(length_ratio).model, self.modes, self.omega_range)
 
     @property
     def length_ratio(self):
@@ -268,4 +273,6 @@ class PhysicalSpec:
         out = {"shaft1": self.shaft1.to_toml(), "shaft2": self.shaft2.to_toml(),
                "yoke_inertia": self.yoke_inertia}
         out.update(self.damping.to_toml())
+        if self.modes is not None:
+            out["modes"] = self.modes if isinstance(self.modes, str) else list(self.modes)
         return out

@@ -1,0 +1,125 @@
+"""Reduced models (ujstab/reduction.py, docs/theory.md §12): a Galerkin projection of the
+nodal model that is exact with every mode kept and converges to it as the modes grow."""
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from ujstab import floquet, reduction
+from ujstab.cli import main
+from ujstab.model import Model, coefficients
+from ujstab.resonance import natural_frequencies
+
+GENERAL = Model((3, 2), gamma2=1.3, mu2=0.8, lam=0.1, zeta=0.01, nu1=0.2, nu2=0.1, theta2=1.2)
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def rho(model, omega, alpha):
+    return floquet.analyze_point(model, omega, alpha).rho_max
+
+
+def test_every_mode_kept_gives_the_full_multipliers():
+    reduced = reduction.reduce(GENERAL, (99, 99))
+    assert reduced.modes == (5, 4) and reduced.n_free == GENERAL.n_free
+    for omega, alpha in ((0.8, 0.3), (2.4, 0.9), (5.0, 0.6)):
+        full = floquet.analyze_point(GENERAL, omega, alpha).multipliers
+        mine = floquet.analyze_point(reduced, omega, alpha).multipliers
+        assert np.max(np.abs(np.sort_complex(full) - np.sort_complex(mine))) < 1e-9
+
+
+def test_reduced_matrices_are_the_projection_of_the_full_ones():
+    """x = W(τ) ξ with W = S P(τ): M_r = Wᵀ M W and the elastic stiffness likewise."""
+    reduced = reduction.reduce(GENERAL, (2, 1))
+    tau = np.array([0.0, 0.4, 1.3])
+    alpha = 0.7
+    full, mine = coefficients(GENERAL, tau, alpha), coefficients(reduced, tau, alpha)
+    from ujstab.model import speed_ratio
+
+    for k, eta in enumerate(speed_ratio(tau, alpha)[0]):
+        w = reduced.free_shapes(eta)
+        assert np.allclose(w.T @ full.mass[k] @ w, mine.mass[k], atol=1e-13)
+        assert np.allclose(w.T @ full.stiffness2[k] @ w, mine.stiffness2[k], atol=1e-12)
+    assert np.allclose(reduced.free_shapes()[2 * 3 - 1], np.eye(reduced.n_free)[0])  # θ_2p
+
+
+def test_projection_converges_as_the_modes_grow():
+    model = Model((6, 6), zeta=0.01)
+    points = [(2.9, 0.8), (5.6, 0.8), (1.6, 0.5)]
+    full = np.array([rho(model, w, a) for w, a in points])
+    errors = []
+    for m in (2, 4, 6, 11):  # (from m = 1 to 2 the error at these points happens to grow)
+        reduced = reduction.reduce(model, (m, m))
+        errors.append(np.max(np.abs([rho(reduced, w, a) for w, a in points] - full)))
+    assert all(b < a for a, b in zip(errors, errors[1:])), errors
+    assert errors[-1] < 1e-9  # (11, 11) keeps every mode of shaft 1 and 11 of shaft 2's 12
+
+
+@pytest.mark.parametrize("zeta", [0.005, 0.01])
+def test_auto_meets_the_accuracy_of_the_issue_on_a_fine_mesh(zeta):
+    """max|ρ| within 5e-4 of the full p = q = 8 model (ζ ≥ 0.005, α ≤ 0.8), where the
+    reduction's error is largest: high Ω and α = 0.8."""
+    model = Model((8, 8), zeta=zeta)
+    reduced = reduction.reduced_model(model, "auto", (0.05, 6.0))
+    assert reduced.modes == (5, 6)
+    for omega, alpha in ((5.8, 0.8), (6.0, 0.8), (2.9, 0.8), (4.4, 0.6)):
+        assert abs(rho(reduced, omega, alpha) - rho(model, omega, alpha)) < 5e-4
+
+
+def test_frequencies_of_a_reduced_model_are_the_full_ones_below_the_cutoff():
+    model = Model((8, 8))
+    reduced = reduction.reduced_model(model, "auto", (0.05, 3.0))
+    w, w_full = natural_frequencies(reduced), natural_frequencies(model)
+    below = w_full <= 6.0  # 2 Ω_max
+    assert np.max(np.abs(w[: below.sum()] / w_full[below] - 1)) < 2e-4
+    assert reduced.n_free < model.n_free / 2
+
+
+def test_config_modes_key(tmp_path):
+    config = tmp_path / "r.toml"
+    config.write_text('name = "r"\n[model]\nelements = [4, 4]\nzeta = 0.01\nmodes = "auto"\n'
+                      "[sweep]\nomega = [1.5, 1.7, 3]\nalpha = [0.2, 0.4, 2]\n")
+    result = run("sweep", config, "--out", tmp_path / "out")
+    assert result.exit_code == 0, result.output
+    resolved = (tmp_path / "out" / "r.toml").read_text()
+    assert 'modes = "auto"' in resolved
+    out = json.loads(run("point", config, "--omega", 1.6, "--alpha", 0.3, "--json").stdout)
+    m1, m2 = reduction.auto_modes(Model((4, 4)), 1.6)  # chosen for the point's Ω
+    assert (m1, m2) == (1, 2)  # clamped shaft 1: π; shaft 2: π/2, 3π/2 ≤ 2 · 1.5 · 1.6
+    assert len(out["multipliers"]) == 2 * (1 + m1 + 1 + m2 + 1)  # θ_2p, modes, corrections
+    for bad in ("[1]", "[-1, 2]", '"all"', "[1.5, 2]"):
+        config.write_text(f"[model]\nmodes = {bad}\n")
+        result = run("frequencies", config)
+        assert result.exit_code == 2 and "key 'model.modes'" in result.output
+        assert len(result.output.strip().splitlines()) == 1
+
+
+def test_auto_without_a_range_and_exact_analyses_refuse(tmp_path):
+    config = tmp_path / "r.toml"
+    config.write_text('name = "r"\n[model]\nelements = [2, 2]\nmodes = "auto"\n')
+    result = run("frequencies", config)
+    assert result.exit_code == 2 and "model.modes" in result.output and "Ω range" in result.output
+    for args in (("point", config, "--omega", 1.0, "--alpha", 0.3, "--about", "orbit"),
+                 ("verify", config, "--omega", 1.0, "--alpha", 0.3),
+                 ("simulate", config, "--omega", 1.0, "--alpha", 0.3, "--out", tmp_path)):
+        result = run(*args)
+        assert result.exit_code == 2, args
+        assert "reduced model" in result.output and "MODEL.md §9" in result.output
+        assert len(result.output.strip().splitlines()) == 1
+
+
+def test_physical_config_with_modes(tmp_path):
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "configs" / "truck_driveshaft.toml").read_text()
+    text = text.replace("b2 = 4e-6\n", "b2 = 4e-6\nmodes = [2, 2]\n").replace(
+        "elements = 1", "elements = 4")
+    config = tmp_path / "truck.toml"
+    config.write_text(text)
+    out = json.loads(run("point", config, "--rpm", 15000, "--alpha-deg", 20, "--json").stdout)
+    assert len(out["multipliers"]) == 2 * (1 + 2 + 1 + 2 + 1)
+    assert out["model"]["modes"] == [2, 2]

@@ -1,0 +1,269 @@
+"""Reduced models: Galerkin projection of the nodal model onto a fixed basis (docs/theory.md §12).
+
+A fine mesh resolves the driveline's modes, but its Floquet analysis costs steps ∝ ω_max (the
+highest, unphysical mesh frequency) times (2n)³ per step. The reduced model keeps the nodal
+model of MODEL.md §3–5 and restricts its free coordinates to a constant basis,
+
+    x = V ξ,    V of shape (n, r), r ≪ n,
+
+so that every matrix of §5 becomes Vᵀ X(τ) V: M_r = Vᵀ Gᵀ Mf G V, B_r = Vᵀ Gᵀ Mf G' V, and so
+on. Because V is constant, the reduced equations keep the structure the Floquet engine relies
+on (M_r' = B_r + B_rᵀ, C_r = 2 B_r + Vᵀ Gᵀ Cf G V, Hamiltonian when undamped, reversible), so
+:mod:`ujstab.floquet` integrates them unchanged: :func:`ujstab.model.coefficients` asks the
+model for its coefficients when the model can supply them.
+
+The basis (Craig–Bampton-like, per shaft):
+
+* θ_2p stays a physical coordinate: one column is shaft 1's static constraint shape (interior
+  nodes at the static deflection for θ_2p = 1, θ_0 = 0), every other column is zero at θ_2p.
+  φ_0 = η0(τ) θ_2p is not a free coordinate, so the constraint of §5, its derivatives G', G''
+  and the parametric stiffness η0'·T·e eᵀ carry over exactly: Vᵀ e_θ2p = e_1.
+* shaft 2's static shape for a unit φ_0 is its rigid rotation (a free end): one column of
+  ones on φ_1..φ_2q.
+* each shaft's lowest fixed-interface modes (shaft 1 clamped at θ_0 and θ_2p, shaft 2 at φ_0).
+* one static-correction shape per shaft: the static deflection of the clamped shaft under the
+  inertia load of its static shape's acceleration, made mass-orthogonal to the kept modes. It
+  carries the quasi-static part of every omitted mode's response to the joint's motion.
+
+With every mode kept, V is square and invertible and the reduced model has the multipliers of
+the full one; in between, the projection converges to it as the modes grow.
+"""
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+import scipy.linalg
+
+from . import model as mdl
+from .errors import ConfigError
+
+AUTO = "auto"
+AUTO_MARGIN = 1.5
+"""``modes = "auto"`` keeps each shaft's modes up to AUTO_MARGIN × 2 Ω_max (order-1 lines)."""
+
+
+@dataclass(frozen=True, eq=False)
+class ReducedModel:
+    """A :class:`ujstab.model.Model` restricted to a Craig–Bampton-like basis (theory §12).
+
+    full : the nodal model it reduces.
+    modes : (m1, m2) fixed-interface modes kept per shaft.
+    shapes : P0, shape (N, r): full-coordinate shapes of the reduced coordinates ξ with φ_0
+        held at 0; column 0 is θ_2p (shaft 1's static shape), N = full.n_free + 2.
+    joint : t, shape (N,): the full-coordinate shape of a unit φ_0 (shaft 2's static shape).
+    The full coordinates are y = (P0 + η0(τ) t e_0ᵀ) ξ: the constraint φ_0 = η0 θ_2p of
+    MODEL.md §5 with θ_2p = ξ_0. Every other attribute (elements, gamma2, zeta, …) is the
+    full model's.
+    """
+
+    full: mdl.Model
+    modes: tuple
+    shapes: np.ndarray = field(repr=False)
+    joint: np.ndarray = field(repr=False)
+
+    def __getattr__(self, name):  # the physical parameters are those of the nodal model
+        if name in ("full", "modes", "shapes", "joint"):
+            raise AttributeError(name)
+        return getattr(self.full, name)
+
+    @property
+    def n_free(self):
+        """Number of reduced coordinates r."""
+        return self.shapes.shape[1]
+
+    @property
+    def damped(self):
+        return self.full.damped
+
+    def free_shapes(self, eta=1.0):
+        """x = W ξ at a speed ratio η: the free coordinates of MODEL.md §5, shape (n, r)."""
+        y = self.shapes + eta * np.outer(self.joint, np.eye(self.n_free)[0])
+        p = self.full.elements[0]
+        return np.delete(y, [0, 2 * p + 1], axis=0)
+
+    def coefficients(self, tau, alpha):
+        """The :class:`ujstab.model.Coefficients` of the reduced equations."""
+        return _projected_coefficients(self.full, self.shapes, self.joint, tau, alpha)
+
+
+def _projected_coefficients(model, p0, t, tau, alpha):
+    """M, C, K of MODEL.md §5 with G(τ) replaced by P(τ) = P0 + η t vᵀ (v = e_0).
+
+    P' = η' t vᵀ and P'' = η'' t vᵀ, so every piece is a polynomial in η, η', η'' with
+    constant (r, r) coefficients: Pᵀ A P = A0 + η A1 + η² A2 and Pᵀ A P' = η'(A3 + η A2).
+    T(τ) is the full model's (the torque at node φ_0 along the nominal motion, §5).
+    """
+    full = mdl.full_matrices(model)
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    eta, eta1, eta2 = mdl.speed_ratio(tau, alpha)
+    v = np.eye(p0.shape[1])[0]
+    vvt = np.outer(v, v)
+
+    def sandwich(a):
+        col = p0.T @ (a @ t)
+        return p0.T @ a @ p0, np.outer(col, v) + np.outer(v, col), (t @ a @ t) * vvt, \
+            np.outer(col, v)
+
+    def quad(pieces, s):
+        a0, a1, a2, _ = pieces
+        return a0[None] + s[:, None, None] * a1 + (s**2)[:, None, None] * a2
+
+    def shift(pieces, d, s):
+        _, _, a2, a3 = pieces
+        return d[:, None, None] * (a3[None] + s[:, None, None] * a2)
+
+    m, c, k = sandwich(full.mass), sandwich(full.damping), sandwich(full.stiffness)
+    gyro = shift(m, eta1, eta)
+    inertial_shift = shift(m, eta2, eta)
+    damping_shift = shift(c, eta1, eta)
+    torque_mass = full.mass[full.phi0, full.shaft2].sum() * eta1
+    torque_damping = full.damping[full.phi0, full.shaft2].sum() * eta
+    stiffness0 = inertial_shift + (eta1 * torque_mass)[:, None, None] * vvt[None]
+    stiffness1 = damping_shift + (eta1 * torque_damping)[:, None, None] * vvt[None]
+    return mdl.Coefficients(quad(m, eta), 2.0 * gyro, quad(c, eta), stiffness0, stiffness1,
+                            quad(k, eta), gyro, (eta1**2)[:, None, None] * m[2][None],
+                            damping_shift, inertial_shift)
+
+
+def _clamped_modes(mass, stiffness):
+    """Fixed-interface modes (columns, mass-normalized) and frequencies of a clamped shaft."""
+    w2, vectors = scipy.linalg.eigh(stiffness, mass)
+    return np.sqrt(np.maximum(w2, 0.0)), vectors
+
+
+def _with_correction(kept, stiffness, mass, load, drop=1e-8):
+    """Kept modes plus the static-correction shape K⁻¹ load, mass-orthogonal to them; omitted
+    when the kept modes already span it (every mode kept)."""
+    if kept.shape[1] >= len(stiffness):
+        return kept
+    static = np.linalg.solve(stiffness, load)
+    shape = static - kept @ (kept.T @ (mass @ static))  # the modes are mass-normalized
+    size = np.sqrt(shape @ mass @ shape)
+    if not size > drop * np.sqrt(static @ mass @ static):
+        return kept
+    return np.column_stack([kept, shape / size])
+
+
+def reduce(model, modes, correction=True):
+    """The :class:`ReducedModel` of ``model`` keeping ``modes = (m1, m2)`` modes per shaft.
+
+    Counts above what a shaft has (2p − 1 for shaft 1, 2q for shaft 2) are capped; with both
+    at their cap the reduced model has the multipliers of the full one. ``correction`` adds
+    each shaft's static-correction shape (module docstring).
+    """
+    if isinstance(model, ReducedModel):
+        raise ValueError("the model is already reduced")
+    if len(modes) != 2 or any(isinstance(m, bool) or not isinstance(m, (int, np.integer))
+                              or m < 0 for m in modes):
+        raise ConfigError(f"must be two whole numbers ≥ 0, got {list(modes)}",
+                          key="model.modes")
+    p, q = model.elements
+    kept = (min(int(modes[0]), 2 * p - 1), min(int(modes[1]), 2 * q))
+    return _reduce_cached(model, kept, bool(correction))
+
+
+@lru_cache(maxsize=256)
+def _reduce_cached(model, kept, correction):
+    full = mdl.full_matrices(model)
+    p, q = model.elements
+    mf, kf = full.mass, full.stiffness
+    size = len(mf)
+    columns = []
+    # Shaft 1: interior θ_1..θ_{2p−1}; θ_0 held, θ_2p the boundary.
+    inner, b = np.arange(1, 2 * p), full.theta_end
+    static = np.zeros(size)
+    static[b] = 1.0
+    if len(inner):
+        kii, mii = kf[np.ix_(inner, inner)], mf[np.ix_(inner, inner)]
+        static[inner] = np.linalg.solve(kii, -kf[inner, b])
+        _, modes1 = _clamped_modes(mii, kii)
+        load = mf[inner] @ static  # inertia load of the static shape's acceleration
+        cols = _with_correction(modes1[:, : kept[0]], kii, mii, load) if correction \
+            else modes1[:, : kept[0]]
+    else:
+        cols = np.zeros((0, 0))
+    columns.append(static)
+    for c in cols.T:
+        y = np.zeros(size)
+        y[inner] = c
+        columns.append(y)
+    # Shaft 2: φ_1..φ_2q, clamped at φ_0; a unit φ_0 turns the shaft rigidly (free end).
+    nodes = np.arange(full.phi0 + 1, size)
+    joint = np.zeros(size)
+    joint[full.phi0 :] = 1.0
+    kii, mii = kf[np.ix_(nodes, nodes)], mf[np.ix_(nodes, nodes)]
+    _, modes2 = _clamped_modes(mii, kii)
+    load = mf[nodes] @ joint
+    cols = _with_correction(modes2[:, : kept[1]], kii, mii, load) if correction \
+        else modes2[:, : kept[1]]
+    for c in cols.T:
+        y = np.zeros(size)
+        y[nodes] = c
+        columns.append(y)
+    return ReducedModel(model, kept, np.column_stack(columns), joint)
+
+
+def auto_modes(model, omega_max, margin=AUTO_MARGIN):
+    """Modes per shaft for an Ω range up to ``omega_max`` (``modes = "auto"``). [-]
+
+    Every system mode that an order-1 Eq. 26 line in the range involves has ω ≤ 2 Ω_max
+    (harmonic ω_i/2, subharmonic ω_i, sum (ω_i + ω_j)/2). Each shaft keeps its fixed-interface
+    modes up to ``margin`` × 2 Ω_max, plus its static-correction shape, which carries the
+    quasi-static response of the rest: measured on the damped fig2 range at p = q = 8, this
+    keeps max|ρ| within 1.1e-4 of the full model for α ≤ 0.8 (tests/test_reduction.py,
+    benchmarks/bench.py).
+    """
+    if not (np.isfinite(omega_max) and omega_max > 0):
+        raise ValueError(f"omega_max must be > 0, got {omega_max!r}")
+    full = mdl.full_matrices(model)
+    p, q = model.elements
+    cutoff = 2.0 * margin * omega_max
+    counts = []
+    for nodes in (np.arange(1, 2 * p), np.arange(full.phi0 + 1, full.phi0 + 1 + 2 * q)):
+        if len(nodes) == 0:
+            counts.append(0)
+            continue
+        w, _ = _clamped_modes(full.mass[np.ix_(nodes, nodes)],
+                              full.stiffness[np.ix_(nodes, nodes)])
+        counts.append(int(np.sum(w <= cutoff)))
+    return tuple(counts)
+
+
+def parse_modes(value):
+    """The ``modes`` key of [model] / [physical]: None, (m1, m2) or "auto"; raises
+    :class:`ConfigError` (without a key: the reader adds it) for anything else."""
+    if value is None or value == AUTO:
+        return value
+    if isinstance(value, list) and len(value) == 2 and all(
+            isinstance(m, int) and not isinstance(m, bool) and m >= 0 for m in value):
+        return tuple(value)
+    raise ConfigError(f"must be [m1, m2] (fixed-interface modes kept per shaft, whole numbers "
+                      f"≥ 0) or \"auto\", got {value!r}")
+
+
+def reduced_model(model, modes, omega_range=None):
+    """``model`` itself (modes None), or its reduction with ``modes`` = (m1, m2) or "auto".
+
+    omega_range : (Ω_min, Ω_max) the model will be analysed over; "auto" needs it. [-]
+    """
+    if modes is None:
+        return model
+    if modes == AUTO:
+        if omega_range is None:
+            raise ConfigError("\"auto\" chooses the modes from the Ω range of [sweep] or of "
+                              "the point; there is none here: give modes = [m1, m2]",
+                              key="model.modes")
+        modes = auto_modes(model, max(omega_range))
+    return reduce(model, modes)
+
+
+def nodal(model):
+    """The nodal model behind ``model`` (itself unless it is a :class:`ReducedModel`)."""
+    return model.full if isinstance(model, ReducedModel) else model
+
+
+EXACT_REFUSAL = ("a reduced model (modes) cannot be analysed exactly: the exact equations of "
+                 "MODEL.md §9 (--about orbit, compare, verify, simulate) are solved on the "
+                 "nodal mesh only; remove modes to use the full mesh")
+"""Why the exact analyses refuse a reduced model (one line, for the CLI's error)."""
