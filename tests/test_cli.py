@@ -39,7 +39,7 @@ def test_frequencies_table_prints_the_seed_values():
 
 
 def test_point_json():
-    out = json.loads(run("point", "--omega", 0.786, "--alpha", 0.3, "--json").output)
+    out = json.loads(run("point", "--omega", 0.786, "--alpha", 0.3, "--json").stdout)
     assert {"multipliers", "rho_max", "stable", "zone", "omega", "alpha", "model",
             "solver"} <= set(out)
     assert len(out["multipliers"]) == 8 and out["stable"] is False

@@ -85,15 +85,15 @@ def test_orbit_sweep_marks_failures_in_the_grid_csv(tmp_path):
 
 
 def test_point_about_orbit_json_has_the_same_keys_plus_the_orbit(tmp_path):
-    base = json.loads(run("point", "--omega", 2.55, "--alpha", 0.8, "--json").output)
+    base = json.loads(run("point", "--omega", 2.55, "--alpha", 0.8, "--json").stdout)
     orbit = json.loads(run("point", "--omega", 2.55, "--alpha", 0.8, "--json",
-                           "--about", "orbit").output)
+                           "--about", "orbit").stdout)
     assert set(base) <= set(orbit)
     assert {"residual", "peak_twist"} <= set(orbit)
     assert orbit["residual"] <= 1e-10 and orbit["stable"] is False and base["stable"] is True
     assert orbit["rho_max"] == pytest.approx(1.181, abs=1e-3)  # MODEL.md §10
     failed = json.loads(run("point", "--omega", 1.2, "--alpha", 0.3, "--json",
-                            "--about", "orbit").output)
+                            "--about", "orbit").stdout)
     assert failed["stable"] is None and failed["rho_max"] is None
 
 
@@ -126,7 +126,7 @@ def strict_json(text):
 
 def test_failed_orbit_json_is_strict_json_with_nulls():
     out = strict_json(run("point", "--omega", 1.2, "--alpha", 0.3, "--json", "--about",
-                          "orbit").output)
+                          "orbit").stdout)
     assert out["converged"] is False and out["peak_twist"] == [None, None]
     verify = strict_json(run("verify", "--omega", 1.2, "--alpha", 0.3, "--json").output)
     assert verify["orbit"]["success"] is False and verify["agree"] is None

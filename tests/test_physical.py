@@ -433,9 +433,9 @@ def test_frequencies_verbose_on_a_dimensionless_config():
 def test_point_in_rpm_and_degrees_equals_point_in_omega():
     path = CONFIGS / "truck_driveshaft.toml"
     omega = load_config(path).model.omega_from_rpm(15000)
-    a = json.loads(run("point", path, "--rpm", 15000, "--alpha-deg", 20, "--json").output)
+    a = json.loads(run("point", path, "--rpm", 15000, "--alpha-deg", 20, "--json").stdout)
     b = json.loads(run("point", path, "--omega", repr(omega), "--alpha", repr(math.radians(20)),
-                       "--json").output)
+                       "--json").stdout)
     assert a["rho_max"] == pytest.approx(b["rho_max"], abs=1e-12)
     assert a["speed_rpm"] == pytest.approx(15000) and a["alpha_deg"] == pytest.approx(20)
     assert a["zone"] == "subharmonic"  # 15 000 rpm, 20°: inside the S11 tongue

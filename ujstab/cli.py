@@ -517,7 +517,7 @@ def compare(config, out_dir, jobs, grid):
                f"{kinematic.seconds + orbit.seconds:.1f} s → {written[0]}")
 
 
-def _sweep_config(config, jobs, grid, out_dir, exact=False, **solver):
+def _sweep_config(config, jobs, grid, out_dir, exact=False, warn=True, **solver):
     """Load and check everything a sweep needs before any computation starts; ``exact``:
     the command also analyses about the exact orbit (compare)."""
     conf = _load(config)
@@ -539,7 +539,8 @@ def _sweep_config(config, jobs, grid, out_dir, exact=False, **solver):
     except UjstabError as exc:
         raise InputError(f"{config}: key 'sweep': {exc}") from None
     _check_writable(out_dir)
-    _mesh_warning(_chart_models(conf), conf.sweep.omega.start, conf.sweep.omega.stop)
+    if warn:
+        _mesh_warning(_chart_models(conf), conf.sweep.omega.start, conf.sweep.omega.stop)
     return conf
 
 
@@ -550,6 +551,64 @@ def _summary(name, result, jobs, path):
     return (f"{name}: {nx * ny} points ({nx} × {ny}), {100 * result.unstable_fraction:.1f}% "
             f"unstable{orbit}, {result.seconds:.1f} s with {jobs} "
             f"job{'s' if jobs > 1 else ''} → {path}")
+
+
+@main.command()
+@_grid_options("Directory for NAME_convergence.csv and NAME_convergence.png.")
+@click.option("--elements", "elements_text", default="1,2,4,8", show_default=True,
+              help="Elements per shaft of each mesh, comma-separated, ascending; the last is "
+                   "the reference the others are compared with.")
+def converge(config, out_dir, jobs, grid, elements_text):
+    """Compute CONFIG's chart on several meshes and say where the verdicts change.
+
+    Each mesh has the given number of quadratic elements in both shafts, and is reduced
+    where CONFIG asks for it ([model] modes, chosen again for each mesh if "auto"). Writes
+    NAME_convergence.csv (elements, modes, unstable_share, disagreement, rho_change, seconds:
+    disagreement is the share of points whose verdict differs from the finest mesh, rho_change
+    the largest |Δ max|ρ|| against it) and NAME_convergence.png (the mesh from which on each
+    point keeps the finest mesh's verdict). Fine full meshes are slow (p = q = 8: about
+    0.5–1 s per point); give modes = "auto" in CONFIG to reduce them.
+
+    Example: ujstab converge configs/damped.toml --elements 1,2,4 --grid 60x30
+    """
+    try:
+        counts = [int(v) for v in elements_text.split(",")]
+    except ValueError:
+        raise InputError(f"option '--elements': must look like 1,2,4,8 (whole numbers), "
+                         f"got {elements_text!r}") from None
+    if len(counts) < 2 or min(counts) < 1 or counts != sorted(set(counts)):
+        raise InputError(f"option '--elements': give at least two ascending whole numbers "
+                         f"≥ 1, got {elements_text!r}")
+    from .convergence import run_convergence, with_elements, write_convergence_outputs
+
+    conf = _sweep_config(config, jobs, grid, out_dir, warn=False)
+    if conf.solver.about == "orbit":
+        _refuse_reduced(conf, config)
+    for count in counts:  # every mesh checked before the first is computed
+        try:
+            check_grid(with_elements(conf, count))
+        except UjstabError as exc:
+            raise InputError(f"option '--elements': {count} elements: {exc}") from None
+
+    def progress(index, total, mesh):
+        modes = "" if mesh.modes is None else f", modes {mesh.modes[0]} {mesh.modes[1]}"
+        click.echo(f"mesh {index + 1}/{total}: {mesh.elements} elements per shaft{modes}, "
+                   f"{100 * mesh.result.unstable_fraction:.1f} % unstable, "
+                   f"{mesh.result.seconds:.1f} s", err=True)
+
+    meshes = run_convergence(conf, counts, jobs=jobs, progress=progress)
+    try:
+        written = write_convergence_outputs(conf, meshes, out_dir)
+    except OSError as exc:
+        raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
+    from .convergence import table
+
+    for row in table(meshes):
+        click.echo(f"{row['elements']:>4} elements ({row['modes']}): unstable "
+                   f"{100 * row['unstable_share']:5.1f} %, verdict differs from the finest at "
+                   f"{100 * row['disagreement']:5.1f} %, max|Δ max|ρ|| {row['rho_change']:.3g}, "
+                   f"{row['seconds']:.1f} s")
+    click.echo(f"→ {written[0]}")
 
 
 @main.command()
