@@ -22,9 +22,16 @@ from pathlib import Path
 from .errors import ConfigError
 from .floquet import DEFAULT_RESOLUTION, DEFAULT_TOLERANCE, METHODS
 from .model import Model
+from .physical import (
+    RAYLEIGH_KEYS,
+    SEED_DAMPING_KEYS,
+    SHAFT_UNITS,
+    PhysicalSpec,
+    RayleighDamping,
+    SeedDamping,
+    Shaft,
+)
 from .reduction import parse_modes, reduced_model
-from .physical import (RAYLEIGH_KEYS, SEED_DAMPING_KEYS, SHAFT_UNITS, PhysicalSpec,
-                       RayleighDamping, SeedDamping, Shaft)
 from .resonance import RESONANCE_TYPES
 
 DEFAULTS = {
