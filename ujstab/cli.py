@@ -11,8 +11,7 @@ import click
 import numpy as np
 
 from . import config as cfg
-from . import floquet
-from . import mesh
+from . import floquet, mesh
 from .errors import OutputExistsError, UjstabError
 from .physical import PhysicalSpec
 from .reduction import EXACT_REFUSAL
@@ -533,7 +532,7 @@ def _sweep_config(config, jobs, grid, out_dir, exact=False, warn=True, **solver)
         nx, ny = _parse_grid(grid)
         conf = cfg.with_grid(conf, nx, ny)
     conf = cfg.with_overrides(conf, **solver)
-    model = _model(conf)
+    _model(conf)
     if conf.solver.about == "orbit" or exact:
         _refuse_reduced(conf, config)
     try:

@@ -142,7 +142,7 @@ def convergence_chart(config, meshes, rows):
         f"verdict settles at {m.elements} elements ({100 * np.mean(settled == i):.1f} %)"
         for i, m in enumerate(meshes[1:], start=1)]
     labels[0] += f" from {first} element{'s' if first > 1 else ''}"
-    handles = [Patch(facecolor=c, edgecolor="0.6", label=l) for c, l in zip(colours, labels)]
+    handles = [Patch(facecolor=c, edgecolor="0.6", label=text) for c, text in zip(colours, labels)]
     handles.append(Patch(facecolor="none", edgecolor="0.15",
                          label=f"outline: unstable with {meshes[-1].elements} elements"))
     ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.85)

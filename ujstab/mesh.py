@@ -84,7 +84,8 @@ class MeshCheck:
         where = f"Ω = {lo:g}" if lo == hi else f"Ω ∈ [{lo:g}, {hi:g}]"
         listed = ", ".join(f"{m} ({100 * abs(e):.2g} %)" for m, e in zip(self.modes, self.errors))
         fix = (f"elements = [{self.elements[0]}, {self.elements[1]}] would resolve them to "
-               f"{100 * RESOLVED:g} %" if self.elements else "no mesh up to 64× finer resolves them")
+               f"{100 * RESOLVED:g} %" if self.elements
+               else "no mesh up to 64× finer resolves them")
         return (f"warning: {where} reaches order-1 subharmonic or sum-type lines of modes "
                 f"{listed} whose frequency error with elements = [{self.current[0]}, "
                 f"{self.current[1]}] exceeds {100 * RESOLVED:g} %; {fix}")
