@@ -96,6 +96,8 @@ class JointSpec:
 class _ChainSpecBase:
     """What the dimensionless and the physical chain specs share: row binding and joints."""
 
+    modes = None  # reduced models (docs/theory.md §12) are not available for chains yet
+
     def _bound(self, value):
         """(shafts, joints) with the sweep's row ``value`` applied."""
         shafts, joints = list(self.shafts), list(self.joints)
