@@ -254,10 +254,10 @@ def test_exact_analyses_refuse_chains_in_one_line(tmp_path, args):
 
 
 def test_bundled_truck_configs_load():
-    for name in ("truck_two_joint", "truck_two_joint_phasing"):
+    for name, degrees in (("truck_two_joint", 10), ("truck_two_joint_phasing", 15)):
         conf = load_config(f"configs/{name}.toml")
         chain = conf.model.model()
-        assert chain.shafts == 3 and chain.alpha == pytest.approx((math.radians(10),) * 2)
+        assert chain.shafts == 3 and chain.alpha == pytest.approx((math.radians(degrees),) * 2)
         assert chain.phase == pytest.approx((0.0, math.pi / 2))
     assert load_config("configs/truck_two_joint_phasing.toml").sweep.y_name == "phase"
 

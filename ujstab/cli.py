@@ -79,6 +79,15 @@ def _is_chain(config):
     return getattr(config.model, "joints", None) is not None
 
 
+def _chain_frequency_errors(chain):
+    """mesh.frequency_errors for a chain: against the chain with REFINEMENT× the elements."""
+    from dataclasses import replace
+
+    fine = replace(chain, elements=tuple(mesh.REFINEMENT * n for n in chain.elements))
+    coarse = natural_frequencies(chain)
+    return coarse / natural_frequencies(fine)[: len(coarse)] - 1.0
+
+
 def _refuse_chain_orbit(config, where):
     if _is_chain(config) and config.solver.about == "orbit":
         raise InputError(f"{where}: the exact-orbit analysis (about = orbit) is not available "
@@ -124,7 +133,7 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
     _check_alpha(alpha)
     model = _model(conf)
     omegas = natural_frequencies(model, alpha)
-    errors = mesh.frequency_errors(model)
+    errors = _chain_frequency_errors(model) if _is_chain(conf) else mesh.frequency_errors(model)
     lines = resonance_lines(omegas, orders=(1, 2))
     physical = _physical(conf)
     rpm = None if physical is None else physical.rpm_from_omega(1.0)
