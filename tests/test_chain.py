@@ -301,3 +301,18 @@ def test_kinematic_and_exact_orbit_analyses_agree_as_the_angles_vanish():
         distances.append(matched_distance(orbit.multipliers, kinematic.multipliers))
     assert distances[0] <= 1e-9  # measured 6e-12: at α = 0 the orbit is the kinematic motion
     assert 1e-6 <= distances[1] <= 1e-3  # measured 9e-5: the orbit's forced twist, O(α²)
+
+
+def test_simulation_grows_at_the_rate_of_the_orbit_multiplier():
+    # Z arrangement with a flexible intermediate shaft, α = 0.3, inside a combination zone:
+    # a small perturbation along the dominant Floquet vector grows by max|ρ| per period.
+    chain = ch.Chain(elements=(1, 1, 1), gamma=(0.8, 1.1), mu=(1.25, 0.9), lam=(0.05, 0.05))
+    orbit = chain_exact.periodic_orbit(chain, 1.05, 0.3)
+    assert orbit.success and orbit.rho_max > 1.03
+    rho, vectors = np.linalg.eig(orbit.monodromy)
+    vector = np.real(vectors[:, np.argmax(np.abs(rho))])
+    sim = chain_exact.simulate(chain, 1.05, 0.3, periods=12, orbit=orbit,
+                               initial=orbit.initial_state,
+                               perturbation=1e-6 * vector / np.max(np.abs(vector)))
+    assert sim.success
+    assert sim.growth_per_period() == pytest.approx(orbit.rho_max, rel=1e-3)  # measured 3e-5

@@ -243,12 +243,14 @@ def test_phase_sweep_writes_phase_columns_and_a_labeled_chart(tmp_path):
 
 
 @pytest.mark.parametrize("args", [
-    ("simulate", "--omega", 1.0, "--alpha", 0.3),
     ("point", "--omega", 1.0, "--about", "orbit"),
+    ("sweep", "--about", "orbit"),
+    ("compare",),
 ])
 def test_exact_analyses_refuse_chains_in_one_line(tmp_path, args):
-    path = write_chain(tmp_path)
-    result = run(args[0], path, *args[1:])
+    sweep = '[sweep]\nomega = [0.5, 3.0, 4]\nalpha = [0.0, 0.3, 2]\n' if args[0] != "point" else ""
+    path = write_chain(tmp_path, sweep)
+    result = run(args[0], path, *args[1:], *(("--out", tmp_path) if args[0] != "point" else ()))
     assert result.exit_code == 2
     assert "chains of shafts" in result.output and len(result.output.strip().splitlines()) == 1
 
@@ -270,3 +272,15 @@ def test_verify_checks_a_chain_against_its_exact_equations(tmp_path):
     assert out["joint_alpha"] == [0.1, 0.1] and out["orbit"]["success"]
     assert out["agree"] is True
     assert abs(out["orbit"]["rho_max"] - out["linearized"]["rho_max"]) <= 1e-3
+
+
+def test_simulate_a_chain_writes_the_history_of_every_shaft(tmp_path):
+    path = write_chain(tmp_path)
+    result = run("simulate", path, "--omega", 1.05, "--alpha", 0.3, "--periods", 2, "--out",
+                 tmp_path / "sim")
+    assert result.exit_code == 0, result.output
+    assert "exact max|ρ| =" in result.output
+    with open(tmp_path / "sim" / "chain_sim_omega1.05_alpha0.3.csv") as fh:
+        header = next(csv.reader(fh))
+    assert header[2:5] == ["twist_shaft1", "twist_shaft2", "twist_shaft3"]
+    assert (tmp_path / "sim" / "chain_sim_omega1.05_alpha0.3.png").stat().st_size > 10000

@@ -200,3 +200,95 @@ def _failed(eq, message, z0, residual, iterations):
     return ChainOrbit(eq.omega, eq.alpha, False, message, z0,
                       np.full(d, np.nan + 1j * np.nan), residual=residual,
                       iterations=iterations)
+
+
+@dataclass(frozen=True)
+class ChainSimulation:
+    """Time history of the exact chain equations from a perturbed start (docs/theory.md §13.5).
+
+    tau : times, ``samples`` per period of π, shape (T,). [-]
+    state : z = [u; u′] with u = X − τ, shape (T, 2n). [rad, -]
+    twist : (T, S) twist X_end − X_start of each shaft. [rad]
+    speed_fluctuation : (T,) speed of the last shaft's free end minus 1. [-]
+    orbit : the :class:`ChainOrbit` at this point; orbit_twist, orbit_speed_fluctuation the
+        same signals along it (NaN without an orbit); deviation : (T,) max-norm distance of z
+        from the orbit (NaN without one).
+    """
+
+    omega: float
+    alpha: float
+    success: bool
+    message: str
+    samples: int
+    tau: np.ndarray = field(repr=False)
+    state: np.ndarray = field(repr=False)
+    twist: np.ndarray = field(repr=False)
+    speed_fluctuation: np.ndarray = field(repr=False)
+    orbit: ChainOrbit = field(repr=False)
+    orbit_twist: np.ndarray = field(repr=False)
+    orbit_speed_fluctuation: np.ndarray = field(repr=False)
+    deviation: np.ndarray = field(repr=False)
+
+    @property
+    def revolutions(self):
+        """Revolutions of the input shaft, τ/(2π), shape (T,). [-]"""
+        return self.tau / (2.0 * np.pi)
+
+    def strobe_deviation(self):
+        """Distance from the orbit at τ = kπ, shape (periods + 1,)."""
+        return self.deviation[:: self.samples]
+
+    def growth_per_period(self, skip=None):
+        """exp of the least-squares slope of log(deviation) at τ = kπ over periods k ≥ ``skip``
+        (default a third of them); compare with ``orbit.rho_max``. [-]"""
+        strobe = self.strobe_deviation()
+        k = np.arange(len(strobe))
+        skip = len(strobe) // 3 if skip is None else skip
+        use = (k >= skip) & np.isfinite(strobe) & (strobe > 0)
+        if use.sum() < 2:
+            return np.nan
+        return float(np.exp(np.polyfit(k[use], np.log(strobe[use]), 1)[0]))
+
+
+def simulate(chain, omega, alpha, periods=20, perturbation=1e-3, initial=None, orbit=None,
+             samples=64):
+    """Integrate the exact chain equations over ``periods`` periods of π (DOP853, rtol 1e-12).
+
+    perturbation : added to every coordinate and speed of the start (a number), or an array
+        (2n,) added as it is. initial : start state (default: the kinematic motion). orbit :
+        the :class:`ChainOrbit` if known (else computed). Returns a :class:`ChainSimulation`.
+    """
+    if int(periods) != periods or periods < 1:
+        raise ValueError(f"periods must be a whole number ≥ 1, got {periods}")
+    periods = int(periods)
+    eq = ChainEquations(chain, omega, alpha)
+    if orbit is None:
+        orbit = periodic_orbit(chain, omega, alpha)
+    start = eq.kinematic_state() if initial is None else np.asarray(initial, dtype=float)
+    start = start + np.broadcast_to(np.asarray(perturbation, dtype=float), start.shape)
+    tau = np.linspace(0.0, periods * mdl.PERIOD, periods * samples + 1)
+    states = [start] + ([orbit.initial_state] if orbit.success else [])
+    histories = []
+    success, message = True, f"integrated {periods} periods (DOP853, rtol {RTOL:g})"
+    for z0 in states:
+        with np.errstate(all="ignore"):
+            sol = solve_ivp(lambda t, z: eq.rhs(t, z[None])[0], (0.0, tau[-1]), z0,
+                            method="DOP853", rtol=RTOL, atol=ATOL, t_eval=tau)
+        path = np.full((len(tau), len(z0)), np.nan)
+        path[: sol.y.shape[1]] = sol.y.T
+        if not sol.success or sol.y.shape[1] < len(tau):
+            success = False
+            message = f"the motion left the range of the equations near τ = {sol.t[-1]:.4g}"
+        histories.append(path)
+    n = eq.n
+    twists = [eq.twist(tau, h) for h in histories]
+    speeds = [h[:, 2 * n - 1] for h in histories]  # u′ of the last free node: X′ − 1
+    nan = np.full(len(tau), np.nan)
+    if orbit.success:
+        orbit_twist, orbit_speed = twists[1], speeds[1]
+        deviation = np.max(np.abs(histories[0] - histories[1]), axis=1)
+    else:
+        orbit_twist, orbit_speed = np.full_like(twists[0], np.nan), nan
+        deviation = nan
+    return ChainSimulation(eq.omega, eq.alpha, success, message, samples, tau, histories[0],
+                           twists[0], speeds[0], orbit, orbit_twist, orbit_speed, deviation)

@@ -15,16 +15,13 @@ from . import exact, floquet
 config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
 
 
-def _point_inputs(config, omega, alpha, tolerance, chain_ok=False):
+def _point_inputs(config, omega, alpha, tolerance):
     """Config, model and the checked point; bad input raises the CLI's one-line error."""
     from .cli import InputError, _check_alpha, _check_omega, _load
     from .errors import UjstabError
     from .resonance import natural_frequencies
 
     conf = _load(config)
-    if getattr(conf.model, "joints", None) is not None and not chain_ok:
-        raise InputError(f"{config}: simulate is not available for chains of shafts yet; "
-                         "ujstab verify checks a chain's point against its exact equations")
     _check_omega(omega)
     _check_alpha(alpha)
     if tolerance is not None and not tolerance > 0:
@@ -74,7 +71,7 @@ def verify(config, omega, alpha, tolerance, reference, as_json):
     """
     from .cli import json_text
 
-    conf, model, tol = _point_inputs(config, omega, alpha, tolerance, chain_ok=True)
+    conf, model, tol = _point_inputs(config, omega, alpha, tolerance)
     if getattr(conf.model, "joints", None) is not None:
         _verify_chain(conf, model, omega, alpha, tol, as_json)
         return
@@ -216,6 +213,9 @@ def simulate(config, omega, alpha, periods, perturbation, start, out_dir):
     if not (np.isfinite(perturbation) and abs(perturbation) < 1.0):
         raise InputError(f"option '--perturbation': must be finite and below 1 in size, "
                          f"got {perturbation:g}")
+    if getattr(conf.model, "joints", None) is not None:
+        _simulate_chain(conf, model, omega, alpha, tol, periods, perturbation, start, out_dir)
+        return
     orbit = exact.periodic_orbit(model, omega, alpha, tolerance=tol)
     if start == "orbit" and not orbit.success:
         raise click.ClickException(f"--start orbit: no periodic orbit at this point "
@@ -259,16 +259,18 @@ def _simulation_figure(sim):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(9, 9), layout="constrained")
+    shafts = sim.twist.shape[1]  # 2, or more for a chain (docs/theory.md §13)
+    fig = Figure(figsize=(9, 9 + 1.8 * (shafts - 2)), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(4, 1, sharex=True)
+    axes = fig.subplots(shafts + 2, 1, sharex=True)
     x = sim.revolutions
     orbit = sim.orbit
     rho = orbit.rho_max if orbit.success else np.nan
-    signals = [(sim.twist[:, 0], sim.orbit_twist[:, 0], "twist of shaft 1 [rad]"),
-               (sim.twist[:, 1], sim.orbit_twist[:, 1], "twist of shaft 2 [rad]"),
-               (sim.speed_fluctuation, sim.orbit_speed_fluctuation,
-                "output speed fluctuation Φ'_2q − 1 [-]")]
+    output = "output speed fluctuation Φ'_2q − 1 [-]" if shafts == 2 else \
+        f"speed fluctuation of shaft {shafts}'s free end [-]"
+    signals = [(sim.twist[:, s], sim.orbit_twist[:, s], f"twist of shaft {s + 1} [rad]")
+               for s in range(shafts)]
+    signals.append((sim.speed_fluctuation, sim.orbit_speed_fluctuation, output))
     first = sim.tau <= np.pi
     for ax, (signal, periodic, label) in zip(axes, signals):
         ax.plot(x, signal, color="tab:blue", linewidth=0.8, label="simulation")
@@ -284,7 +286,7 @@ def _simulation_figure(sim):
             ax.set_ylim(low - pad, high + pad)
         ax.set_ylabel(label, fontsize=8)
     axes[0].legend(fontsize=7, loc="upper left")
-    ax = axes[3]
+    ax = axes[-1]
     if orbit.success:
         strobe = sim.strobe_deviation()
         k = np.arange(len(strobe))
@@ -304,3 +306,48 @@ def _simulation_figure(sim):
     fig.suptitle(f"Exact equations, Ω = {sim.omega:g}, α = {sim.alpha:g} rad: {verdict}"
                  + ("" if sim.success else f"\n{sim.message}"), fontsize=10)
     return fig
+
+
+def _simulate_chain(conf, chain, omega, alpha, tol, periods, perturbation, start, out_dir):
+    """simulate for a chain of shafts: the exact chain equations (docs/theory.md §13.5)."""
+    from . import chain_exact
+    from .report import AtomicOutputs
+
+    sweep = conf.sweep
+    chain = chain.with_axis((sweep.joint if sweep is not None else None) or "all")
+    orbit = chain_exact.periodic_orbit(chain, omega, alpha, tolerance=tol)
+    if start == "orbit" and not orbit.success:
+        raise click.ClickException(f"--start orbit: no periodic orbit at this point "
+                                   f"({orbit.message}); use --start kinematic")
+    initial = orbit.initial_state if start == "orbit" else None
+    sim = chain_exact.simulate(chain, omega, alpha, periods, perturbation, initial, orbit)
+    stem = f"{conf.name or 'chain'}_sim_omega{omega:g}_alpha{alpha:g}"
+    with AtomicOutputs(out_dir) as out:
+        _write_chain_history_csv(sim, out.path(f"{stem}.csv"))
+        _simulation_figure(sim).savefig(out.path(f"{stem}.png"), format="png", dpi=150)
+    if orbit.success:
+        summary = (f"exact max|ρ| = {orbit.rho_max:.6f} ({_verdict(orbit.stable, orbit.zone)}), "
+                   f"measured growth per period {sim.growth_per_period():.6f}")
+    else:
+        summary = f"no periodic orbit ({orbit.message}), no growth prediction"
+    click.echo(f"Ω = {omega:g}, α = {alpha:g} rad: {sim.message}; {summary}")
+    if not sim.success:
+        click.echo("the history stops where the motion left the range of the equations")
+    click.echo(f"wrote {out.written[1]} and {out.written[0]}")
+
+
+def _write_chain_history_csv(sim, path):
+    shafts = sim.twist.shape[1]
+    n = sim.state.shape[1] // 2
+    header = (["tau", "revolutions"] + [f"twist_shaft{s + 1}" for s in range(shafts)]
+              + ["speed_fluctuation"] + [f"orbit_twist_shaft{s + 1}" for s in range(shafts)]
+              + ["orbit_speed_fluctuation", "deviation"] + [f"u{i + 1}" for i in range(n)]
+              + [f"du{i + 1}" for i in range(n)])
+    columns = np.column_stack([sim.tau, sim.revolutions, sim.twist, sim.speed_fluctuation,
+                               sim.orbit_twist, sim.orbit_speed_fluctuation, sim.deviation,
+                               sim.state])
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        for row in columns:
+            writer.writerow(["" if np.isnan(v) else f"{v:.10g}" for v in row])
