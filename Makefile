@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup demo test bench figures golden clean
+.PHONY: setup demo test bench figures golden reference mutants clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -36,3 +36,6 @@ figures: $(STAMP)         ## reproduce the seed's Tables I-II and Figs. 2-4 into
 
 golden: $(STAMP)          ## regenerate tests/data/ golden grids; review the diff before committing
 	$(BIN)/python tests/make_golden.py
+
+reference: $(STAMP)       ## regenerate tests/data/reference_*.csv from tests/reference.py alone (~30 s)
+	$(BIN)/python tests/make_reference.py
