@@ -17,7 +17,12 @@ tests then run ujstab live and compare:
   reference. Half the points are the grid points nearest the seed's Eq. 26 subharmonic and
   sum-type lines (reference frequencies), where tongues are, half are spread at random.
 
-Takes about 5 minutes on one core. Regenerate when the rows, GOLDEN_GRID or a bundled
+* ``tests/data/reference_orbits.csv`` (test_exact.py): periodic orbits of the exact
+  equations (MODEL.md §9–10) and their multipliers from ``tests/reference_exact.py`` (its own
+  matrices, kinematics and equations; Newton shooting with DOP853 at rtol 1e-12), at
+  MODEL.md §10's points and at models with every parameter set.
+
+Takes about 2 minutes on one core. Regenerate when the rows, GOLDEN_GRID or a bundled
 config change; review the diff (values move only at round-off unless the reference changed).
 """
 
@@ -30,11 +35,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 import reference as ref  # noqa: E402
+import reference_exact as rx  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"
 ROWS_CSV = DATA / "reference_rows.csv"
 GOLDEN_CSV = DATA / "reference_golden.csv"
+ORBITS_CSV = DATA / "reference_orbits.csv"
 
 # The models of the rows: (p, q, γ2, μ2, λ, ζ, ν1, ν2, ϑ2).
 MODELS = {
@@ -67,6 +74,23 @@ FIGURES = ("fig2", "fig3a", "fig3b", "fig4a", "fig4b", "damped")
 GOLDEN_GRID = (48, 16)  # as tests/make_golden.py; test_golden_reference.py checks they agree
 GOLDEN_SAMPLES = 24
 OMEGA_MIN_SAMPLE = 0.3  # below it DOP853 needs many seconds per point
+
+
+# Exact orbits: (name, (p, q, γ2, μ2, λ, ζ, ν1, ν2, ϑ2), Ω, α).
+ORBIT_MODELS = {
+    "seed": rx.Params(),
+    "damped": rx.Params(zeta=0.01),
+    "odd": rx.Params(2, 1, gamma2=1.3, mu2=0.7, lam=0.1, zeta=0.02, nu1=1.0, nu2=0.3,
+                     theta2=0.5),
+    "fine": rx.Params(2, 2, gamma2=1.5, mu2=0.7, lam=0.2),
+    "long": rx.Params(1, 3, gamma2=0.8, mu2=1.2, lam=0.05, zeta=0.015, nu1=0.2, nu2=0.6,
+                      theta2=1.4),
+}
+ORBITS = [
+    ("seed", 0.786, 0.3), ("seed", 1.59, 0.6), ("seed", 2.45, 0.8), ("seed", 2.55, 0.8),
+    ("seed", 2.70, 0.8), ("seed", 2.70, 0.7), ("seed", 3.0, 1.1), ("damped", 2.55, 0.8),
+    ("odd", 0.9, 0.6), ("fine", 1.3, 0.7), ("long", 1.7, 0.5),
+]
 
 
 def zone_of(rho):
@@ -170,6 +194,20 @@ def reference_golden():
     return out
 
 
+def reference_orbits():
+    out = []
+    for name, omega, alpha in ORBITS:
+        par = ORBIT_MODELS[name]
+        orbit = rx.periodic_orbit(par, omega, alpha)
+        out.append({"model": name, **{c: getattr(par, c) for c in PARAM_COLUMNS},
+                    "omega": omega, "alpha": alpha, "residual": f"{orbit.residual:.3e}",
+                    "z0": " ".join(repr(float(v)) for v in orbit.initial_state),
+                    "rho_re": " ".join(repr(float(v)) for v in orbit.multipliers.real),
+                    "rho_im": " ".join(repr(float(v)) for v in orbit.multipliers.imag)})
+        print(f"orbit {name} {omega} {alpha}: max|ρ| {orbit.rho_max:.6f}", file=sys.stderr)
+    return out
+
+
 def write(path, rows):
     tmp = path.with_suffix(".tmp")
     with open(tmp, "w", newline="") as fh:
@@ -180,13 +218,15 @@ def write(path, rows):
     print(f"wrote {path}: {len(rows)} points", file=sys.stderr)
 
 
-def main(which=("rows", "golden")):
+def main(which=("rows", "golden", "orbits")):
     DATA.mkdir(exist_ok=True)
     if "rows" in which:
         write(ROWS_CSV, reference_rows())
     if "golden" in which:
         write(GOLDEN_CSV, reference_golden())
+    if "orbits" in which:
+        write(ORBITS_CSV, reference_orbits())
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or ("rows", "golden"))
+    main(sys.argv[1:] or ("rows", "golden", "orbits"))

@@ -2,9 +2,10 @@
 
 Oracles, in order: the Jacobian against finite differences of the right-hand side (not of the
 flow); at α = 0 the exact equations are the linearized ones (§5) and the orbit is the rigid
-rotation; an independent shooting with scipy's DOP853 (rtol 1e-12); the linearized analysis
-where the forced twist is small; the measured values of MODEL.md §10; time integration of
-the perturbed orbit. Tolerances are stated at each assertion.
+rotation; the linearized analysis where the forced twist is small; the measured values of
+MODEL.md §10; time integration of the perturbed orbit. The independent exact oracle
+(tests/reference_exact.py) and the α⁴ law of the small-angle difference are in
+test_exact_reference.py. Tolerances are stated at each assertion.
 """
 
 import json
@@ -15,6 +16,7 @@ import pytest
 from click.testing import CliRunner
 from scipy.optimize import linear_sum_assignment
 
+import reference_exact as rx
 from ujstab import exact, floquet
 from ujstab.cli_verify import simulate, verify
 from ujstab.model import Model, first_order_matrix
@@ -61,18 +63,17 @@ def test_jacobian_matches_central_differences_of_the_right_hand_side(model):
 def test_closed_form_inverse_mass_matrix(model):
     system = exact.exact_system(model)
     eta = np.linspace(0.2, 5.0, 7)
-    # Jᵀ Mf J = T0 + η (m e_kᵀ + e_k mᵀ) + η² m00 e_k e_kᵀ, assembled here by brute force.
-    from ujstab.model import full_matrices
-
-    full = full_matrices(model)
+    # Jᵀ Mf J = T0 + η (m e_kᵀ + e_k mᵀ) + η² m00 e_k e_kᵀ, assembled here by brute force
+    # from the independent matrices of tests/reference_exact.py.
+    mf = rx.system_matrices(rx.params_of(model), 1.0)[0]
     p, _ = model.elements
     n = model.n_free
     free = np.r_[1 : 2 * p + 1, 2 * p + 2 : n + 2]
     for value in eta:
         jmat = np.zeros((n + 2, n))
         jmat[free, np.arange(n)] = 1.0
-        jmat[full.phi0, 2 * p - 1] = value
-        mass = jmat.T @ full.mass @ jmat
+        jmat[2 * p + 1, 2 * p - 1] = value
+        mass = jmat.T @ mf @ jmat
         inverse = exact._inverse_mass(system, np.array([value]))[0]
         assert np.max(np.abs(inverse @ mass - np.eye(n))) <= 1e-12
 
@@ -118,27 +119,8 @@ def test_mass_proportional_damping_gives_a_steady_twist_at_alpha_zero():
     assert matched_distance(orbit.multipliers, linear.multipliers) <= 1e-9
 
 
-# --- against an independent shooting with DOP853 -----------------------------------------
-
-# (model, Ω, α): MODEL.md §10's points at α = 0.7–0.8, the two tongues at small angles, a
-# damped point, the model with every parameter set (full-period shooting: not reversible),
-# a two-element-per-shaft model and a large joint angle.
-REFERENCE_POINTS = [
-    (SEED, 0.786, 0.3), (SEED, 1.59, 0.6), (SEED, 2.45, 0.8), (SEED, 2.55, 0.8),
-    (SEED, 2.70, 0.8), (SEED, 2.70, 0.7), (SEED, 3.0, 1.1), (SEED_DAMPED, 2.55, 0.8),
-    (ODD, 0.9, 0.6), (FINE, 1.3, 0.7),
-]
-
-
-@pytest.mark.parametrize("model,omega,alpha", REFERENCE_POINTS)
-def test_orbit_multipliers_match_dop853_shooting(model, omega, alpha):
-    fast = exact.periodic_orbit(model, omega, alpha)
-    slow = exact.periodic_orbit(model, omega, alpha, method="dop853")
-    assert fast.success and slow.success
-    assert fast.residual <= 1e-10 and slow.residual <= 1e-10
-    # The accuracy the sweeps promise (issue 8): multipliers within 1e-6; observed ≤ 2e-10.
-    assert matched_distance(fast.multipliers, slow.multipliers) <= 1e-6
-    assert np.max(np.abs(fast.initial_state - slow.initial_state)) <= 1e-8
+# --- against an independent shooting: tests/test_exact_reference.py -------------------------
+# (tests/reference_exact.py: its own matrices, kinematics and §9 equations, DOP853 shooting)
 
 
 def test_converged_residual_holds_over_a_whole_period():
