@@ -32,12 +32,18 @@ def test_analyses_agree_at_small_angles_and_disagree_at_large(both):
     small, large = kinematic.alpha <= 0.2 + 1e-12, kinematic.alpha >= 0.7 - 1e-12
     assert np.all(np.isin(codes[small], (0, 1))), "verdicts differ at α ≤ 0.2"
     assert np.any(np.isin(codes[large], (2, 3))), "no disagreement at α ≥ 0.7"
-    assert 0 < disagree < 0.5
+    # Measured on this grid: 23 of the 250 points with an orbit disagree (share 0.092; 13
+    # unstable only per §5, 10 only about the orbit), 10 points have no orbit. Bounds: the
+    # measured counts ± 30% (a shift of the exact tongues by one Ω step moves a few points).
+    assert 0.065 <= disagree <= 0.12, disagree
+    assert 9 <= np.sum(codes == 2) <= 17 and 7 <= np.sum(codes == 3) <= 13
+    assert 7 <= np.sum(orbit.failed) <= 13
     # α = 0: both are the same constant-coefficient system (MODEL.md §6)
     np.testing.assert_allclose(orbit.rho_max[0], kinematic.rho_max[0], atol=1e-9, rtol=0)
-    # α ≤ 0.2: max|ρ| within 2e-3 wherever an orbit exists (observed 4e-5)
+    # α ≤ 0.2: max|ρ| within 1e-4 wherever an orbit exists (measured 3.9e-5; the gap grows
+    # like α⁴, test_exact_reference.py)
     judged = small[:, None] & ~orbit.failed
-    assert np.max(np.abs(orbit.rho_max - kinematic.rho_max)[judged]) <= 2e-3
+    assert np.max(np.abs(orbit.rho_max - kinematic.rho_max)[judged]) <= 1e-4
 
 
 def test_failed_orbits_have_no_verdict(both):
