@@ -39,3 +39,6 @@ golden: $(STAMP)          ## regenerate tests/data/ golden grids; review the dif
 
 reference: $(STAMP)       ## regenerate tests/data/reference_*.csv from tests/reference.py alone (~30 s)
 	$(BIN)/python tests/make_reference.py
+
+mutants: $(STAMP)         ## plant each bug of tools/mutants.toml in a temporary copy; all must be caught (~15 min)
+	$(BIN)/python tools/mutants.py
