@@ -23,7 +23,7 @@ FINE_DAMPED = Model(elements=(2, 3), gamma2=0.8, mu2=1.25, lam=0.1, zeta=0.02, n
 ODD = Model(elements=(3, 2), gamma2=1.3, mu2=0.6, lam=0.2, zeta=0.05, nu1=0.3, nu2=0.05,
             theta2=0.5)
 
-RHO_TOLERANCE = 1e-7  # |max|ρ| − reference|, the accuracy ujstab promises (floquet.py docstring)
+RHO_TOLERANCE = 1e-8  # |max|ρ| − reference|, the documented accuracy (floquet.py docstring)
 MONODROMY_TOLERANCE = 1e-6  # max|Φ − Φ_ref| / max|Φ_ref| (secondary check; observed ≤ 3e-8)
 
 # (model, Ω, α): spread over Ω ∈ [0.1, 8], α ∈ [0, 1.4], including the unstable tongues at
@@ -135,7 +135,7 @@ def test_first_order_matrix_matches_reference(model, omega, alpha):
 def test_rho_max_matches_dop853_reference(model, omega, alpha):
     phi_ref = ref.monodromy(model, omega, alpha)
     result = floquet.analyze_point(model, omega, alpha)
-    # The required accuracy: max|ρ| within 1e-7 of the independent DOP853 integration.
+    # The documented accuracy: max|ρ| within 1e-8 of the independent DOP853 integration.
     assert abs(result.rho_max - np.abs(ref.multipliers(phi_ref)[0])) < RHO_TOLERANCE
     # The whole monodromy (reported in z = [x; x']): 1e-6 relative to its largest entry. This
     # catches errors that leave max|ρ| alone, e.g. a wrong change of coordinates.
@@ -144,7 +144,7 @@ def test_rho_max_matches_dop853_reference(model, omega, alpha):
 
 
 # A coarse chart: 9 Ω (geometric, 0.12–8) × 5 α for the seed model, alternating damped and
-# undamped, and a smaller one for the refined model. max|ρ| only, same 1e-7.
+# undamped, and a smaller one for the refined model. max|ρ| only, same 1e-8.
 CHART_POINTS = [
     (SEED_DAMPED if (i + j) % 2 else SEED, float(w), a)
     for i, w in enumerate(np.round(np.geomspace(0.12, 8.0, 9), 4))
