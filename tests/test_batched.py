@@ -121,7 +121,7 @@ def test_row_within_its_measured_accuracy(errors, row):
 
 
 def test_verdicts_match_the_reference(errors):
-    for row, (_, _, _, rho_ref, mine) in errors.items():
+    for _, _, _, rho_ref, mine in errors.values():
         clear = np.abs(rho_ref - 1 - floquet.DEFAULT_TOLERANCE) > CLAIM
         np.testing.assert_array_equal((mine <= 1 + floquet.DEFAULT_TOLERANCE)[clear],
                                       (rho_ref <= 1 + floquet.DEFAULT_TOLERANCE)[clear])

@@ -13,10 +13,10 @@ import struct
 
 import numpy as np
 import pytest
+import reference_exact as rx
 from click.testing import CliRunner
 from scipy.optimize import linear_sum_assignment
 
-import reference_exact as rx
 from ujstab import exact, floquet
 from ujstab.cli_verify import simulate, verify
 from ujstab.model import Model, first_order_matrix

@@ -9,8 +9,8 @@ mass-proportional drag on absolute speed.
 
 import numpy as np
 import pytest
-
 import reference_exact as rx
+
 from ujstab import exact
 from ujstab.model import Model
 

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import reference_exact as rx
 from scipy.optimize import linear_sum_assignment
 
-import reference_exact as rx
 from ujstab import exact, floquet
 from ujstab.model import Model
 

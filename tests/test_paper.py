@@ -5,11 +5,10 @@ quoted from the seed's §IV; the measured values at the stated grids are in the 
 """
 
 from dataclasses import replace
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
-
 import pytest
 
 from ujstab.config import Axis, SweepSpec, load_config, with_grid
@@ -23,7 +22,7 @@ GRIDS = {"fig2": (96, 30), "damped": (96, 30), "fig3a": (120, 40), "fig3b": (120
          "fig4a": (100, 50), "fig4b": (100, 50)}
 
 
-@lru_cache(maxsize=None)
+@cache
 def share(name, nx, ny):
     return run_sweep(with_grid(load_config(CONFIGS / f"{name}.toml"), nx, ny), jobs=2)
 
