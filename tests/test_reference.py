@@ -9,10 +9,12 @@ the matrices and the engine. Tolerances are stated at each assertion.
 import numpy as np
 import pytest
 import scipy.integrate
+import scipy.linalg
 
 import reference as ref
 from ujstab import floquet
 from ujstab.model import Model, first_order_matrix, output_angle, speed_ratio
+from ujstab.resonance import natural_frequencies
 
 SEED = Model()
 SEED_DAMPED = Model(zeta=0.02, nu1=0.1, nu2=0.1, lam=0.1, theta2=1.0)
@@ -199,3 +201,22 @@ def test_quarter_turn_phase_in_reference(model, omega, alpha):
     shifted = np.abs(ref.multipliers(ref.monodromy(model, omega, alpha, shift=np.pi / 2)))
     base = np.abs(floquet.analyze_point(model, omega, alpha).multipliers)
     np.testing.assert_allclose(shifted, base, rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize("model", [SEED, FINE_DAMPED, ODD], ids=_id)
+@pytest.mark.parametrize("alpha", [0.4, 1.1])
+def test_averaged_frequencies_match_reference(model, alpha):
+    # MODEL.md §7: for α > 0, the frequencies of ⟨Gᵀ Mf G⟩ and ⟨Gᵀ K̂ G⟩ over a period. The
+    # reference averages its own matrices with the periodic trapezoid rule (spectrally
+    # accurate for smooth periodic integrands) and checks ⟨η²⟩ = (1 + cos²α) / (2 cos α).
+    par = ref.params_of(model)
+    mf, _, khat = ref.full_matrices(par, 1.0)
+    tau = np.linspace(0.0, np.pi, 512, endpoint=False)
+    eta = ref.eta_derivatives(tau, alpha)[0]
+    c = np.cos(alpha)
+    assert np.mean(eta**2) == pytest.approx((1 + c * c) / (2 * c), rel=1e-13)
+    g = [ref.selector(par, e) for e in eta]
+    mass = np.mean([gi.T @ mf @ gi for gi in g], axis=0)
+    stiffness = np.mean([gi.T @ khat @ gi for gi in g], axis=0)
+    expected = np.sqrt(scipy.linalg.eigh(stiffness, mass, eigvals_only=True))
+    np.testing.assert_allclose(natural_frequencies(model, alpha), expected, rtol=1e-11)

@@ -10,8 +10,9 @@ first run there unmutated (the baseline must pass, else every verdict would be m
 Then each mutation in turn: its ``old`` text is replaced by ``new`` in the copy (``old`` must
 occur exactly once — the runner stops with exit code 2 before running anything if any entry
 does not match the current code), the tests run with ``pytest -x`` (stop at the first
-failure), the file is restored. A table of caught/survived is printed; the exit code is 1 if
-any mutation survived.
+failure), the file is restored. A mutation with ``regenerate = true`` also rewrites the
+golden files with the mutated code first (`make golden` after a bug), then restores them.
+A table of caught/survived is printed; the exit code is 1 if any mutation survived.
 """
 
 import argparse
@@ -123,10 +124,17 @@ def main(argv=None):
             path = copy / m["file"]
             original = path.read_text()
             path.write_text(original.replace(m["old"], m["new"], 1))
+            data = copy / "tests" / "data"
+            saved = {f: f.read_bytes() for f in data.iterdir()} if m.get("regenerate") else {}
             try:
+                if m.get("regenerate"):  # a wrong engine followed by `make golden`
+                    subprocess.run([sys.executable, "tests/make_golden.py"], cwd=copy, env=env,
+                                   check=True, capture_output=True, timeout=TIMEOUT)
                 code, failed, seconds = run_tests(copy, env, tests)
             finally:
                 path.write_text(original)
+                for f, content in saved.items():
+                    f.write_bytes(content)
             verdict = "survived" if code == 0 else "caught"
             results.append((m, verdict, failed or f"exit {code}", seconds))
             print(f"{m['name']}: {verdict} ({seconds:.0f} s) {failed}", file=sys.stderr)
