@@ -11,7 +11,8 @@ Then each mutation in turn: its ``old`` text is replaced by ``new`` in the copy 
 occur exactly once — the runner stops with exit code 2 before running anything if any entry
 does not match the current code), the tests run with ``pytest -x`` (stop at the first
 failure), the file is restored. A mutation with ``regenerate = true`` also rewrites the
-golden files with the mutated code first (`make golden` after a bug), then restores them.
+golden files with the mutated code first (`make golden` after a bug), then restores them;
+a mutation's own ``tests`` list replaces the common one (to show what a given test catches).
 A table of caught/survived is printed; the exit code is 1 if any mutation survived.
 """
 
@@ -130,7 +131,7 @@ def main(argv=None):
                 if m.get("regenerate"):  # a wrong engine followed by `make golden`
                     subprocess.run([sys.executable, "tests/make_golden.py"], cwd=copy, env=env,
                                    check=True, capture_output=True, timeout=TIMEOUT)
-                code, failed, seconds = run_tests(copy, env, tests)
+                code, failed, seconds = run_tests(copy, env, m.get("tests", tests))
             finally:
                 path.write_text(original)
                 for f, content in saved.items():
