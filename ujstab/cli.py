@@ -11,9 +11,10 @@ import click
 import numpy as np
 
 from . import config as cfg
-from . import floquet
+from . import floquet, mesh
 from .errors import OutputExistsError, UjstabError
 from .physical import PhysicalSpec
+from .reduction import EXACT_REFUSAL
 from .report import write_compare_outputs, write_frequency_tables, write_sweep_outputs
 from .resonance import natural_frequencies, resonance_lines
 from .sweep import check_grid, run_sweep
@@ -110,7 +111,9 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
     """
     conf = _load(config)
     _check_alpha(alpha)
-    omegas = natural_frequencies(_model(conf), alpha)
+    model = _model(conf)
+    omegas = natural_frequencies(model, alpha)
+    errors = mesh.frequency_errors(model)
     lines = resonance_lines(omegas, orders=(1, 2))
     physical = _physical(conf)
     rpm = None if physical is None else physical.rpm_from_omega(1.0)
@@ -125,6 +128,7 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
         out = {
             "alpha": alpha,
             "frequencies": [float(w) for w in omegas],
+            "frequency_error": [float(e) for e in errors],
             "resonances": [{"type": r.type, "i": r.i, "j": r.j, "k": r.k,
                             "omega": float(r.omega)} for r in lines],
         }
@@ -139,7 +143,7 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
     if verbose:
         click.echo(_derived_table(conf))
         click.echo()
-    click.echo(_frequency_table(omegas, alpha, physical))
+    click.echo(_frequency_table(omegas, alpha, physical, errors))
     click.echo()
     click.echo(_resonance_table(lines, len(omegas), rpm))
 
@@ -187,15 +191,22 @@ def _derived_table(conf):
     return "\n".join(rows)
 
 
-def _frequency_table(omegas, alpha, physical=None):
+def _frequency_table(omegas, alpha, physical=None, errors=None):
+    """The frequency table; ``errors`` adds the estimated mesh error column (ujstab/mesh.py)."""
     head = "Natural frequencies" + (f" (time-averaged, α = {alpha:g} rad)" if alpha else "")
-    if physical is None:
-        rows = [head, f"{'mode':>6}  {'ω':>10}"]
-        rows += [f"{i + 1:>6}  {w:>10.6f}" for i, w in enumerate(omegas)]
-    else:
-        rows = [head, f"{'mode':>6}  {'ω':>10}  {'f [Hz]':>10}"]
-        rows += [f"{i + 1:>6}  {w:>10.6f}  {physical.hz_from_omega(w):>10.2f}"
-                 for i, w in enumerate(omegas)]
+    rows = [head, f"{'mode':>6}  {'ω':>10}" + ("" if physical is None else f"  {'f [Hz]':>10}")
+            + ("" if errors is None else f"  {'mesh error':>10}")]
+    for i, w in enumerate(omegas):
+        row = f"{i + 1:>6}  {w:>10.6f}"
+        if physical is not None:
+            row += f"  {physical.hz_from_omega(w):>10.2f}"
+        if errors is not None:
+            row += f"  {100 * errors[i]:>9.3g}%"
+        rows.append(row)
+    if errors is not None:
+        rows.append(f"mesh error: estimated relative error of ω at α = 0, against a mesh "
+                    f"{mesh.REFINEMENT}× finer; above {100 * mesh.RESOLVED:g} % a mode is not "
+                    "resolved")
     return "\n".join(rows)
 
 
@@ -276,7 +287,11 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         raise InputError(f"option '--resolution': must be > 0, got {resolution:g}")
     conf = cfg.with_overrides(conf, tolerance=tolerance, method=method, resolution=resolution,
                               about=about)
+    conf = cfg.with_omega_range(conf, omega, omega)
     model = _model(conf)
+    if conf.solver.about == "orbit":
+        _refuse_reduced(conf, config)
+    _mesh_warning([model], omega, omega, point=True)
     orbit = None
     try:
         if conf.solver.about == "orbit":
@@ -329,6 +344,28 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     for rho in result.multipliers:
         click.echo(f"{rho.real:>16.10f} {rho.imag:+16.10f}i  {abs(rho):>12.10f}  "
                    f"{np.angle(rho) / np.pi:>10.6f}")
+
+
+def _refuse_reduced(conf, config):
+    """The exact analyses work on the nodal mesh only: a one-line error for a reduced model."""
+    if conf.model.modes is not None:
+        raise InputError(f"{config}: key '{conf.model.table}.modes': {EXACT_REFUSAL}")
+
+
+def _mesh_warning(models, omega_min, omega_max, point=False):
+    """One ``warning:`` line on stderr when the range reaches unresolved modes (mesh.py)."""
+    found = mesh.check(models, omega_min, omega_max, point=point)
+    if found is not None:
+        click.echo(found.message(), err=True)
+
+
+def _chart_models(conf):
+    """The models of a chart's rows: one for an α sweep, five sampled rows for l2/l1."""
+    sweep = conf.sweep
+    if sweep.y_name == "alpha":
+        return [_model(conf)]
+    ratios = np.linspace(sweep.length_ratio.start, sweep.length_ratio.stop, 5)
+    return [conf.model.model(float(r)) for r in ratios]
 
 
 def _point_speed(omega, rpm, physical):
@@ -464,7 +501,7 @@ def compare(config, out_dir, jobs, grid):
 
     Example: ujstab compare configs/fig2.toml --grid 100x50
     """
-    conf = _sweep_config(config, jobs, grid, out_dir)
+    conf = _sweep_config(config, jobs, grid, out_dir, exact=True)
     progress = _Progress()
     kinematic = run_sweep(cfg.with_overrides(conf, about="kinematic"), jobs=jobs)
     orbit = run_sweep(cfg.with_overrides(conf, about="orbit"), jobs=jobs, progress=progress)
@@ -481,8 +518,9 @@ def compare(config, out_dir, jobs, grid):
                f"{kinematic.seconds + orbit.seconds:.1f} s → {written[0]}")
 
 
-def _sweep_config(config, jobs, grid, out_dir, **solver):
-    """Load and check everything a sweep needs before any computation starts."""
+def _sweep_config(config, jobs, grid, out_dir, exact=False, warn=True, **solver):
+    """Load and check everything a sweep needs before any computation starts; ``exact``:
+    the command also analyses about the exact orbit (compare)."""
     conf = _load(config)
     if conf.sweep is None:
         raise InputError(f"{config}: key 'sweep': missing; a sweep needs a [sweep] table")
@@ -495,11 +533,15 @@ def _sweep_config(config, jobs, grid, out_dir, **solver):
         conf = cfg.with_grid(conf, nx, ny)
     conf = cfg.with_overrides(conf, **solver)
     _model(conf)
+    if conf.solver.about == "orbit" or exact:
+        _refuse_reduced(conf, config)
     try:
         check_grid(conf)
     except UjstabError as exc:
         raise InputError(f"{config}: key 'sweep': {exc}") from None
     _check_writable(out_dir)
+    if warn:
+        _mesh_warning(_chart_models(conf), conf.sweep.omega.start, conf.sweep.omega.stop)
     return conf
 
 
@@ -510,6 +552,64 @@ def _summary(name, result, jobs, path):
     return (f"{name}: {nx * ny} points ({nx} × {ny}), {100 * result.unstable_fraction:.1f}% "
             f"unstable{orbit}, {result.seconds:.1f} s with {jobs} "
             f"job{'s' if jobs > 1 else ''} → {path}")
+
+
+@main.command()
+@_grid_options("Directory for NAME_convergence.csv and NAME_convergence.png.")
+@click.option("--elements", "elements_text", default="1,2,4,8", show_default=True,
+              help="Elements per shaft of each mesh, comma-separated, ascending; the last is "
+                   "the reference the others are compared with.")
+def converge(config, out_dir, jobs, grid, elements_text):
+    """Compute CONFIG's chart on several meshes and say where the verdicts change.
+
+    Each mesh has the given number of quadratic elements in both shafts, and is reduced
+    where CONFIG asks for it ([model] modes, chosen again for each mesh if "auto"). Writes
+    NAME_convergence.csv (elements, modes, unstable_share, disagreement, rho_change, seconds:
+    disagreement is the share of points whose verdict differs from the finest mesh, rho_change
+    the largest |Δ max|ρ|| against it) and NAME_convergence.png (the mesh from which on each
+    point keeps the finest mesh's verdict). Fine full meshes are slow (p = q = 8: about
+    0.5–1 s per point); give modes = "auto" in CONFIG to reduce them.
+
+    Example: ujstab converge configs/damped.toml --elements 1,2,4 --grid 60x30
+    """
+    try:
+        counts = [int(v) for v in elements_text.split(",")]
+    except ValueError:
+        raise InputError(f"option '--elements': must look like 1,2,4,8 (whole numbers), "
+                         f"got {elements_text!r}") from None
+    if len(counts) < 2 or min(counts) < 1 or counts != sorted(set(counts)):
+        raise InputError(f"option '--elements': give at least two ascending whole numbers "
+                         f"≥ 1, got {elements_text!r}")
+    from .convergence import run_convergence, with_elements, write_convergence_outputs
+
+    conf = _sweep_config(config, jobs, grid, out_dir, warn=False)
+    if conf.solver.about == "orbit":
+        _refuse_reduced(conf, config)
+    for count in counts:  # every mesh checked before the first is computed
+        try:
+            check_grid(with_elements(conf, count))
+        except UjstabError as exc:
+            raise InputError(f"option '--elements': {count} elements: {exc}") from None
+
+    def progress(index, total, mesh):
+        modes = "" if mesh.modes is None else f", modes {mesh.modes[0]} {mesh.modes[1]}"
+        click.echo(f"mesh {index + 1}/{total}: {mesh.elements} elements per shaft{modes}, "
+                   f"{100 * mesh.result.unstable_fraction:.1f} % unstable, "
+                   f"{mesh.result.seconds:.1f} s", err=True)
+
+    meshes = run_convergence(conf, counts, jobs=jobs, progress=progress)
+    try:
+        written = write_convergence_outputs(conf, meshes, out_dir)
+    except OSError as exc:
+        raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
+    from .convergence import table
+
+    for row in table(meshes):
+        click.echo(f"{row['elements']:>4} elements ({row['modes']}): unstable "
+                   f"{100 * row['unstable_share']:5.1f} %, verdict differs from the finest at "
+                   f"{100 * row['disagreement']:5.1f} %, max|Δ max|ρ|| {row['rho_change']:.3g}, "
+                   f"{row['seconds']:.1f} s")
+    click.echo(f"→ {written[0]}")
 
 
 @main.command()
