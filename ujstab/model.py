@@ -208,7 +208,7 @@ def coefficients(model, tau, alpha, full=None):
     A reduced model (docs/theory.md §12, :mod:`ujstab.reduction`) supplies its own projected
     coefficients, so every consumer of these pieces works on it unchanged.
     """
-    if hasattr(model, "coefficients"):
+    if hasattr(model, "coefficients"):  # a reduced model (§12) or a chain (§13)
         return model.coefficients(tau, alpha)
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
     full = full_matrices(model) if full is None else full
