@@ -242,17 +242,20 @@ def test_phase_sweep_writes_phase_columns_and_a_labeled_chart(tmp_path):
     assert (tmp_path / "out" / "chain.png").stat().st_size > 10000
 
 
-@pytest.mark.parametrize("args", [
-    ("point", "--omega", 1.0, "--about", "orbit"),
-    ("sweep", "--about", "orbit"),
-    ("compare",),
-])
-def test_exact_analyses_refuse_chains_in_one_line(tmp_path, args):
-    sweep = '[sweep]\nomega = [0.5, 3.0, 4]\nalpha = [0.0, 0.3, 2]\n' if args[0] != "point" else ""
-    path = write_chain(tmp_path, sweep)
-    result = run(args[0], path, *args[1:], *(("--out", tmp_path) if args[0] != "point" else ()))
-    assert result.exit_code == 2
-    assert "chains of shafts" in result.output and len(result.output.strip().splitlines()) == 1
+def test_orbit_analyses_take_chains(tmp_path):
+    # point/sweep --about orbit and compare use the reference shooting of ujstab/chain_exact.py
+    path = write_chain(tmp_path, '[sweep]\nomega = [1.0, 1.2, 2]\nalpha = [0.0, 0.1, 2]\n')
+    out = json.loads(run("point", path, "--omega", 1.05, "--alpha", 0.0, "--about", "orbit",
+                         "--json").output)
+    assert out["converged"] and len(out["peak_twist"]) == 3
+    result = run("compare", path, "--out", tmp_path / "cmp", "--jobs", 1)
+    assert result.exit_code == 0, result.output
+    with open(tmp_path / "cmp" / "chain_compare.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4 and all(r["rho_orbit"] for r in rows)
+    # at α = 0 the orbit is the kinematic motion: both analyses give the same max|ρ|
+    for r in rows[:2]:
+        assert float(r["rho_orbit"]) == pytest.approx(float(r["rho_kinematic"]), abs=1e-9)
 
 
 def test_bundled_truck_configs_load():

@@ -56,6 +56,12 @@ class ChainOrbit:
     iterations: int = 0
     peak_twist: tuple = ()
     monodromy: np.ndarray = field(default=None, repr=False)
+    tolerance: float = floquet.DEFAULT_TOLERANCE
+
+    @property
+    def steps(self):
+        """Fixed steps per period: 0, the integrator is adaptive (DOP853)."""
+        return 0
 
 
 class ChainEquations:
@@ -172,7 +178,7 @@ def periodic_orbit(chain, omega, alpha, tolerance=floquet.DEFAULT_TOLERANCE, gue
             end, phi, sol = eq.period_map(z0)
         if not (sol.success and np.all(np.isfinite(end))):
             return _failed(eq, "the trajectory left the range of the equations", z0,
-                           residual, iteration)
+                           residual, iteration, tolerance)
         gap = end - z0
         residual = float(np.max(np.abs(gap)))
         if residual <= _RESIDUAL:
@@ -183,23 +189,24 @@ def periodic_orbit(chain, omega, alpha, tolerance=floquet.DEFAULT_TOLERANCE, gue
                               f"converged in {iteration - 1} Newton steps "
                               f"(residual {residual:.1e})", z0, rho, float(abs(rho[0])),
                               bool(stable), zone, residual, iteration,
-                              tuple(float(t) for t in np.max(np.abs(twist), axis=0)), phi)
+                              tuple(float(t) for t in np.max(np.abs(twist), axis=0)), phi,
+                              float(tolerance))
         if np.linalg.cond(phi - np.eye(d)) > 1e13:
             return _failed(eq, "Φ − I is singular (a multiplier at +1)", z0, residual,
-                           iteration)
+                           iteration, tolerance)
         z0 = z0 - np.linalg.solve(phi - np.eye(d), gap)
         if np.max(np.abs(z0 - start)) > np.pi:
             return _failed(eq, "Newton diverged: no periodic orbit near the starting guess",
-                           z0, residual, iteration)
+                           z0, residual, iteration, tolerance)
     return _failed(eq, f"Newton did not converge in {_MAX_ITERATIONS} integrations", z0,
-                   residual, _MAX_ITERATIONS)
+                   residual, _MAX_ITERATIONS, tolerance)
 
 
-def _failed(eq, message, z0, residual, iterations):
+def _failed(eq, message, z0, residual, iterations, tolerance):
     d = 2 * eq.n
     return ChainOrbit(eq.omega, eq.alpha, False, message, z0,
                       np.full(d, np.nan + 1j * np.nan), residual=residual,
-                      iterations=iterations)
+                      iterations=iterations, tolerance=float(tolerance))
 
 
 @dataclass(frozen=True)

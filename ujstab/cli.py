@@ -88,12 +88,6 @@ def _chain_frequency_errors(chain):
     return coarse / natural_frequencies(fine)[: len(coarse)] - 1.0
 
 
-def _refuse_chain_orbit(config, where):
-    if _is_chain(config) and config.solver.about == "orbit":
-        raise InputError(f"{where}: the exact-orbit analysis (about = orbit) is not available "
-                         "for chains of shafts yet; use about = kinematic")
-
-
 config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
 
 
@@ -355,7 +349,6 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         raise InputError(f"option '--resolution': must be > 0, got {resolution:g}")
     conf = cfg.with_overrides(conf, tolerance=tolerance, method=method, resolution=resolution,
                               about=about)
-    _refuse_chain_orbit(conf, config or "point")
     conf = cfg.with_omega_range(conf, omega, omega)
     model = _model(conf)
     if conf.solver.about == "orbit":
@@ -365,7 +358,12 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     _mesh_warning([model], omega, omega, point=True)
     orbit = None
     try:
-        if conf.solver.about == "orbit":
+        if conf.solver.about == "orbit" and chain:
+            from . import chain_exact  # the reference shooting for chains (theory §13.5)
+
+            orbit = result = chain_exact.periodic_orbit(model, omega, alpha,
+                                                        tolerance=conf.solver.tolerance)
+        elif conf.solver.about == "orbit":
             from . import exact
 
             orbit = result = exact.periodic_orbit(model, omega, alpha,
@@ -414,12 +412,13 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
                  f"α = {alpha:g} rad ({math.degrees(alpha):.4g}°)")
     click.echo(f"{where}   max|ρ| = {result.rho_max:.10f}   {verdict}")
     if orbit is not None:
-        click.echo(f"about the exact periodic orbit: {orbit.message}; peak twist "
-                   f"{orbit.peak_twist[0]:.4g} rad (shaft 1), {orbit.peak_twist[1]:.4g} rad "
-                   "(shaft 2)")
-    method = "rk8 shooting" if orbit is not None else conf.solver.method
-    click.echo(f"tolerance {result.tolerance:g}, method {method}, "
-               f"{result.steps} steps per period")
+        twists = ", ".join(f"{t:.4g} rad (shaft {s + 1})" for s, t in enumerate(orbit.peak_twist))
+        click.echo(f"about the exact periodic orbit: {orbit.message}; peak twist {twists}")
+    method = ("dop853 shooting" if chain else "rk8 shooting") if orbit is not None \
+        else conf.solver.method
+    steps = "adaptive steps (rtol 1e-12)" if chain and orbit is not None else \
+        f"{result.steps} steps per period"
+    click.echo(f"tolerance {result.tolerance:g}, method {method}, {steps}")
     click.echo(f"{'multiplier ρ':>34}  {'|ρ|':>12}  {'arg ρ / π':>10}")
     for rho in result.multipliers:
         click.echo(f"{rho.real:>16.10f} {rho.imag:+16.10f}i  {abs(rho):>12.10f}  "
@@ -595,7 +594,6 @@ def compare(config, out_dir, jobs, grid):
     Example: ujstab compare configs/fig2.toml --grid 100x50
     """
     conf = _sweep_config(config, jobs, grid, out_dir, exact=True)
-    _refuse_chain_orbit(cfg.with_overrides(conf, about="orbit"), config)
     progress = _Progress()
     kinematic = run_sweep(cfg.with_overrides(conf, about="kinematic"), jobs=jobs)
     orbit = run_sweep(cfg.with_overrides(conf, about="orbit"), jobs=jobs, progress=progress)
@@ -626,7 +624,6 @@ def _sweep_config(config, jobs, grid, out_dir, exact=False, warn=True, **solver)
         nx, ny = _parse_grid(grid)
         conf = cfg.with_grid(conf, nx, ny)
     conf = cfg.with_overrides(conf, **solver)
-    _refuse_chain_orbit(conf, config)
     _model(conf)
     if conf.solver.about == "orbit" or exact:
         _refuse_reduced(conf, config)

@@ -175,7 +175,36 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
     return out
 
 
+def compute_chain_orbit_rows(model_spec, solver, omegas, rows):
+    """Orbit rows of a chain of shafts (docs/theory.md §13.5): the reference shooting of
+    :mod:`ujstab.chain_exact`, one point at a time (seconds each), continued along Ω from the
+    previous point's orbit. Same per-row output as :func:`compute_orbit_rows`."""
+    from . import chain_exact
+
+    out = []
+    for alpha, value in rows:
+        chain = model_spec.model(value)
+        d = 2 * chain.n_free
+        rho = np.full((len(omegas), d), np.nan, dtype=complex)
+        zone = np.full(len(omegas), "", dtype="<U11")
+        converged = np.zeros(len(omegas), dtype=bool)
+        guess = None
+        for col, omega in enumerate(omegas):
+            orbit = chain_exact.periodic_orbit(chain, omega, alpha, solver.tolerance, guess)
+            if not orbit.success and guess is not None:  # restart from the kinematic motion
+                orbit = chain_exact.periodic_orbit(chain, omega, alpha, solver.tolerance)
+            guess = orbit.initial_state if orbit.success else None
+            if orbit.success:
+                converged[col] = True
+                rho[col] = orbit.multipliers
+                zone[col] = orbit.zone
+        out.append((rho, zone, np.zeros(len(omegas), dtype=int), converged))
+    return out
+
+
 def _compute_rows(model_spec, solver, omegas, rows):
+    if solver.about == "orbit" and getattr(model_spec, "joints", None) is not None:
+        return compute_chain_orbit_rows(model_spec, solver, omegas, rows)
     if solver.about == "orbit":
         return compute_orbit_rows(model_spec, solver, omegas, rows)
     return [compute_row(model_spec, solver, omegas, a, r) + (np.ones(len(omegas), bool),)
