@@ -268,13 +268,21 @@ def test_bundled_truck_configs_load():
 
 
 def test_verify_checks_a_chain_against_its_exact_equations(tmp_path):
+    # without --alpha the joints keep the config's angles (here 0.1 and 0.1 rad)
     path = write_chain(tmp_path)
-    result = run("verify", path, "--omega", 1.3, "--alpha", 0.1, "--json")
+    path.write_text(path.read_text().replace("alpha = 0.4", "alpha = 0.1"))
+    result = run("verify", path, "--omega", 1.3, "--json")
     assert result.exit_code == 0, result.output
     out = json.loads(result.output)
     assert out["joint_alpha"] == [0.1, 0.1] and out["orbit"]["success"]
     assert out["agree"] is True
     assert abs(out["orbit"]["rho_max"] - out["linearized"]["rho_max"]) <= 1e-3
+
+
+def test_verify_and_simulate_of_two_shafts_need_alpha():
+    for command in ("verify", "simulate"):
+        result = run(command, "--omega", 1.0)
+        assert result.exit_code == 2 and "option '--alpha': missing" in result.output
 
 
 def test_simulate_a_chain_writes_the_history_of_every_shaft(tmp_path):

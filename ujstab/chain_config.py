@@ -26,17 +26,19 @@ import math
 from dataclasses import dataclass, replace
 
 from .chain import Chain
+from .chain_reduction import reduced_chain
 from .errors import ConfigError
 from .physical import RPM, Shaft
+from .reduction import AUTO
 
 SHAFT_KEYS = ("elements", "gamma", "mu", "length_ratio", "inertia_ratio", "rigidity_ratio",
               "nu", "theta")
 JOINT_KEYS = ("alpha", "alpha_deg", "phase", "phase_deg", "lambda")
-MODEL_KEYS = ("shaft", "joint", "zeta")
+MODEL_KEYS = ("shaft", "joint", "zeta", "modes")
 PHYSICAL_SHAFT_KEYS = ("length", "outer_diameter", "inner_diameter", "shear_modulus",
                        "density", "elements", "a", "b")
 PHYSICAL_JOINT_KEYS = ("alpha", "alpha_deg", "phase", "phase_deg", "yoke_inertia")
-PHYSICAL_KEYS = ("shaft", "joint")
+PHYSICAL_KEYS = ("shaft", "joint", "modes")
 
 
 @dataclass(frozen=True)
@@ -96,7 +98,17 @@ class JointSpec:
 class _ChainSpecBase:
     """What the dimensionless and the physical chain specs share: row binding and joints."""
 
-    modes = None  # reduced models (docs/theory.md §12) are not available for chains yet
+    def _reduced(self, chain):
+        """``chain`` reduced shaft by shaft as ``modes`` asks (docs/theory.md §13.6)."""
+        try:
+            return reduced_chain(chain, self.modes, self.omega_range)
+        except ConfigError as exc:
+            raise ConfigError(exc.message, key=f"{self.table}.modes") from None
+
+    def _modes_toml(self, out):
+        if self.modes is not None:
+            out["modes"] = self.modes if isinstance(self.modes, str) else list(self.modes)
+        return out
 
     def _bound(self, value):
         """(shafts, joints) with the sweep's row ``value`` applied."""
@@ -139,6 +151,8 @@ class ChainSpec(_ChainSpecBase):
     joint: int | None = None
     shaft: int | None = None
     axis: str | int = "all"
+    modes: tuple | str | None = None  # None, (m_1, …, m_S) or "auto" (reduced, theory §13.6)
+    omega_range: tuple | None = None  # (Ω_min, Ω_max) for modes = "auto"; not in the file
 
     table = "model"
 
@@ -151,13 +165,14 @@ class ChainSpec(_ChainSpecBase):
         shafts, joints = self._bound(value)
         ratios = [s.ratios() for s in shafts[1:]]
         try:
-            return Chain(tuple(s.elements for s in shafts), tuple(r[0] for r in ratios),
-                         tuple(r[1] for r in ratios), tuple(j.yoke for j in joints), self.zeta,
-                         tuple(s.nu for s in shafts), tuple(s.theta for s in shafts[1:]),
-                         tuple(j.alpha for j in joints), tuple(j.phase for j in joints),
-                         self.axis)
+            chain = Chain(tuple(s.elements for s in shafts), tuple(r[0] for r in ratios),
+                          tuple(r[1] for r in ratios), tuple(j.yoke for j in joints),
+                          self.zeta, tuple(s.nu for s in shafts),
+                          tuple(s.theta for s in shafts[1:]), tuple(j.alpha for j in joints),
+                          tuple(j.phase for j in joints), self.axis)
         except ConfigError as exc:
             raise ConfigError(exc.message, key=f"model.{exc.key}") from None
+        return self._reduced(chain)
 
     @property
     def effective_length_ratio(self):
@@ -168,9 +183,9 @@ class ChainSpec(_ChainSpecBase):
         return 1.0 if (shaft.gamma, shaft.mu) in ((None, None), (1.0, 1.0)) else None
 
     def to_toml(self):
-        return {"zeta": self.zeta,
-                "shaft": [s.to_toml(i == 0) for i, s in enumerate(self.shafts)],
-                "joint": [j.to_toml("lambda") for j in self.joints]}
+        return self._modes_toml({
+            "zeta": self.zeta, "shaft": [s.to_toml(i == 0) for i, s in enumerate(self.shafts)],
+            "joint": [j.to_toml("lambda") for j in self.joints]})
 
 
 @dataclass(frozen=True)
@@ -202,6 +217,8 @@ class PhysicalChainSpec(_ChainSpecBase):
     joint: int | None = None
     shaft: int | None = None
     axis: str | int = "all"
+    modes: tuple | str | None = None  # None, (m_1, …, m_S) or "auto" (reduced, theory §13.6)
+    omega_range: tuple | None = None  # (Ω_min, Ω_max) for modes = "auto"; not in the file
 
     table = "physical"
 
@@ -227,11 +244,12 @@ class PhysicalChainSpec(_ChainSpecBase):
         nu = tuple((s.a * s.shaft.inertia / (s.b * s.shaft.stiffness)) if s.b > 0 else 0.0
                    for s in shafts)
         theta = tuple((s.b / b1) if b1 > 0 else 1.0 for s in shafts[1:])
-        return Chain(tuple(s.shaft.elements for s in shafts),
-                     tuple(s.shaft.inertia / j1 for s in shafts[1:]),
-                     tuple(s.shaft.stiffness / k1 for s in shafts[1:]),
-                     tuple(j.yoke / j1 for j in joints), zeta, nu, theta,
-                     tuple(j.alpha for j in joints), tuple(j.phase for j in joints), self.axis)
+        return self._reduced(Chain(
+            tuple(s.shaft.elements for s in shafts),
+            tuple(s.shaft.inertia / j1 for s in shafts[1:]),
+            tuple(s.shaft.stiffness / k1 for s in shafts[1:]),
+            tuple(j.yoke / j1 for j in joints), zeta, nu, theta,
+            tuple(j.alpha for j in joints), tuple(j.phase for j in joints), self.axis))
 
     @property
     def effective_length_ratio(self):
@@ -254,8 +272,8 @@ class PhysicalChainSpec(_ChainSpecBase):
         return omega * self.speed_unit / (2.0 * math.pi)
 
     def to_toml(self):
-        return {"shaft": [s.to_toml() for s in self.shafts],
-                "joint": [j.to_toml("yoke_inertia") for j in self.joints]}
+        return self._modes_toml({"shaft": [s.to_toml() for s in self.shafts],
+                                 "joint": [j.to_toml("yoke_inertia") for j in self.joints]})
 
 
 def is_chain_table(table):
@@ -286,6 +304,18 @@ def _elements(reader, table, name):
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         reader.fail(name, f"must be a whole number ≥ 1, got {value!r}")
     return value
+
+
+def _modes(reader, table, prefix, shafts):
+    """``modes``: None, "auto" or one whole number ≥ 0 per shaft (docs/theory.md §13.6)."""
+    value = table.get("modes")
+    if value is None or value == AUTO:
+        return value
+    if not (isinstance(value, list) and len(value) == shafts and all(
+            isinstance(m, int) and not isinstance(m, bool) and m >= 0 for m in value)):
+        reader.fail(f"{prefix}.modes", f"must be [m1, …, m{shafts}] (fixed-interface modes "
+                    f"kept per shaft, {shafts} whole numbers ≥ 0) or \"auto\", got {value!r}")
+    return tuple(value)
 
 
 def _joint(reader, table, prefix, yoke_key):
@@ -343,7 +373,8 @@ def read_chain_model(reader, table):
     joints = [_joint(reader, t, f"model.joint[{i + 1}].", "lambda")
               for i, t in enumerate(joints_in)]
     zeta = reader.number(table, "zeta", "model.", 0.0, minimum=0.0)
-    return ChainSpec(tuple(shafts), tuple(joints), zeta)
+    return ChainSpec(tuple(shafts), tuple(joints), zeta,
+                     modes=_modes(reader, table, "model", len(shafts)))
 
 
 def read_chain_physical(reader, table):
@@ -380,4 +411,5 @@ def read_chain_physical(reader, table):
                         "(ν = a J/(b k))")
     joints = [_joint(reader, t, f"physical.joint[{i + 1}].", "yoke_inertia")
               for i, t in enumerate(joints_in)]
-    return PhysicalChainSpec(tuple(shafts), tuple(joints))
+    return PhysicalChainSpec(tuple(shafts), tuple(joints),
+                             modes=_modes(reader, table, "physical", len(shafts)))

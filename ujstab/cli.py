@@ -79,15 +79,6 @@ def _is_chain(config):
     return getattr(config.model, "joints", None) is not None
 
 
-def _chain_frequency_errors(chain):
-    """mesh.frequency_errors for a chain: against the chain with REFINEMENT× the elements."""
-    from dataclasses import replace
-
-    fine = replace(chain, elements=tuple(mesh.REFINEMENT * n for n in chain.elements))
-    coarse = natural_frequencies(chain)
-    return coarse / natural_frequencies(fine)[: len(coarse)] - 1.0
-
-
 config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
 
 
@@ -127,7 +118,7 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
     _check_alpha(alpha)
     model = _model(conf)
     omegas = natural_frequencies(model, alpha)
-    errors = _chain_frequency_errors(model) if _is_chain(conf) else mesh.frequency_errors(model)
+    errors = mesh.frequency_errors(model)
     lines = resonance_lines(omegas, orders=(1, 2))
     physical = _physical(conf)
     rpm = None if physical is None else physical.rpm_from_omega(1.0)
@@ -444,8 +435,6 @@ def _refuse_reduced(conf, config):
 
 def _mesh_warning(models, omega_min, omega_max, point=False):
     """One ``warning:`` line on stderr when the range reaches unresolved modes (mesh.py)."""
-    if any(hasattr(m, "joints") for m in models):
-        return  # chains: the mesh check is written for two shafts (docs/theory.md §13)
     found = mesh.check(models, omega_min, omega_max, point=point)
     if found is not None:
         click.echo(found.message(), err=True)
@@ -654,7 +643,8 @@ def _summary(name, result, jobs, path):
 def converge(config, out_dir, jobs, grid, elements_text):
     """Compute CONFIG's chart on several meshes and say where the verdicts change.
 
-    Each mesh has the given number of quadratic elements in both shafts, and is reduced
+    Each mesh has the given number of quadratic elements in every shaft (both shafts, or
+    each shaft of a chain), and is reduced
     where CONFIG asks for it ([model] modes, chosen again for each mesh if "auto"). Writes
     NAME_convergence.csv (elements, modes, unstable_share, disagreement, rho_change, seconds:
     disagreement is the share of points whose verdict differs from the finest mesh, rho_change
@@ -675,9 +665,6 @@ def converge(config, out_dir, jobs, grid, elements_text):
     from .convergence import run_convergence, with_elements, write_convergence_outputs
 
     conf = _sweep_config(config, jobs, grid, out_dir, warn=False)
-    if _is_chain(conf):
-        raise InputError(f"{config}: converge is not available for chains of shafts yet "
-                         "(its meshes are refined for two shafts)")
     if conf.solver.about == "orbit":
         _refuse_reduced(conf, config)
     for count in counts:  # every mesh checked before the first is computed
@@ -687,7 +674,7 @@ def converge(config, out_dir, jobs, grid, elements_text):
             raise InputError(f"option '--elements': {count} elements: {exc}") from None
 
     def progress(index, total, mesh):
-        modes = "" if mesh.modes is None else f", modes {mesh.modes[0]} {mesh.modes[1]}"
+        modes = "" if mesh.modes is None else ", modes " + " ".join(map(str, mesh.modes))
         click.echo(f"mesh {index + 1}/{total}: {mesh.elements} elements per shaft{modes}, "
                    f"{100 * mesh.result.unstable_fraction:.1f} % unstable, "
                    f"{mesh.result.seconds:.1f} s", err=True)

@@ -16,14 +16,22 @@ config_argument = click.argument("config", required=False, type=click.Path(dir_o
 
 
 def _point_inputs(config, omega, alpha, tolerance):
-    """Config, model and the checked point; bad input raises the CLI's one-line error."""
-    from .cli import InputError, _check_alpha, _check_omega, _load
+    """Config, model, tolerance and α of the checked point; bad input raises the CLI's
+    one-line error. A chain without ``alpha`` keeps its config's joint angles (α reports the
+    angle of the joint a sweep would vary); with it, ``alpha`` sets the joints the sweep's
+    α axis would set (docs/theory.md §13)."""
+    from .cli import InputError, _chain_point, _check_alpha, _check_omega, _is_chain, _load
     from .errors import UjstabError
     from .resonance import natural_frequencies
 
     conf = _load(config)
     _check_omega(omega)
-    _check_alpha(alpha)
+    chain = _is_chain(conf)
+    if alpha is None and not chain:
+        raise InputError("option '--alpha': missing; give the joint angle α [rad] (only a "
+                         "chain config has joint angles of its own)")
+    if alpha is not None:
+        _check_alpha(alpha)
     if tolerance is not None and not tolerance > 0:
         raise InputError(f"option '--tolerance': must be > 0, got {tolerance:g}")
     if conf.model.modes is not None:
@@ -32,11 +40,13 @@ def _point_inputs(config, omega, alpha, tolerance):
         raise InputError(f"{config}: key '{conf.model.table}.modes': {EXACT_REFUSAL}")
     try:
         model = conf.model.model()
+        if chain:
+            model, alpha = _chain_point(conf, model, alpha)
         exact.step_count(omega, alpha, natural_frequencies(model)[-1])
     except UjstabError as exc:
         raise InputError(f"options '--omega', '--alpha': {exc}" if isinstance(
             exc, floquet.SolverRangeError) else str(exc)) from None
-    return conf, model, conf.solver.tolerance if tolerance is None else tolerance
+    return conf, model, conf.solver.tolerance if tolerance is None else tolerance, alpha
 
 
 def _verdict(stable, zone):
@@ -52,7 +62,10 @@ def _complex_pairs(values):
 @click.command()
 @config_argument
 @click.option("--omega", type=float, required=True, help="Dimensionless input speed Ω.")
-@click.option("--alpha", type=float, required=True, help="Joint angle α [rad].")
+@click.option("--alpha", type=float, default=None,
+              help="Joint angle α [rad]; required unless CONFIG is a chain, whose joints keep "
+                   "their own angles without it (with it, α sets the joints the sweep's α axis "
+                   "would set).")
 @click.option("--tolerance", type=float, default=None,
               help="Unstable where max|ρ| > 1 + tolerance [default: config, 1e-6].")
 @click.option("--reference", is_flag=True,
@@ -71,7 +84,7 @@ def verify(config, omega, alpha, tolerance, reference, as_json):
     """
     from .cli import json_text
 
-    conf, model, tol = _point_inputs(config, omega, alpha, tolerance)
+    conf, model, tol, alpha = _point_inputs(config, omega, alpha, tolerance)
     if getattr(conf.model, "joints", None) is not None:
         _verify_chain(conf, model, omega, alpha, tol, as_json)
         return
@@ -130,8 +143,6 @@ def _verify_chain(conf, chain, omega, alpha, tol, as_json):
     from . import chain_exact
     from .cli import json_text
 
-    sweep = conf.sweep
-    chain = chain.with_axis((sweep.joint if sweep is not None else None) or "all")
     linear = floquet.analyze_point(chain, omega, alpha, tol, conf.solver.resolution,
                                    conf.solver.method)
     orbit = chain_exact.periodic_orbit(chain, omega, alpha, tolerance=tol)
@@ -179,7 +190,10 @@ def _verify_chain(conf, chain, omega, alpha, tol, as_json):
 @click.command()
 @config_argument
 @click.option("--omega", type=float, required=True, help="Dimensionless input speed Ω.")
-@click.option("--alpha", type=float, required=True, help="Joint angle α [rad].")
+@click.option("--alpha", type=float, default=None,
+              help="Joint angle α [rad]; required unless CONFIG is a chain, whose joints keep "
+                   "their own angles without it (with it, α sets the joints the sweep's α axis "
+                   "would set).")
 @click.option("--periods", type=int, default=30, show_default=True,
               help="Periods of π to integrate (two per revolution of the input shaft).")
 @click.option("--perturbation", type=float, default=1e-3, show_default=True,
@@ -206,7 +220,7 @@ def simulate(config, omega, alpha, periods, perturbation, start, out_dir):
     from .cli import InputError, _check_writable
     from .report import AtomicOutputs
 
-    conf, model, tol = _point_inputs(config, omega, alpha, None)
+    conf, model, tol, alpha = _point_inputs(config, omega, alpha, None)
     _check_writable(out_dir)
     if periods < 1:
         raise InputError(f"option '--periods': must be ≥ 1, got {periods}")
@@ -313,8 +327,6 @@ def _simulate_chain(conf, chain, omega, alpha, tol, periods, perturbation, start
     from . import chain_exact
     from .report import AtomicOutputs
 
-    sweep = conf.sweep
-    chain = chain.with_axis((sweep.joint if sweep is not None else None) or "all")
     orbit = chain_exact.periodic_orbit(chain, omega, alpha, tolerance=tol)
     if start == "orbit" and not orbit.success:
         raise click.ClickException(f"--start orbit: no periodic orbit at this point "

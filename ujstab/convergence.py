@@ -13,14 +13,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .chain_config import ChainSpec, PhysicalChainSpec
 from .physical import PhysicalSpec
 from .sweep import run_sweep
 
 CONVERGENCE_COLUMNS = ("elements", "modes", "unstable_share", "disagreement", "rho_change",
                        "seconds")
 """Columns of NAME_convergence.csv: elements per shaft, the modes kept per shaft ("full" for
-the nodal model, else "m1 m2"), the unstable share, the share of points whose verdict differs
-from the finest mesh's, the largest |Δ max|ρ|| against it, and the compute time [s]."""
+the nodal model, else "m1 m2", or one count per shaft of a chain), the unstable share, the
+share of points whose verdict differs from the finest mesh's, the largest |Δ max|ρ|| against
+it, and the compute time [s]."""
 
 
 @dataclass(frozen=True)
@@ -33,9 +35,15 @@ class MeshResult:
 
 
 def with_elements(config, elements):
-    """A copy of ``config`` with ``elements`` quadratic elements in each shaft."""
+    """A copy of ``config`` with ``elements`` quadratic elements in each shaft (of a chain
+    too, docs/theory.md §13)."""
     spec = config.model
-    if isinstance(spec, PhysicalSpec):
+    if isinstance(spec, PhysicalChainSpec):
+        spec = replace(spec, shafts=tuple(
+            replace(s, shaft=replace(s.shaft, elements=elements)) for s in spec.shafts))
+    elif isinstance(spec, ChainSpec):
+        spec = replace(spec, shafts=tuple(replace(s, elements=elements) for s in spec.shafts))
+    elif isinstance(spec, PhysicalSpec):
         spec = replace(spec, shaft1=replace(spec.shaft1, elements=elements),
                        shaft2=replace(spec.shaft2, elements=elements))
     else:
@@ -67,7 +75,7 @@ def table(meshes):
         r = mesh.result
         rows.append({
             "elements": mesh.elements,
-            "modes": "full" if mesh.modes is None else f"{mesh.modes[0]} {mesh.modes[1]}",
+            "modes": "full" if mesh.modes is None else " ".join(str(m) for m in mesh.modes),
             "unstable_share": r.unstable_fraction,
             "disagreement": float(np.mean(r.unstable != finest.unstable)),
             "rho_change": float(np.max(np.abs(r.rho_max - finest.rho_max))),

@@ -17,10 +17,11 @@ A chart is affected by a mode when its Ω range reaches an order-1 subharmonic (
 sum-type ((ω_i + ω_j)/2) Eq. 26 line of that mode: those are the wide tongues.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .chain import Chain
 from .model import Model
 from .reduction import nodal
 from .resonance import natural_frequencies
@@ -35,24 +36,33 @@ _MAX_SCALE = 64  # search limit for the element counts that resolve a mode
 
 
 def refined(model, factor=REFINEMENT):
-    """The nodal model behind ``model`` with ``factor`` times the elements per shaft."""
+    """The nodal model (or chain) behind ``model`` with ``factor`` times the elements per
+    shaft."""
     base = nodal(model)
+    if isinstance(base, Chain):
+        return replace(base, elements=tuple(factor * n for n in base.elements))
     p, q = base.elements
     return Model((factor * p, factor * q), base.gamma2, base.mu2, base.lam, base.zeta,
                  base.nu1, base.nu2, base.theta2)
 
 
+def _at_zero(model):
+    """``model`` whose α = 0 straightens every joint (a chain may keep its own angles)."""
+    return model.with_axis("all") if hasattr(model, "with_axis") else model
+
+
 def frequency_errors(model):
     """Estimated relative discretization error of each natural frequency of ``model`` at
     α = 0, in the order of :func:`ujstab.resonance.natural_frequencies`, shape (n,). [-]"""
+    model = _at_zero(model)
     coarse = natural_frequencies(model)
     fine = natural_frequencies(refined(model))
     return coarse / fine[: len(coarse)] - 1.0
 
 
 def resolving_elements(model, modes, tolerance=RESOLVED):
-    """Smallest (s·p, s·q), s = 2, 3, …, whose nodal mesh resolves every mode in ``modes``
-    (1-based) to ``tolerance``; None if s would exceed 64."""
+    """Smallest (s·p, s·q) (for a chain s·n_1, …, s·n_S), s = 2, 3, …, whose nodal mesh
+    resolves every mode in ``modes`` (1-based) to ``tolerance``; None if s would exceed 64."""
     base = nodal(model)
     worst = max(modes)
     for s in range(2, _MAX_SCALE + 1):
@@ -69,7 +79,8 @@ class MeshCheck:
     """Modes reached by an Ω range whose frequencies are not resolved.
 
     modes : 1-based mode numbers (ascending). errors : their estimated relative errors. [-]
-    elements : (p, q) that would resolve them, or None beyond 64× the elements.
+    elements : elements per shaft ((p, q), or one per shaft of a chain) that would resolve
+        them, or None beyond 64× the elements. current : the elements per shaft now.
     """
 
     modes: tuple
@@ -83,12 +94,17 @@ class MeshCheck:
         lo, hi = self.omega_range
         where = f"Ω = {lo:g}" if lo == hi else f"Ω ∈ [{lo:g}, {hi:g}]"
         listed = ", ".join(f"{m} ({100 * abs(e):.2g} %)" for m, e in zip(self.modes, self.errors))
-        fix = (f"elements = [{self.elements[0]}, {self.elements[1]}] would resolve them to "
+        fix = (f"elements = {_listed(self.elements)} would resolve them to "
                f"{100 * RESOLVED:g} %" if self.elements
                else "no mesh up to 64× finer resolves them")
         return (f"warning: {where} reaches order-1 subharmonic or sum-type lines of modes "
-                f"{listed} whose frequency error with elements = [{self.current[0]}, "
-                f"{self.current[1]}] exceeds {100 * RESOLVED:g} %; {fix}")
+                f"{listed} whose frequency error with elements = {_listed(self.current)} "
+                f"exceeds {100 * RESOLVED:g} %; {fix}")
+
+
+def _listed(elements):
+    """[p, q] or [n_1, …, n_S], as a config writes them."""
+    return "[" + ", ".join(str(n) for n in elements) + "]"
 
 
 def reached_modes(frequencies, omega_min, omega_max):
@@ -118,7 +134,7 @@ def check(models, omega_min, omega_max, point=False):
     lo, hi = (omega_min * (1 - POINT_WINDOW), omega_max * (1 + POINT_WINDOW)) if point \
         else (omega_min, omega_max)
     bad = {}
-    for model in models:
+    for model in map(_at_zero, models):
         coarse = natural_frequencies(model)
         fine = natural_frequencies(refined(model))[: len(coarse)]
         errors = coarse / fine - 1.0

@@ -259,8 +259,11 @@ def reduced_model(model, modes, omega_range=None):
 
 
 def nodal(model):
-    """The nodal model behind ``model`` (itself unless it is a :class:`ReducedModel`)."""
-    return model.full if isinstance(model, ReducedModel) else model
+    """The nodal model behind ``model`` (itself unless it is a :class:`ReducedModel` or a
+    reduced chain, :class:`ujstab.chain_reduction.ReducedChain`)."""
+    from .chain_reduction import ReducedChain  # it builds on this module
+
+    return model.full if isinstance(model, (ReducedModel, ReducedChain)) else model
 
 
 EXACT_REFUSAL = ("a reduced model (modes) cannot be analysed exactly: the exact equations of "
