@@ -62,7 +62,8 @@ PLOT_SHADES = ("binary", "growth")
 
 ABOUT = ("kinematic", "orbit")
 """[solver] about: linearize about the kinematic motion (MODEL.md §5) or the exact orbit (§10)."""
-_TOP_KEYS = ("name", "title", "model", "physical", "sweep", "solver", "plot")
+_TOP_KEYS = ("name", "title", "model", "physical", "sweep", "solver", "plot", "ujstab_version")
+# ujstab_version: written into every resolved NAME.toml; read back as information only.
 _SWEEP_KEYS = ("omega", "speed_rpm", "alpha", "alpha_deg", "length_ratio")
 HALF_PI = math.pi / 2
 
@@ -472,6 +473,9 @@ def parse_config(data, path=None):
     title = data.get("title")
     if title is not None and not (isinstance(title, str) and title.isprintable()):
         reader.fail("title", f"must be a one-line string, got {title!r}")
+    version = data.get("ujstab_version")
+    if version is not None and not (isinstance(version, str) and version.isprintable()):
+        reader.fail("ujstab_version", f"must be a version string, got {version!r}")
     model_spec = _read_physical(reader, data) if "physical" in data else \
         _read_model(reader, data)
     sweep = _read_sweep(reader, data, model_spec)

@@ -5,7 +5,7 @@ class UjstabError(Exception):
     """Base class of every error ujstab raises on purpose."""
 
 
-class ConfigError(UjstabError):
+class ConfigError(UjstabError, ValueError):
     """A configuration file or value is malformed, incomplete or out of range.
 
     The message is one line that names the file (when there is one) and the key.
@@ -22,6 +22,18 @@ class ConfigError(UjstabError):
             where.append(f"key '{key}'")
         prefix = ": ".join(where)
         super().__init__(f"{prefix}: {message}" if prefix else message)
+
+
+class ArgumentError(UjstabError, ValueError):
+    """An argument of the Python API is malformed or out of range.
+
+    The message is one line that names the argument: ``argument 'omega': must be > 0, got -1``.
+    """
+
+    def __init__(self, argument, message):
+        self.argument = argument
+        self.message = message  # without the argument prefix
+        super().__init__(f"argument '{argument}': {message}")
 
 
 class OutputExistsError(UjstabError):

@@ -46,7 +46,7 @@ _MAX_BATCH = 20000  # matrices per vectorized chunk; bounds memory per worker
 _POLYNOMIAL_MIN_POINTS = 8  # below this many points per mesh, commutators per point are cheaper
 
 
-class SolverRangeError(UjstabError):
+class SolverRangeError(UjstabError, ValueError):
     """The point lies outside what the fast solver can resolve in a bounded number of steps."""
 
 

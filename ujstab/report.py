@@ -18,8 +18,9 @@ from matplotlib.colors import ListedColormap, LogNorm
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
-from matplotlib.transforms import blended_transform_factory
+from matplotlib.transforms import ScaledTranslation, blended_transform_factory
 
+from ._version import __version__
 from .resonance import RESONANCE_TYPES, natural_frequencies, resonance_lines
 
 GRID_COLUMNS = ("omega", "alpha", "length_ratio", "rho_max", "stable", "zone")
@@ -30,6 +31,8 @@ ZONE_COLUMNS = ("alpha", "length_ratio", "omega_start", "omega_end", "omega_peak
 """The zones CSV's columns; physical charts append the speeds in rpm and α in degrees."""
 ZONE_RPM_COLUMNS = ("speed_rpm_start", "speed_rpm_end", "speed_rpm_peak", "line_speed_rpm")
 DPI = 150
+CHART_FORMATS = ("png", "svg", "pdf")
+"""File formats of the charts (``--format``); the dots per inch (``--dpi``) set raster sizes."""
 FAILED_COLOUR = "#f2a541"  # points without a periodic orbit (about = "orbit"): no verdict
 _LABEL_MIN_ROWS = 3  # a zone label needs this many consecutive unstable rows
 _AVERAGED_SAMPLES = 41  # rows at which time-averaged frequencies are computed, then interpolated
@@ -271,8 +274,9 @@ def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False):
 
 
 def write_config_toml(config, path):
+    """The resolved config, headed by the version of ujstab that computed the outputs."""
     with open(path, "wb") as fh:
-        tomli_w.dump(config.to_toml(), fh)
+        tomli_w.dump({"ujstab_version": __version__, **config.to_toml()}, fh)
 
 
 def _edges(values):
@@ -399,16 +403,35 @@ def _scaling(scale):
     return (lambda v: v * scale), (lambda v: v / scale)
 
 
-def chart(config, result, lines_per_row, title=None, zone_list=None):
+def _secondary_x(ax, scale, own):
+    """The secondary speed axis below the main one: at a fixed fraction of the chart's own
+    figure; in a caller's axes of any height, a fixed 42 points lower (matplotlib ≥ 3.9)."""
+    if not own:
+        try:
+            below = ax.transAxes + ScaledTranslation(0, -42 / 72, ax.figure.dpi_scale_trans)
+            return ax.secondary_xaxis(0, functions=_scaling(scale), transform=below)
+        except TypeError:  # matplotlib < 3.9: no transform argument
+            pass
+    return ax.secondary_xaxis(-0.13, functions=_scaling(scale))
+
+
+def chart(config, result, lines_per_row, title=None, zone_list=None, ax=None):
     """The stability chart as a matplotlib Figure: speed on x; α or l2/l1 on y.
 
     Physical sweeps (speed_rpm, alpha_deg) are drawn in rpm and degrees with Ω and α [rad] on
     secondary axes. Each unstable zone's resonance label (:func:`zone_label`) is written at the
     peak of its strongest zone.
+
+    ax : a matplotlib Axes of the caller's figure to draw into (the legend then sits beside
+    it, to its right); by default a new Figure of its own. Returns the Figure drawn on.
     """
-    fig = Figure(figsize=(11, 6.5), dpi=DPI, layout="constrained")
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
+    if ax is None:
+        fig = Figure(figsize=(11, 6.5), dpi=DPI, layout="constrained")
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        own = True
+    else:
+        fig, own = ax.figure, False
     axes = _chart_axes(config, result)
     xs, ys = result.omega * axes.x_scale, result.y * axes.y_scale
     growth = _shade(fig, ax, config, result, xs, ys)
@@ -421,7 +444,7 @@ def chart(config, result, lines_per_row, title=None, zone_list=None):
     ax.set_ylabel(axes.y_label)
     if axes.x_secondary is not None:
         scale, label = axes.x_secondary
-        second = ax.secondary_xaxis(-0.13, functions=_scaling(scale))
+        second = _secondary_x(ax, scale, own)
         second.set_xlabel(label, fontsize=9)
         second.tick_params(labelsize=8)
     if axes.y_secondary is not None:
@@ -442,21 +465,31 @@ def chart(config, result, lines_per_row, title=None, zone_list=None):
     kind = "time-averaged, following α" if config.plot.lines == "averaged" else "at α = 0"
     if result.y_name != "alpha" and config.plot.lines == "averaged":
         kind = f"time-averaged at α = {result.alpha[0]:.4g} rad"
-    fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False,
-               title=f"Eq. 26 lines, {kind}\n(thick k = 1, thin k ≥ 2)\n"
-                     "zone labels: H/S = harmonic/\nsubharmonic of mode i, order k;\n"
-                     "Cij±k = sum/difference type", title_fontsize=8, alignment="left")
+    legend = {"handles": handles, "fontsize": 8, "frameon": False, "title_fontsize": 8,
+              "alignment": "left",
+              "title": f"Eq. 26 lines, {kind}\n(thick k = 1, thin k ≥ 2)\n"
+                       "zone labels: H/S = harmonic/\nsubharmonic of mode i, order k;\n"
+                       "Cij±k = sum/difference type"}
+    if own:
+        fig.legend(loc="outside right upper", **legend)
+    else:  # beside the caller's axes, clear of a secondary y axis on the right
+        ax.legend(loc="upper left", bbox_to_anchor=(1.12 if axes.y_secondary else 1.02, 1.0),
+                  borderaxespad=0.0, **legend)
     if title:
         ax.set_title(title, pad=28, parse_math=False)
     return fig
 
 
-def write_chart(fig, path):
-    fig.savefig(path, format="png", dpi=DPI)
+def write_chart(fig, path, fmt="png", dpi=DPI):
+    """Save ``fig`` as ``fmt`` (one of :data:`CHART_FORMATS`) at ``dpi`` dots per inch."""
+    fig.savefig(path, format=fmt, dpi=dpi)
 
 
-def write_sweep_outputs(config, result, directory):
-    """Write the five outputs of a sweep into ``directory``; returns the final paths."""
+def write_sweep_outputs(config, result, directory, fmt="png", dpi=DPI):
+    """Write the five outputs of a sweep into ``directory``; returns the final paths.
+
+    The chart is NAME.``fmt`` (png, svg or pdf) at ``dpi``; the tables do not depend on either.
+    """
     name = config.name
     lines = row_lines(config, result)
     ratio = config.sweep.length_ratio if result.y_name == "alpha" else None
@@ -464,7 +497,8 @@ def write_sweep_outputs(config, result, directory):
                             config.plot.orders)
     found = zones(result, lines)
     with AtomicOutputs(directory) as out:
-        write_chart(chart(config, result, lines, config.title, found), out.path(f"{name}.png"))
+        write_chart(chart(config, result, lines, config.title, found),
+                    out.path(f"{name}.{fmt}"), fmt, dpi)
         write_grid_csv(result, out.path(f"{name}_grid.csv"))
         write_resonance_csv(table, out.path(f"{name}_resonances.csv"), result.rpm_per_omega)
         write_zones_csv(found, out.path(f"{name}_zones.csv"),
@@ -517,12 +551,12 @@ def compare_chart(config, kinematic, orbit, codes, disagree):
     return fig
 
 
-def write_compare_outputs(config, kinematic, orbit, directory):
-    """``<name>_compare.png`` and ``<name>_compare.csv``; returns (paths, disagreement)."""
+def write_compare_outputs(config, kinematic, orbit, directory, fmt="png", dpi=DPI):
+    """``<name>_compare.<fmt>`` and ``<name>_compare.csv``; returns (paths, disagreement)."""
     codes, disagree = compare_classes(kinematic, orbit)
     with AtomicOutputs(directory) as out:
         write_chart(compare_chart(config, kinematic, orbit, codes, disagree),
-                    out.path(f"{config.name}_compare.png"))
+                    out.path(f"{config.name}_compare.{fmt}"), fmt, dpi)
         with open(out.path(f"{config.name}_compare.csv"), "w", newline="") as fh:
             writer = csv.writer(fh)
             writer.writerow(COMPARE_COLUMNS)

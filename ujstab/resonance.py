@@ -3,7 +3,6 @@
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from . import model as mdl
 
@@ -21,6 +20,8 @@ def natural_frequencies(model, alpha=0.0):
         tau = np.zeros(1)
     else:
         tau = np.linspace(0.0, mdl.PERIOD, _AVERAGING_POINTS, endpoint=False)
+    import scipy.linalg  # here, not at the top: `ujstab --help` must not wait for it
+
     co = mdl.coefficients(model, tau, alpha)
     mass, stiffness = co.mass.mean(axis=0), co.stiffness2.mean(axis=0)
     return np.sqrt(scipy.linalg.eigh(stiffness, mass, eigvals_only=True))

@@ -9,7 +9,6 @@ whatever the chunking, so results do not depend on the number of jobs.
 import time
 from dataclasses import dataclass
 
-import joblib
 import numpy as np
 
 from . import floquet
@@ -190,6 +189,8 @@ def run_sweep(config, jobs=2, progress=None):
     if jobs == 1:
         outputs = (_compute_rows(config.model, config.solver, omegas, chunk) for chunk in chunks)
     else:
+        import joblib  # here, not at the top: `import ujstab` must not wait for it
+
         # Rows get costlier with α, so hand out the last chunks first: no worker is left with
         # a long task at the end. Results come back in dispatch order; undo it below.
         outputs = joblib.Parallel(n_jobs=jobs, return_as="generator")(
