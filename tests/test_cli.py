@@ -28,7 +28,8 @@ def test_frequencies_json_is_table_one():
     assert out["frequencies"] == pytest.approx(TABLE_I, abs=1e-6)
     sub = [r for r in out["resonances"] if r["type"] == "subharmonic" and r["k"] == 1]
     assert [r["omega"] for r in sub] == pytest.approx(TABLE_I, abs=1e-6)
-    assert set(out["resonances"][0]) == {"type", "i", "j", "k", "omega"}
+    assert set(out["resonances"][0]) == {"type", "i", "j", "k", "omega", "label"}
+    assert [r["label"] for r in sub] == ["S11", "S21", "S31", "S41"]
 
 
 def test_frequencies_table_prints_the_seed_values():

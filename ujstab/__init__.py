@@ -18,7 +18,6 @@ Also: :class:`Model` (plain keywords, or :meth:`Model.from_physical` in SI units
 # The submodule ujstab.sweep is imported first, so that the function ujstab.sweep bound below
 # keeps the name (importing a submodule later would bind the module over it).
 from . import sweep as _sweep_module  # noqa: F401
-from ._version import __version__
 from .api import (
     Model,
     SweepResult,
@@ -31,6 +30,19 @@ from .api import (
 from .errors import ArgumentError, ConfigError, UjstabError
 from .floquet import FloquetResult, SolverRangeError
 from .resonance import ResonanceLine
+
+
+def __getattr__(name):
+    if name == "__version__":  # looked up on first use: importlib.metadata is slow to import
+        from ._version import version
+
+        return version()
+    raise AttributeError(f"module 'ujstab' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | {"__version__"})
+
 
 __all__ = [
     "__version__",

@@ -1,11 +1,18 @@
-"""The version of ujstab: from the installed package's metadata, else from the source tree."""
+"""The version of ujstab: from the installed package's metadata, else from the source tree.
 
+Looked up on first use (importlib.metadata takes a while to import; ``ujstab --help`` need not).
+"""
+
+import functools
 import re
-from importlib import metadata
 from pathlib import Path
 
 
-def _version():
+@functools.cache
+def version():
+    """The version string, e.g. "0.2.0" ("0.2.0+source" when run from an uninstalled tree)."""
+    from importlib import metadata
+
     try:
         return metadata.version("ujstab")
     except metadata.PackageNotFoundError:
@@ -18,6 +25,3 @@ def _version():
     except (OSError, UnicodeDecodeError):
         found = None
     return f"{found.group(1)}+source" if found else "0+unknown"
-
-
-__version__ = _version()

@@ -48,6 +48,10 @@ Range = tuple[float, float, int]
 
 DEFAULT_NAME = "sweep"
 """The basename of the files :meth:`SweepResult.write` writes when no name was given."""
+CHART_FORMATS = ("png", "svg", "pdf")
+"""File formats of the charts (``format=``; ``--format`` offers the same)."""
+CHART_DPI = 150
+"""Default dots per inch of the charts (``dpi=``, ``--dpi``); sets the size of a PNG."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -365,6 +369,17 @@ def resonance_lines(model: Model | _cfg.Config, *, alpha: float = 0.0,
 # One operating point.
 
 
+def solver_settings(model: Model | _cfg.Config, *, tolerance: float | None = None,
+                    resolution: float | None = None, method: str | None = None,
+                    about: str | None = None) -> _cfg.SolverSpec:
+    """The checked solver settings: the given ones, else the config's [solver], else defaults."""
+    spec = _model_spec(model)
+    source = model.solver if isinstance(model, _cfg.Config) else _cfg.SolverSpec()
+    return _parse({spec.table: spec.to_toml(),
+                   "solver": _solver_table(source, tolerance=tolerance, resolution=resolution,
+                                           method=method, about=about)}).solver
+
+
 def _solver_table(source: _cfg.SolverSpec, **given) -> dict:
     table = {"tolerance": source.tolerance, "method": source.method,
              "resolution": source.resolution, "about": source.about}
@@ -372,8 +387,15 @@ def _solver_table(source: _cfg.SolverSpec, **given) -> dict:
     return table
 
 
+def operating_point(model: Model | _cfg.Config, omega: float | None = None,
+                    alpha: float | None = None, *, rpm: float | None = None,
+                    alpha_deg: float | None = None) -> tuple[float, float]:
+    """(Ω [-], α [rad]) from exactly one of omega and rpm (physical models) and exactly one of
+    alpha [rad] and alpha_deg [°], each checked against its accepted range."""
+    return _point(_model_spec(model), omega, alpha, rpm, alpha_deg)
+
+
 def _point(spec, omega, alpha, rpm, alpha_deg) -> tuple[float, float]:
-    """(Ω, α) from exactly one of omega/rpm and one of alpha/alpha_deg, each checked."""
     if omega is not None and rpm is not None:
         raise ArgumentError("rpm", "give either omega or rpm, not both")
     if rpm is not None:
@@ -419,10 +441,8 @@ def analyze_point(model: Model | _cfg.Config, omega: float | None = None,
     ``rho_max``, ``stable``, ``zone`` and ``steps``.
     """
     spec = _model_spec(model)
-    source = model.solver if isinstance(model, _cfg.Config) else _cfg.SolverSpec()
-    solver = _parse({spec.table: spec.to_toml(),
-                     "solver": _solver_table(source, tolerance=tolerance, resolution=resolution,
-                                             method=method, about=about)}).solver
+    solver = solver_settings(model, tolerance=tolerance, resolution=resolution, method=method,
+                             about=about)
     omega, alpha = _point(spec, omega, alpha, rpm, alpha_deg)
     dimensionless = spec.model()
     try:
@@ -442,6 +462,17 @@ def analyze_point(model: Model | _cfg.Config, omega: float | None = None,
 
 # ---------------------------------------------------------------------------------------------
 # Stability charts.
+
+
+def chart_format(fmt: str, dpi: float) -> tuple[str, float]:
+    """Checked (format, dpi) of a chart file: one of :data:`CHART_FORMATS`, 10 ≤ dpi ≤ 1200."""
+    if fmt not in CHART_FORMATS:
+        raise ArgumentError("format", f"must be one of {', '.join(CHART_FORMATS)}, got {fmt!r}")
+    dpi = _plain(dpi)
+    if isinstance(dpi, bool) or not isinstance(dpi, (int, float)) or not 10 <= dpi <= 1200:
+        raise ArgumentError("dpi", f"must be a number from 10 to 1200, got {dpi!r}")
+    return fmt, float(dpi)
+
 
 
 def jobs_count(jobs: int) -> int:
@@ -650,7 +681,7 @@ class SweepResult:
         return ax
 
     def write(self, out_dir: str | os.PathLike, *, format: str = "png",
-              dpi: float = 150) -> list[Path]:
+              dpi: float = CHART_DPI) -> list[Path]:
         """Write the files ``ujstab sweep`` writes into ``out_dir``; returns their paths.
 
         NAME.png (or .svg, .pdf: ``format``, at ``dpi`` dots per inch), NAME_grid.csv,
@@ -663,17 +694,3 @@ class SweepResult:
         if not isinstance(out_dir, (str, os.PathLike)) or not str(out_dir):
             raise ArgumentError("out_dir", f"must be a directory path, got {out_dir!r}")
         return [Path(p) for p in write_sweep_outputs(self.config, self.grid, out_dir, fmt, dpi)]
-
-
-CHART_FORMATS = ("png", "svg", "pdf")
-"""Chart file formats (the same as :data:`ujstab.report.CHART_FORMATS`)."""
-
-
-def chart_format(fmt: str, dpi: float) -> tuple[str, float]:
-    """Checked (format, dpi) of a chart file: one of :data:`CHART_FORMATS`, 10 ≤ dpi ≤ 1200."""
-    if fmt not in CHART_FORMATS:
-        raise ArgumentError("format", f"must be one of {', '.join(CHART_FORMATS)}, got {fmt!r}")
-    dpi = _plain(dpi)
-    if isinstance(dpi, bool) or not isinstance(dpi, (int, float)) or not 10 <= dpi <= 1200:
-        raise ArgumentError("dpi", f"must be a number from 10 to 1200, got {dpi!r}")
-    return fmt, float(dpi)

@@ -1,4 +1,10 @@
-"""The ujstab command line: the only module that prints, exits or reads argv."""
+"""The ujstab command line: the only module that prints, exits or reads argv.
+
+A thin layer over the Python API (:mod:`ujstab.api`, what ``import ujstab`` offers): options
+are parsed here, computed there, and the results printed or written here. The heavy modules
+(the report's matplotlib, the sweep's joblib, the exact equations' scipy.integrate) are
+imported by the commands that use them, so ``ujstab --help`` answers at once.
+"""
 
 import json
 import math
@@ -10,13 +16,11 @@ from pathlib import Path
 import click
 import numpy as np
 
+from . import api, floquet
 from . import config as cfg
-from . import floquet
-from .errors import OutputExistsError, UjstabError
+from .cli_options import chart_options
+from .errors import ArgumentError, OutputExistsError, UjstabError
 from .physical import PhysicalSpec
-from .report import write_compare_outputs, write_frequency_tables, write_sweep_outputs
-from .resonance import natural_frequencies, resonance_lines
-from .sweep import check_grid, run_sweep
 from .templates import write_template
 
 
@@ -41,24 +45,17 @@ def json_text(obj):
     return json.dumps(clean(obj), indent=2, allow_nan=False)
 
 
+def _option_error(exc):
+    """An :class:`ujstab.errors.ArgumentError` of the API as the CLI's one-line error naming
+    the option the argument came from (``alpha_deg`` → ``--alpha-deg``)."""
+    return InputError(f"option '--{exc.argument.replace('_', '-')}': {exc.message}")
+
+
 def _load(config_path):
     try:
         return cfg.load_config(config_path) if config_path else cfg.default_config()
     except UjstabError as exc:
         raise InputError(str(exc)) from None
-
-
-def _check_alpha(alpha, option="--alpha"):
-    if not (math.isfinite(alpha) and 0.0 <= alpha < math.pi / 2):
-        raise InputError(f"option '{option}': the joint angle must satisfy 0 ≤ α < π/2 "
-                         f"(1.5708) rad, got {alpha:g}")
-    return alpha
-
-
-def _check_omega(omega, option="--omega"):
-    if not (math.isfinite(omega) and omega > 0):
-        raise InputError(f"option '{option}': the speed Ω must be > 0, got {omega:g}")
-    return omega
 
 
 def _model(config):
@@ -88,7 +85,7 @@ def main():
     """
 
 
-@main.command()
+@main.command(short_help="Natural frequencies and the resonance speeds of Eq. 26.")
 @config_argument
 @click.option("--alpha", type=float, default=0.0, show_default=True,
               help="Joint angle [rad]; above 0, frequencies of the time-averaged system.")
@@ -109,12 +106,17 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
     Example: ujstab frequencies configs/truck_driveshaft.toml --verbose
     """
     conf = _load(config)
-    _check_alpha(alpha)
-    omegas = natural_frequencies(_model(conf), alpha)
-    lines = resonance_lines(omegas, orders=(1, 2))
+    _model(conf)
+    try:
+        omegas = api.natural_frequencies(conf, alpha)
+        lines = api.resonance_lines(conf, alpha=alpha, orders=(1, 2))
+    except ArgumentError as exc:
+        raise _option_error(exc) from None
     physical = _physical(conf)
     rpm = None if physical is None else physical.rpm_from_omega(1.0)
     if out_dir is not None:
+        from .report import write_frequency_tables
+
         _check_writable(out_dir)
         try:
             write_frequency_tables(omegas, lines, out_dir, rpm)
@@ -126,7 +128,7 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
             "alpha": alpha,
             "frequencies": [float(w) for w in omegas],
             "resonances": [{"type": r.type, "i": r.i, "j": r.j, "k": r.k,
-                            "omega": float(r.omega)} for r in lines],
+                            "omega": float(r.omega), "label": r.label} for r in lines],
         }
         if physical is not None:
             out["frequencies_hz"] = [float(physical.hz_from_omega(w)) for w in omegas]
@@ -246,7 +248,7 @@ def _solver_options(fn):
     return fn
 
 
-@main.command()
+@main.command(short_help="Floquet multipliers and the verdict at one operating point.")
 @config_argument
 @click.option("--omega", type=float, default=None,
               help="Dimensionless input speed Ω (or give --rpm).")
@@ -268,28 +270,18 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     """
     conf = _load(config)
     physical = _physical(conf)
-    omega = _point_speed(omega, rpm, physical)
-    alpha = _point_angle(alpha, alpha_deg)
-    if tolerance is not None and not tolerance > 0:
-        raise InputError(f"option '--tolerance': must be > 0, got {tolerance:g}")
-    if resolution is not None and not resolution > 0:
-        raise InputError(f"option '--resolution': must be > 0, got {resolution:g}")
+    _model(conf)
+    omega, alpha = _operating_point(conf, omega, rpm, alpha, alpha_deg)
+    try:
+        result = api.analyze_point(conf, omega, alpha, tolerance=tolerance,
+                                   resolution=resolution, method=method, about=about)
+    except ArgumentError as exc:
+        if exc.argument == "omega":  # the step limit depends on both
+            raise InputError(f"options '--omega', '--alpha': {exc.message}") from None
+        raise _option_error(exc) from None
     conf = cfg.with_overrides(conf, tolerance=tolerance, method=method, resolution=resolution,
                               about=about)
-    model = _model(conf)
-    orbit = None
-    try:
-        if conf.solver.about == "orbit":
-            from . import exact
-
-            orbit = result = exact.periodic_orbit(model, omega, alpha,
-                                                  tolerance=conf.solver.tolerance,
-                                                  resolution=conf.solver.resolution)
-        else:
-            result = floquet.analyze_point(model, omega, alpha, conf.solver.tolerance,
-                                           conf.solver.resolution, conf.solver.method)
-    except floquet.SolverRangeError as exc:
-        raise InputError(f"options '--omega', '--alpha': {exc}") from None
+    orbit = result if conf.solver.about == "orbit" else None
     if as_json:
         out = {"omega": omega, "alpha": alpha}
         if physical is not None:
@@ -313,16 +305,13 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         click.echo(f"Ω = {omega:g}, α = {alpha:g} rad   no verdict: {orbit.message}")
         return
     verdict = "stable" if result.stable else f"UNSTABLE ({result.zone} type)"
-    where = f"Ω = {omega:g}, α = {alpha:g} rad"
-    if physical is not None:
-        where = (f"Ω = {omega:g} ({physical.rpm_from_omega(omega):.6g} rpm), "
-                 f"α = {alpha:g} rad ({math.degrees(alpha):.4g}°)")
-    click.echo(f"{where}   max|ρ| = {result.rho_max:.10f}   {verdict}")
+    click.echo(f"{_where(omega, alpha, conf)}   max|ρ| = {result.rho_max:.10f}   {verdict}")
     if orbit is not None:
         click.echo(f"about the exact periodic orbit: {orbit.message}; peak twist "
                    f"{orbit.peak_twist[0]:.4g} rad (shaft 1), {orbit.peak_twist[1]:.4g} rad "
                    "(shaft 2)")
-    method = "rk8 shooting" if orbit is not None else conf.solver.method
+    method = conf.solver.method if orbit is None else \
+        ("dop853" if conf.solver.method == "dop853" else "rk8") + " shooting"
     click.echo(f"tolerance {result.tolerance:g}, method {method}, "
                f"{result.steps} steps per period")
     click.echo(f"{'multiplier ρ':>34}  {'|ρ|':>12}  {'arg ρ / π':>10}")
@@ -331,35 +320,26 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
                    f"{np.angle(rho) / np.pi:>10.6f}")
 
 
-def _point_speed(omega, rpm, physical):
-    """Ω from exactly one of --omega and --rpm (the latter through the physical model)."""
-    if omega is not None and rpm is not None:
-        raise InputError("option '--rpm': give either --omega or --rpm, not both")
-    if rpm is not None:
-        if physical is None:
-            raise InputError("option '--rpm': needs a [physical] CONFIG (the rpm scale comes "
-                             "from the shaft data); give the dimensionless --omega instead")
-        if not (math.isfinite(rpm) and rpm > 0):
-            raise InputError(f"option '--rpm': the speed must be > 0 rpm, got {rpm:g}")
-        return float(physical.omega_from_rpm(rpm))
-    if omega is None:
-        raise InputError("option '--omega': missing; give --omega (dimensionless) or --rpm "
-                         "(with a [physical] CONFIG)")
-    return _check_omega(omega)
+def _where(omega, alpha, conf):
+    """The operating point as printed: also in rpm and degrees for a [physical] config."""
+    physical = _physical(conf)
+    if physical is None:
+        return f"Ω = {omega:g}, α = {alpha:g} rad"
+    return (f"Ω = {omega:g} ({physical.rpm_from_omega(omega):.6g} rpm), "
+            f"α = {alpha:g} rad ({math.degrees(alpha):.4g}°)")
 
 
-def _point_angle(alpha, alpha_deg):
-    """α [rad] from exactly one of --alpha [rad] and --alpha-deg [°]."""
-    if alpha is not None and alpha_deg is not None:
-        raise InputError("option '--alpha-deg': give either --alpha or --alpha-deg, not both")
-    if alpha_deg is not None:
-        if not (math.isfinite(alpha_deg) and 0.0 <= alpha_deg < 90.0):
-            raise InputError(f"option '--alpha-deg': the joint angle must satisfy 0 ≤ α < 90°, "
-                             f"got {alpha_deg:g}")
-        return math.radians(alpha_deg)
-    if alpha is None:
-        raise InputError("option '--alpha': missing; give --alpha [rad] or --alpha-deg [°]")
-    return _check_alpha(alpha)
+def _operating_point(conf, omega, rpm, alpha, alpha_deg):
+    """(Ω, α) from exactly one of --omega and --rpm (through a [physical] CONFIG) and one of
+    --alpha [rad] and --alpha-deg [°], checked by the API."""
+    try:
+        return api.operating_point(conf, omega, alpha, rpm=rpm, alpha_deg=alpha_deg)
+    except ArgumentError as exc:
+        message = exc.message.replace("omega or rpm", "--omega or --rpm").replace(
+            "alpha [rad] or alpha_deg", "--alpha [rad] or --alpha-deg").replace(
+            "a physical model", "a [physical] CONFIG").replace("the dimensionless omega",
+                                                                "the dimensionless --omega")
+        raise InputError(f"option '--{exc.argument.replace('_', '-')}': {message}") from None
 
 
 def _check_writable(directory):
@@ -386,24 +366,55 @@ def _parse_grid(text):
 
 
 class _Progress:
-    """Points done, rate and time left on stderr; silent when stderr is not a terminal."""
+    """Points done, rate and time left on stderr: a bar redrawn in place on a terminal, else
+    (a log file, a batch job) one plain line at the first report, which gives an early ETA, and
+    at every further tenth of the points."""
 
-    def __init__(self):
-        self.enabled = sys.stderr.isatty()
+    def __init__(self, label="points"):
+        self.tty = sys.stderr.isatty()
+        self.label = label
         self.start = time.perf_counter()
+        self.next_tenth = 0  # the first report with points done is always printed
 
     def __call__(self, done, total):
-        if not self.enabled:
-            return
         elapsed = time.perf_counter() - self.start
         rate = done / elapsed if elapsed > 0 else 0.0
         left = (total - done) / rate if rate > 0 else float("nan")
-        width = 30
-        bar = "#" * int(width * done / total)
-        click.echo(f"\r[{bar:<{width}}] {done}/{total} points  {rate:,.0f} pts/s  "
-                   f"{left:5.0f} s left ", nl=False, err=True)
-        if done == total:
-            click.echo("", err=True)
+        if self.tty:
+            width = 30
+            bar = "#" * int(width * done / total)
+            click.echo(f"\r[{bar:<{width}}] {done}/{total} {self.label}  {rate:,.0f} pts/s  "
+                       f"{left:5.0f} s left ", nl=False, err=True)
+            if done == total:
+                click.echo("", err=True)
+            return
+        if done == 0 or 10 * done < self.next_tenth * total:
+            return
+        self.next_tenth = 10 * done // total + 1
+        eta = "done" if done == total else f"about {_duration(left)} left"
+        click.echo(f"{done}/{total} {self.label} ({100 * done / total:.0f}%), "
+                   f"{_duration(elapsed)} elapsed, {eta}", err=True)
+
+
+def _duration(seconds):
+    """12 s, 3 min 05 s, 2 h 07 min."""
+    if not math.isfinite(seconds):
+        return "? s"
+    seconds = round(seconds)
+    if seconds < 60:
+        return f"{seconds} s"
+    minutes, seconds = divmod(seconds, 60)
+    if minutes < 60:
+        return f"{minutes} min {seconds:02d} s"
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours} h {minutes:02d} min"
+
+
+def _chart_format(fmt, dpi):
+    try:
+        return api.chart_format(fmt, dpi)
+    except ArgumentError as exc:
+        raise _option_error(exc) from None
 
 
 def _grid_options(out_help):
@@ -414,23 +425,25 @@ def _grid_options(out_help):
                           help="Override the number of Ω and y points, e.g. 100x50 for a "
                                "quick preview.")(fn)
         fn = click.option("--jobs", type=int, default=2, show_default=True,
-                          help="Parallel workers.")(fn)
+                          help="Parallel worker processes; -1 for all cores. Results do not "
+                               "depend on it.")(fn)
         fn = click.option("--out", "out_dir", type=click.Path(file_okay=False),
                           default="outputs", show_default=True, help=out_help)(fn)
-        return click.argument("config", type=click.Path(dir_okay=False))(fn)
+        return click.argument("config", type=click.Path(dir_okay=False))(chart_options(fn))
 
     return decorate
 
 
-@main.command()
+@main.command(short_help="Compute a stability chart over the grid of a config.")
 @_grid_options("Directory for the chart, tables and resolved config.")
 @click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
               help="Linearize about the kinematic motion (the seed's method) or the exact "
                    "periodic orbit (MODEL.md §10) [default: config, kinematic].")
-def sweep(config, out_dir, jobs, grid, about):
+def sweep(config, out_dir, jobs, grid, about, fmt, dpi):
     """Compute a stability chart over the grid of CONFIG's [sweep] table.
 
-    Writes into --out: NAME.png (the chart with Eq. 26 lines and zone labels), NAME_grid.csv
+    Writes into --out: NAME.png (the chart with Eq. 26 lines and zone labels; .svg or .pdf
+    with --format), NAME_grid.csv
     (every point: omega, alpha, length_ratio, rho_max, stable, zone, and speed_rpm, alpha_deg
     for a [physical] config), NAME_resonances.csv (Eq. 26 at α = 0), NAME_zones.csv
     (unstable Ω intervals per row with their resonance label) and NAME.toml (the resolved
@@ -442,18 +455,19 @@ def sweep(config, out_dir, jobs, grid, about):
 
     Example: ujstab sweep configs/fig2.toml --grid 200x100
     """
-    conf = _sweep_config(config, jobs, grid, out_dir, about=about)
-    result = run_sweep(conf, jobs=jobs, progress=_Progress())
+    fmt, dpi = _chart_format(fmt, dpi)
+    conf, jobs = _sweep_config(config, jobs, grid, out_dir, about=about)
+    result = api.run_config(conf, jobs=jobs, progress=_Progress())
     try:
-        written = write_sweep_outputs(conf, result, out_dir)
+        written = result.write(out_dir, format=fmt, dpi=dpi)
     except OSError as exc:
         raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
     click.echo(_summary(conf.name, result, jobs, written[0]))
 
 
-@main.command()
+@main.command(short_help="Compare kinematic and exact-orbit verdicts on one grid.")
 @_grid_options("Directory for NAME_compare.png and NAME_compare.csv.")
-def compare(config, out_dir, jobs, grid):
+def compare(config, out_dir, jobs, grid, fmt, dpi):
     """Compare the seed's linearization with the exact-orbit analysis on one grid.
 
     Runs CONFIG's sweep twice, about the kinematic motion (MODEL.md §5) and about the exact
@@ -464,12 +478,15 @@ def compare(config, out_dir, jobs, grid):
 
     Example: ujstab compare configs/fig2.toml --grid 100x50
     """
-    conf = _sweep_config(config, jobs, grid, out_dir)
-    progress = _Progress()
-    kinematic = run_sweep(cfg.with_overrides(conf, about="kinematic"), jobs=jobs)
-    orbit = run_sweep(cfg.with_overrides(conf, about="orbit"), jobs=jobs, progress=progress)
+    from .report import write_compare_outputs
+
+    fmt, dpi = _chart_format(fmt, dpi)
+    conf, jobs = _sweep_config(config, jobs, grid, out_dir)
+    kinematic = api.run_config(cfg.with_overrides(conf, about="kinematic"), jobs=jobs).grid
+    orbit = api.run_config(cfg.with_overrides(conf, about="orbit"), jobs=jobs,
+                           progress=_Progress("points about the exact orbit")).grid
     try:
-        written, disagree = write_compare_outputs(conf, kinematic, orbit, out_dir)
+        written, disagree = write_compare_outputs(conf, kinematic, orbit, out_dir, fmt, dpi)
     except OSError as exc:
         raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
     ny, nx = kinematic.shape
@@ -482,14 +499,19 @@ def compare(config, out_dir, jobs, grid):
 
 
 def _sweep_config(config, jobs, grid, out_dir, **solver):
-    """Load and check everything a sweep needs before any computation starts."""
+    """Load and check everything a sweep needs before any computation starts; returns the
+    config and the number of workers."""
+    from .sweep import check_grid
+
     conf = _load(config)
     if conf.sweep is None:
         raise InputError(f"{config}: key 'sweep': missing; a sweep needs a [sweep] table")
     if conf.name is None:
         raise InputError(f"{config}: key 'name': missing; it names every output file")
-    if jobs < 1:
-        raise InputError(f"option '--jobs': must be ≥ 1, got {jobs}")
+    try:
+        jobs = api.jobs_count(jobs)
+    except ArgumentError as exc:
+        raise _option_error(exc) from None
     if grid is not None:
         nx, ny = _parse_grid(grid)
         conf = cfg.with_grid(conf, nx, ny)
@@ -500,7 +522,7 @@ def _sweep_config(config, jobs, grid, out_dir, **solver):
     except UjstabError as exc:
         raise InputError(f"{config}: key 'sweep': {exc}") from None
     _check_writable(out_dir)
-    return conf
+    return conf, jobs
 
 
 def _summary(name, result, jobs, path):
@@ -512,7 +534,7 @@ def _summary(name, result, jobs, path):
             f"job{'s' if jobs > 1 else ''} → {path}")
 
 
-@main.command()
+@main.command(short_help="Write a commented template config that runs as it is.")
 @click.argument("path", required=False, default="ujstab.toml",
                 type=click.Path(dir_okay=False))
 @click.option("--physical", is_flag=True,
@@ -520,11 +542,11 @@ def _summary(name, result, jobs, path):
                    "joint angles in degrees) instead of the dimensionless [model].")
 @click.option("--force", is_flag=True, help="Overwrite PATH if it exists.")
 def init(path, physical, force):
-    """Write a commented template config to PATH (default ujstab.toml) that runs as it is.
+    """Write a commented template config to PATH that runs as it is.
 
-    Every key is listed with its unit and default; the file's name becomes the config's name.
-    An existing PATH is left alone unless --force is given; the file appears complete or not
-    at all.
+    PATH is ujstab.toml unless given. Every key is listed with its unit and default; the
+    file's name becomes the config's name. An existing PATH is left alone unless --force is
+    given; the file appears complete or not at all.
 
     Example: ujstab init my_driveline.toml --physical
     """

@@ -6,33 +6,48 @@ files (a PNG through matplotlib's Figure API and a CSV, both renamed into place 
 """
 
 import csv
+import math
+import time
 
 import click
 import numpy as np
 
-from . import exact, floquet
+from . import floquet
+from .cli_options import chart_options, point_options
 
 config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
 
 
-def _point_inputs(config, omega, alpha, tolerance):
-    """Config, model and the checked point; bad input raises the CLI's one-line error."""
-    from .cli import InputError, _check_alpha, _check_omega, _load
-    from .errors import UjstabError
+def _point_inputs(config, omega, rpm, alpha, alpha_deg, tolerance):
+    """Config, model, the checked point (Ω, α) and the tolerance; bad input raises the CLI's
+    one-line error."""
+    from . import api, exact
+    from .cli import InputError, _load, _model, _operating_point, _option_error
+    from .errors import ArgumentError, UjstabError
     from .resonance import natural_frequencies
 
     conf = _load(config)
-    _check_omega(omega)
-    _check_alpha(alpha)
-    if tolerance is not None and not tolerance > 0:
-        raise InputError(f"option '--tolerance': must be > 0, got {tolerance:g}")
+    model = _model(conf)
+    omega, alpha = _operating_point(conf, omega, rpm, alpha, alpha_deg)
     try:
-        model = conf.model.model()
+        tol = api.solver_settings(conf, tolerance=tolerance).tolerance
+    except ArgumentError as exc:
+        raise _option_error(exc) from None
+    try:
         exact.step_count(omega, alpha, natural_frequencies(model)[-1])
     except UjstabError as exc:
         raise InputError(f"options '--omega', '--alpha': {exc}" if isinstance(
             exc, floquet.SolverRangeError) else str(exc)) from None
-    return conf, model, conf.solver.tolerance if tolerance is None else tolerance
+    return conf, model, omega, alpha, tol
+
+
+def _physical_time(conf, omega):
+    """Seconds of one period π of τ (half a revolution of the input shaft) for a [physical]
+    config, else None: τ = Ω0 t with Ω0 = Ω √(k1/J1) [rad/s]."""
+    from .cli import _physical
+
+    physical = _physical(conf)
+    return None if physical is None else math.pi / (omega * physical.speed_unit)
 
 
 def _verdict(stable, zone):
@@ -45,38 +60,48 @@ def _complex_pairs(values):
     return [[float(v.real), float(v.imag)] for v in values]
 
 
-@click.command()
+@click.command(short_help="Check one point against the exact nonlinear equations.")
 @config_argument
-@click.option("--omega", type=float, required=True, help="Dimensionless input speed Ω.")
-@click.option("--alpha", type=float, required=True, help="Joint angle α [rad].")
+@point_options
 @click.option("--tolerance", type=float, default=None,
               help="Unstable where max|ρ| > 1 + tolerance [default: config, 1e-6].")
 @click.option("--reference", is_flag=True,
               help="Shoot with scipy's DOP853 (rtol 1e-12) instead of the fast RK8 (slow).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def verify(config, omega, alpha, tolerance, reference, as_json):
-    """Check the linearized verdict at one point against the exact nonlinear equations.
+def verify(config, omega, rpm, alpha, alpha_deg, tolerance, reference, as_json):
+    """Check a linearized verdict against the exact nonlinear equations.
 
     Finds the periodic orbit of the exact equations (MODEL.md §9, exact joint kinematics) by
     shooting from the kinematic motion, and compares the Floquet multipliers about that orbit
     with those of the linearized model (§5). Prints both sets, max|ρ| of each, whether the
     verdicts agree, and the orbit's size: peak twist of each shaft and peak fluctuation of the
     output speed. Where Newton finds no orbit it says so, and why, and gives no verdict.
+    With a [physical] CONFIG the point may be given as --rpm and --alpha-deg, and the period
+    of the excitation (half a revolution) is also given in seconds.
 
     Example: ujstab verify --omega 2.55 --alpha 0.8
     """
-    from .cli import json_text
+    from . import exact
+    from .cli import _where, json_text
 
-    conf, model, tol = _point_inputs(config, omega, alpha, tolerance)
+    conf, model, omega, alpha, tol = _point_inputs(config, omega, rpm, alpha, alpha_deg,
+                                                   tolerance)
+    start = time.perf_counter()
     linear = floquet.analyze_point(model, omega, alpha, tol, conf.solver.resolution,
                                    conf.solver.method)
     orbit = exact.periodic_orbit(model, omega, alpha, tolerance=tol,
                                  resolution=conf.solver.resolution,
                                  method="dop853" if reference else "rk8")
+    seconds = time.perf_counter() - start
+    period = _physical_time(conf, omega)
     agree = None if orbit.stable is None else bool(orbit.stable == linear.stable)
     if as_json:
+        physical = {} if period is None else {
+            "speed_rpm": float(conf.model.rpm_from_omega(omega)),
+            "alpha_deg": math.degrees(alpha), "period_s": period}
         click.echo(json_text({
-            "omega": omega, "alpha": alpha, "model": conf.model.to_toml(), "tolerance": tol,
+            "omega": omega, "alpha": alpha, **physical, "seconds": seconds,
+            "model": conf.model.to_toml(), "tolerance": tol,
             "linearized": {"multipliers": _complex_pairs(linear.multipliers),
                            "rho_max": linear.rho_max, "stable": bool(linear.stable),
                            "zone": linear.zone},
@@ -93,7 +118,10 @@ def verify(config, omega, alpha, tolerance, reference, as_json):
         }))
         return
 
-    click.echo(f"Ω = {omega:g}, α = {alpha:g} rad   (tolerance {tol:g})")
+    click.echo(f"{_where(omega, alpha, conf)}   (tolerance {tol:g}; computed in "
+               f"{seconds:.2f} s)")
+    if period is not None:
+        click.echo(f"period of the excitation (half a revolution): {period * 1e3:.4g} ms")
     click.echo(f"{'':<10}{'linearized (§5)':>30}  {'exact orbit (§9–10)':>30}")
     exact_rho = f"{orbit.rho_max:.10f}" if orbit.success else "—"
     click.echo(f"{'max|ρ|':<10}{linear.rho_max:>30.10f}  {exact_rho:>30}")
@@ -117,10 +145,9 @@ def verify(config, omega, alpha, tolerance, reference, as_json):
                    f"{b.real:>14.9f} {b.imag:+14.9f}i {abs(b):>10.7f}")
 
 
-@click.command()
+@click.command(short_help="Integrate the exact equations in time at one point.")
 @config_argument
-@click.option("--omega", type=float, required=True, help="Dimensionless input speed Ω.")
-@click.option("--alpha", type=float, required=True, help="Joint angle α [rad].")
+@point_options
 @click.option("--periods", type=int, default=30, show_default=True,
               help="Periods of π to integrate (two per revolution of the input shaft).")
 @click.option("--perturbation", type=float, default=1e-3, show_default=True,
@@ -130,61 +157,81 @@ def verify(config, omega, alpha, tolerance, reference, as_json):
               help="Start from the rigid kinematic motion, or from the periodic orbit (to see "
                    "the small-amplitude growth that max|ρ| predicts).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="outputs",
-              show_default=True, help="Directory for the PNG and the CSV.")
-def simulate(config, omega, alpha, periods, perturbation, start, out_dir):
-    """Integrate the exact equations in time from the kinematic motion plus a perturbation.
+              show_default=True, help="Directory for the chart and the CSV.")
+@chart_options
+def simulate(config, omega, rpm, alpha, alpha_deg, periods, perturbation, start, out_dir, fmt,
+             dpi):
+    """Integrate the exact equations in time from a perturbed start.
 
-    With --start orbit the motion starts on the periodic orbit instead (where one is found),
-    so a small perturbation grows at the rate max|ρ| per period until it is no longer small.
+    By default the motion starts from the kinematic motion plus --perturbation. With
+    --start orbit it starts on the periodic orbit instead (where one is found), so a small
+    perturbation grows at the rate max|ρ| per period until it is no longer small.
 
     Writes into --out NAME_sim_omegaW_alphaA.png (twist of each shaft and output-speed
     fluctuation against revolutions of the input shaft, with the periodic orbit and the growth
-    envelope that the exact max|ρ| predicts, and the distance from the orbit on a log scale)
-    and NAME_sim_omegaW_alphaA.csv (the time history). NAME is the config's name, or "seed".
+    envelope that the exact max|ρ| predicts, and the distance from the orbit on a log scale;
+    .svg or .pdf with --format) and NAME_sim_omegaW_alphaA.csv (the time history). NAME is
+    the config's name, or "seed". With a [physical] CONFIG the point may be given as --rpm and
+    --alpha-deg (the names then say rpmR_degD), and the history also has the time in seconds.
 
     Example: ujstab simulate --omega 2.55 --alpha 0.8 --periods 30
     """
-    from .cli import InputError, _check_writable
+    from . import exact
+    from .cli import InputError, _chart_format, _check_writable, _where
     from .report import AtomicOutputs
 
-    conf, model, tol = _point_inputs(config, omega, alpha, None)
+    fmt, dpi = _chart_format(fmt, dpi)
+    conf, model, omega, alpha, tol = _point_inputs(config, omega, rpm, alpha, alpha_deg, None)
     _check_writable(out_dir)
     if periods < 1:
         raise InputError(f"option '--periods': must be ≥ 1, got {periods}")
     if not (np.isfinite(perturbation) and abs(perturbation) < 1.0):
         raise InputError(f"option '--perturbation': must be finite and below 1 in size, "
                          f"got {perturbation:g}")
+    started = time.perf_counter()
     orbit = exact.periodic_orbit(model, omega, alpha, tolerance=tol)
     if start == "orbit" and not orbit.success:
         raise click.ClickException(f"--start orbit: no periodic orbit at this point "
                                    f"({orbit.message}); use --start kinematic")
     initial = orbit.initial_state if start == "orbit" else None
     sim = exact.simulate(model, omega, alpha, periods, perturbation, initial, orbit)
-    stem = f"{conf.name or 'seed'}_sim_omega{omega:g}_alpha{alpha:g}"
+    seconds = time.perf_counter() - started
+    period = _physical_time(conf, omega)
+    speed = f"rpm{rpm:g}" if rpm is not None else f"omega{omega:g}"
+    angle = f"deg{alpha_deg:g}" if alpha_deg is not None else f"alpha{alpha:g}"
+    stem = f"{conf.name or 'seed'}_sim_{speed}_{angle}"
     with AtomicOutputs(out_dir) as out:
-        _write_history_csv(model, sim, out.path(f"{stem}.csv"))
-        _simulation_figure(sim).savefig(out.path(f"{stem}.png"), format="png", dpi=150)
+        _write_history_csv(model, sim, out.path(f"{stem}.csv"), period)
+        _simulation_figure(sim, period).savefig(out.path(f"{stem}.{fmt}"), format=fmt, dpi=dpi)
     if orbit.success:
         growth = sim.growth_per_period()
         summary = (f"exact max|ρ| = {orbit.rho_max:.6f} ({_verdict(orbit.stable, orbit.zone)}), "
                    f"measured growth per period {growth:.6f}")
     else:
         summary = f"no periodic orbit ({orbit.message}), no growth prediction"
-    click.echo(f"Ω = {omega:g}, α = {alpha:g} rad: {sim.message}; {summary}")
+    click.echo(f"{_where(omega, alpha, conf)}: {sim.message}; {summary}")
+    span = f"{periods} periods of π ({periods / 2:g} revolutions)"
+    if period is not None:
+        span += f" = {periods * period:.4g} s of motion"
+    click.echo(f"simulated {span}, computed in {seconds:.2f} s")
     if not sim.success:
         click.echo("the history stops where the motion left the range of the equations")
     click.echo(f"wrote {out.written[1]} and {out.written[0]}")
 
 
-def _write_history_csv(model, sim, path):
+def _write_history_csv(model, sim, path, period=None):
+    """The time history; with ``period`` (seconds per period π of τ, physical configs) also
+    the time in seconds, ``time_s``, after τ."""
     p, q = model.elements
     names = ([f"theta{i}" for i in range(1, 2 * p + 1)] + [f"Phi{i}" for i in range(1, 2 * q + 1)])
-    header = (["tau", "revolutions", "twist_shaft1", "twist_shaft2", "speed_fluctuation",
-               "orbit_twist_shaft1", "orbit_twist_shaft2", "orbit_speed_fluctuation",
-               "deviation"] + names + [f"d{name}" for name in names])
-    columns = np.column_stack([sim.tau, sim.revolutions, sim.twist, sim.speed_fluctuation,
-                               sim.orbit_twist, sim.orbit_speed_fluctuation, sim.deviation,
-                               sim.state])
+    header = (["tau"] + ([] if period is None else ["time_s"])
+              + ["revolutions", "twist_shaft1", "twist_shaft2", "speed_fluctuation",
+                 "orbit_twist_shaft1", "orbit_twist_shaft2", "orbit_speed_fluctuation",
+                 "deviation"] + names + [f"d{name}" for name in names])
+    seconds = [] if period is None else [sim.tau * period / np.pi]
+    columns = np.column_stack([sim.tau, *seconds, sim.revolutions, sim.twist,
+                               sim.speed_fluctuation, sim.orbit_twist,
+                               sim.orbit_speed_fluctuation, sim.deviation, sim.state])
     with open(path, "w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
         writer.writerow(header)
@@ -192,8 +239,9 @@ def _write_history_csv(model, sim, path):
             writer.writerow(["" if np.isnan(v) else f"{v:.10g}" for v in row])
 
 
-def _simulation_figure(sim):
-    """Twist of each shaft, output-speed fluctuation and distance from the orbit."""
+def _simulation_figure(sim, period=None):
+    """Twist of each shaft, output-speed fluctuation and distance from the orbit; with
+    ``period`` (seconds per period π, physical configs) also a time axis in seconds."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -237,6 +285,12 @@ def _simulation_figure(sim):
                 wrap=True, fontsize=8, transform=ax.transAxes)
         ax.set_yticks([])
     ax.set_xlabel("revolutions of the input shaft (τ / 2π)")
+    if period is not None:  # one revolution is two periods π
+        scale = 2.0 * period
+        top = axes[0].secondary_xaxis("top", functions=(lambda r: r * scale,
+                                                        lambda t: t / scale))
+        top.set_xlabel("time [s]", fontsize=8)
+        top.tick_params(labelsize=7)
     verdict = (f"exact orbit max|ρ| = {rho:.4f} ({_verdict(orbit.stable, orbit.zone)})"
                if orbit.success else "no periodic orbit found")
     fig.suptitle(f"Exact equations, Ω = {sim.omega:g}, α = {sim.alpha:g} rad: {verdict}"

@@ -20,7 +20,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.transforms import ScaledTranslation, blended_transform_factory
 
-from ._version import __version__
+from ._version import version
 from .resonance import RESONANCE_TYPES, natural_frequencies, resonance_lines
 
 GRID_COLUMNS = ("omega", "alpha", "length_ratio", "rho_max", "stable", "zone")
@@ -30,9 +30,7 @@ ZONE_COLUMNS = ("alpha", "length_ratio", "omega_start", "omega_end", "omega_peak
                 "zone", "line", "line_omega", "label")
 """The zones CSV's columns; physical charts append the speeds in rpm and α in degrees."""
 ZONE_RPM_COLUMNS = ("speed_rpm_start", "speed_rpm_end", "speed_rpm_peak", "line_speed_rpm")
-DPI = 150
-CHART_FORMATS = ("png", "svg", "pdf")
-"""File formats of the charts (``--format``); the dots per inch (``--dpi``) set raster sizes."""
+DPI = 150  # the default of --dpi (ujstab.api.CHART_DPI); the formats are ujstab.api.CHART_FORMATS
 FAILED_COLOUR = "#f2a541"  # points without a periodic orbit (about = "orbit"): no verdict
 _LABEL_MIN_ROWS = 3  # a zone label needs this many consecutive unstable rows
 _AVERAGED_SAMPLES = 41  # rows at which time-averaged frequencies are computed, then interpolated
@@ -276,7 +274,7 @@ def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False):
 def write_config_toml(config, path):
     """The resolved config, headed by the version of ujstab that computed the outputs."""
     with open(path, "wb") as fh:
-        tomli_w.dump({"ujstab_version": __version__, **config.to_toml()}, fh)
+        tomli_w.dump({"ujstab_version": version(), **config.to_toml()}, fh)
 
 
 def _edges(values):
@@ -481,7 +479,7 @@ def chart(config, result, lines_per_row, title=None, zone_list=None, ax=None):
 
 
 def write_chart(fig, path, fmt="png", dpi=DPI):
-    """Save ``fig`` as ``fmt`` (one of :data:`CHART_FORMATS`) at ``dpi`` dots per inch."""
+    """Save ``fig`` as ``fmt`` (png, svg or pdf) at ``dpi`` dots per inch."""
     fig.savefig(path, format=fmt, dpi=dpi)
 
 

@@ -1,0 +1,128 @@
+"""Command-line fit and finish (issue 13): chart formats, --jobs -1, progress lines, the
+version in the resolved config, labels in JSON, rpm/degree points for verify and simulate,
+and whole-sentence help."""
+
+import json
+import math
+import tomllib
+
+import pytest
+from click.testing import CliRunner
+
+import ujstab
+from ujstab.cli import _Progress, main
+
+SMALL = """
+name = "small"
+[sweep]
+omega = [0.5, 3.0, 12]
+alpha = [0.0, 0.9, 4]
+"""
+TRUCK = "configs/truck_driveshaft.toml"
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+@pytest.fixture
+def small(tmp_path):
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL)
+    return path
+
+
+@pytest.mark.parametrize("fmt, magic", [("svg", b"<?xml"), ("pdf", b"%PDF")])
+def test_sweep_chart_formats(tmp_path, small, fmt, magic):
+    result = run("sweep", small, "--out", tmp_path / "o", "--format", fmt, "--jobs", 1)
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "o" / f"small.{fmt}").read_bytes().startswith(magic)
+    assert not (tmp_path / "o" / "small.png").exists()
+
+
+def test_dpi_sets_the_png_size_and_is_checked(tmp_path, small):
+    assert run("sweep", small, "--out", tmp_path / "o", "--dpi", 50, "--jobs", 1).exit_code == 0
+    head = (tmp_path / "o" / "small.png").read_bytes()[16:24]
+    assert int.from_bytes(head[:4], "big") == 550  # 11 in × 50 dpi
+    bad = run("sweep", small, "--out", tmp_path / "p", "--dpi", 0)
+    assert bad.exit_code == 2 and "option '--dpi'" in bad.output
+    assert not (tmp_path / "p").exists()
+
+
+def test_every_chart_command_takes_format_and_dpi():
+    for name in ("sweep", "compare", "simulate"):
+        options = {o for p in main.commands[name].params for o in getattr(p, "opts", [])}
+        assert {"--format", "--dpi"} <= options, name
+
+
+def test_jobs_minus_one_means_all_cores(tmp_path, small):
+    result = run("sweep", small, "--out", tmp_path / "o", "--jobs", -1)
+    assert result.exit_code == 0, result.output
+    cores = ujstab.api.jobs_count(-1)
+    assert cores >= 1 and f"with {cores} job" in result.output
+    assert run("sweep", small, "--out", tmp_path / "o", "--jobs", 0).exit_code == 2
+
+
+def test_progress_lines_when_stderr_is_not_a_terminal(capsys):
+    progress = _Progress()
+    assert not progress.tty  # pytest captures stderr
+    for done in range(0, 101, 3):
+        progress(done, 100)
+    progress(100, 100)
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 11  # the first report (3 %), then every further tenth
+    assert lines[0].startswith("3/100 points (3%)") and lines[1].startswith("12/100 points")
+    assert lines[-1].startswith("100/100 points (100%)") and lines[-1].endswith("done")
+    assert "left" in lines[5] and "\r" not in "".join(lines)
+
+
+def test_resolved_toml_records_the_version(tmp_path, small):
+    assert run("sweep", small, "--out", tmp_path / "o", "--jobs", 1).exit_code == 0
+    resolved = tmp_path / "o" / "small.toml"
+    assert tomllib.loads(resolved.read_text())["ujstab_version"] == ujstab.__version__
+    again = run("sweep", resolved, "--out", tmp_path / "again", "--jobs", 1)
+    assert again.exit_code == 0, again.output  # the resolved config is still a config
+
+
+def test_json_resonances_carry_labels():
+    out = json.loads(run("frequencies", "--json").output)
+    labels = {r["label"] for r in out["resonances"]}
+    assert {"H11", "S11", "C12+1", "C12−1", "S42"} <= labels
+
+
+def test_verify_in_rpm_and_degrees_equals_verify_in_omega():
+    omega = ujstab.load_config(TRUCK).model.omega_from_rpm(15000)
+    a = json.loads(run("verify", TRUCK, "--rpm", 15000, "--alpha-deg", 20, "--json").output)
+    b = json.loads(run("verify", TRUCK, "--omega", repr(omega), "--alpha",
+                       repr(math.radians(20)), "--json").output)
+    assert a["linearized"]["rho_max"] == pytest.approx(b["linearized"]["rho_max"], abs=1e-12)
+    assert a["speed_rpm"] == pytest.approx(15000) and a["alpha_deg"] == pytest.approx(20)
+    # half a revolution at 15 000 rpm: 60 / 15000 / 2 s
+    assert a["period_s"] == pytest.approx(0.002, rel=1e-12) and a["seconds"] > 0
+    text = run("verify", TRUCK, "--rpm", 15000, "--alpha-deg", 20).output
+    assert "15000 rpm" in text and "(20°)" in text and "2 ms" in text
+    assert run("verify", "--rpm", 15000, "--alpha", 0.3).exit_code == 2  # no physical config
+
+
+def test_simulate_in_rpm_reports_seconds(tmp_path):
+    result = run("simulate", TRUCK, "--rpm", 15000, "--alpha-deg", 20, "--periods", 2,
+                 "--out", tmp_path, "--format", "svg")
+    assert result.exit_code == 0, result.output
+    stem = "truck_driveshaft_sim_rpm15000_deg20"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"{stem}.csv", f"{stem}.svg"]
+    header, first, *rest = (tmp_path / f"{stem}.csv").read_text().splitlines()
+    assert header.split(",")[:3] == ["tau", "time_s", "revolutions"]
+    last = dict(zip(header.split(","), rest[-1].split(",")))
+    assert float(last["time_s"]) == pytest.approx(0.004, rel=1e-9)  # 2 periods π = 1 rev
+    assert "= 0.004 s of motion" in result.output
+
+
+def test_help_first_lines_are_whole_sentences():
+    listing = run("--help").output.split("Commands:")[1].strip().splitlines()
+    assert len(listing) == len(main.commands)
+    for row in listing:
+        assert row.endswith(".") and not row.endswith("..."), row
+    for name, command in main.commands.items():
+        first = command.help.strip().splitlines()[0]
+        assert first[0].isupper() and first.endswith("."), (name, first)
+        assert run(name, "--help").output.splitlines()[2].strip() == first  # not rewrapped
