@@ -145,6 +145,8 @@ class Model:
     inertia_ratio, rigidity_ratio : (ρ2 I2)/(ρ1 I1) and (G2 I2)/(G1 I1), with length_ratio. [-]
     lam : λ = J_d/J1, inertia of each yoke. [-]
     zeta, nu1, nu2, theta2 : damping ζ, ν1, ν2, ϑ2 of MODEL.md §2. [-]
+    modes : None (the nodal finite-element model), or (m1, m2) kept modes per shaft, or
+        "auto" (chosen for the Ω range analysed): a reduced model (docs/theory.md §12).
 
     A driveline in SI units comes from :meth:`from_physical`. Models are immutable and compare
     equal when their parameters are equal.
@@ -156,17 +158,16 @@ class Model:
                  mu2: float | None = None, lam: float = 0.0, zeta: float = 0.0,
                  nu1: float = 0.0, nu2: float = 0.0, theta2: float = 1.0,
                  length_ratio: float | None = None, inertia_ratio: float | None = None,
-                 rigidity_ratio: float | None = None) -> None:
+                 rigidity_ratio: float | None = None,
+                 modes: Sequence[int] | str | None = None) -> None:
         given = {"elements": elements, "gamma2": gamma2, "mu2": mu2, "lambda": lam,
                  "zeta": zeta, "nu1": nu1, "nu2": nu2, "theta2": theta2,
                  "length_ratio": length_ratio, "inertia_ratio": inertia_ratio,
-                 "rigidity_ratio": rigidity_ratio}
+                 "rigidity_ratio": rigidity_ratio, "modes": modes}
         table = {k: _plain(v) for k, v in given.items() if v is not None}
         spec = _parse({"model": table}).model
-        try:
-            spec.model()  # the assembled model checks what the table alone cannot
-        except ConfigError as exc:
-            raise ArgumentError(_argument(exc.key, _NAMES), exc.message) from None
+        if spec.modes != "auto":
+            _built(spec)  # the assembled model checks what the table alone cannot
         object.__setattr__(self, "_spec", spec)
 
     @classmethod
@@ -175,7 +176,8 @@ class Model:
                       zeta: float | None = None, nu1: float | None = None,
                       nu2: float | None = None, theta2: float | None = None,
                       a1: float | None = None, a2: float | None = None, b1: float | None = None,
-                      b2: float | None = None) -> Model:
+                      b2: float | None = None,
+                      modes: Sequence[int] | str | None = None) -> Model:
         """A driveline in SI units (the [physical] table of a config file).
 
         shaft1, shaft2 : the driving and the driven shaft, each a mapping with ``length`` [m],
@@ -184,6 +186,7 @@ class Model:
         yoke_inertia : J_d, inertia of each yoke. [kg·m²]
         zeta, nu1, nu2, theta2 : damping as the seed's dimensionless ratios [-], or
         a1, a2 [1/s], b1, b2 [s] : Rayleigh damping C_i = a_i M_i + b_i K_i (not both kinds).
+        modes : a reduced model, as for :class:`Model`.
 
         Speeds of such a model may be given in rpm (``rpm=``) and angles in degrees
         (``alpha_deg=``) wherever Ω and α are taken.
@@ -197,7 +200,7 @@ class Model:
                                     f"shear_modulus and density, got {type(shaft).__name__}")
             shafts[name] = _plain(shaft)
         damping = {"zeta": zeta, "nu1": nu1, "nu2": nu2, "theta2": theta2, "a1": a1, "a2": a2,
-                   "b1": b1, "b2": b2}
+                   "b1": b1, "b2": b2, "modes": modes}
         table = shafts | {"yoke_inertia": _plain(yoke_inertia)} | \
             {k: _plain(v) for k, v in damping.items() if v is not None}
         return cls._from_spec(_parse({"physical": table}).model)
@@ -241,7 +244,7 @@ class Model:
             if not self.is_physical and self._spec.length_ratio is None:
                 raise ArgumentError("length_ratio", "the model is given by gamma2/mu2; build "
                                     "it with length_ratio= to vary l2/l1")
-        return self._spec.model(length_ratio)
+        return _built(self._spec, length_ratio)
 
     @property
     def elements(self) -> tuple[int, int]:
@@ -283,6 +286,14 @@ class Model:
             raise ArgumentError("model", f"{what} needs a physical model (Model.from_physical "
                                 "or a config with [physical]): the unit comes from the shafts")
         return self._spec
+
+
+def _built(spec, length_ratio=None):
+    """``spec.model(length_ratio)`` with its errors naming the API argument."""
+    try:
+        return spec.model(length_ratio)
+    except ConfigError as exc:
+        raise ArgumentError(_argument(exc.key, _NAMES), exc.message) from None
 
 
 def _positive(value, argument):
@@ -338,7 +349,7 @@ def natural_frequencies(model: Model | _cfg.Config, alpha: float = 0.0) -> np.nd
 
     spec = _model_spec(model)
     alpha = _check("alpha", alpha, "alpha")
-    return frequencies(spec.model(), alpha)
+    return frequencies(_built(spec), alpha)
 
 
 def resonance_lines(model: Model | _cfg.Config, *, alpha: float = 0.0,
@@ -361,7 +372,7 @@ def resonance_lines(model: Model | _cfg.Config, *, alpha: float = 0.0,
     plot = _parse({"plot": {"resonances": _plain(list(types)), "orders": _plain(list(orders))}},
                   {"plot.resonances": "types"}).plot
     alpha = _check("alpha", alpha, "alpha")
-    found = lines(frequencies(spec.model(), alpha), plot.resonances, plot.orders)
+    found = lines(frequencies(_built(spec), alpha), plot.resonances, plot.orders)
     return [replace(line, omega=float(line.omega)) for line in found]
 
 
@@ -444,7 +455,13 @@ def analyze_point(model: Model | _cfg.Config, omega: float | None = None,
     solver = solver_settings(model, tolerance=tolerance, resolution=resolution, method=method,
                              about=about)
     omega, alpha = _point(spec, omega, alpha, rpm, alpha_deg)
-    dimensionless = spec.model()
+    if spec.modes is not None:  # a reduced model: "auto" chooses its modes for this Ω
+        if solver.about == "orbit":
+            from .reduction import EXACT_REFUSAL
+
+            raise ArgumentError("about", EXACT_REFUSAL)
+        spec = replace(spec, omega_range=(omega, omega))
+    dimensionless = _built(spec)
     try:
         if solver.about == "orbit":
             from . import exact

@@ -27,6 +27,10 @@ def _point_inputs(config, omega, rpm, alpha, alpha_deg, tolerance):
     from .resonance import natural_frequencies
 
     conf = _load(config)
+    if conf.model.modes is not None:
+        from .reduction import EXACT_REFUSAL
+
+        raise InputError(f"{config}: key '{conf.model.table}.modes': {EXACT_REFUSAL}")
     model = _model(conf)
     omega, alpha = _operating_point(conf, omega, rpm, alpha, alpha_deg)
     try:
