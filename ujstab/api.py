@@ -384,10 +384,9 @@ def solver_settings(model: Model | _cfg.Config, *, tolerance: float | None = Non
                     resolution: float | None = None, method: str | None = None,
                     about: str | None = None) -> _cfg.SolverSpec:
     """The checked solver settings: the given ones, else the config's [solver], else defaults."""
-    spec = _model_spec(model)
+    _model_spec(model)
     source = model.solver if isinstance(model, _cfg.Config) else _cfg.SolverSpec()
-    return _parse({spec.table: spec.to_toml(),
-                   "solver": _solver_table(source, tolerance=tolerance, resolution=resolution,
+    return _parse({"solver": _solver_table(source, tolerance=tolerance, resolution=resolution,
                                            method=method, about=about)}).solver
 
 
@@ -410,7 +409,7 @@ def _point(spec, omega, alpha, rpm, alpha_deg) -> tuple[float, float]:
     if omega is not None and rpm is not None:
         raise ArgumentError("rpm", "give either omega or rpm, not both")
     if rpm is not None:
-        if not isinstance(spec, PhysicalSpec):
+        if not hasattr(spec, "omega_from_rpm"):  # a PhysicalSpec, or a chain in SI units
             raise ArgumentError("rpm", "needs a physical model (the rpm scale comes from the "
                                 "shaft data); give the dimensionless omega instead")
         omega = float(spec.omega_from_rpm(_check("speed_rpm", rpm, "rpm")))
