@@ -12,8 +12,8 @@ imports click; matplotlib, joblib and scipy.integrate are imported only by the f
 need them, so ``import ujstab`` stays fast.
 
 Units: Ω is the dimensionless input speed Ω0 √(J1/k1), α the joint angle [rad], frequencies
-are in units of √(k1/J1) (MODEL.md §2). Physical models (:meth:`Model.from_physical`) also take
-speeds in rpm and angles in degrees.
+are in units of √(k1/J1) (docs/theory.md §2). Physical models (:meth:`Model.from_physical`)
+also take speeds in rpm and angles in degrees.
 """
 
 from __future__ import annotations
@@ -133,7 +133,7 @@ def _domain_check(parameter, value, key=None):
 
 
 class Model:
-    """A driveline: two elastic shafts linked by a U-joint, in dimensionless form (MODEL.md §2).
+    """A driveline: two elastic shafts linked by a U-joint, dimensionless (docs/theory.md §2).
 
     All arguments are keywords; the defaults are the seed's model (one element per shaft,
     equal shafts, massless yokes, no damping):
@@ -144,7 +144,7 @@ class Model:
         μ2 = rigidity_ratio / (l2/l1); needed to sweep l2/l1. [-]
     inertia_ratio, rigidity_ratio : (ρ2 I2)/(ρ1 I1) and (G2 I2)/(G1 I1), with length_ratio. [-]
     lam : λ = J_d/J1, inertia of each yoke. [-]
-    zeta, nu1, nu2, theta2 : damping ζ, ν1, ν2, ϑ2 of MODEL.md §2. [-]
+    zeta, nu1, nu2, theta2 : damping ζ, ν1, ν2, ϑ2 of docs/theory.md §2. [-]
     modes : None (the nodal finite-element model), or (m1, m2) kept modes per shaft, or
         "auto" (chosen for the Ω range analysed): a reduced model (docs/theory.md §12).
 
@@ -355,7 +355,7 @@ def natural_frequencies(model: Model | _cfg.Config, alpha: float = 0.0) -> np.nd
 def resonance_lines(model: Model | _cfg.Config, *, alpha: float = 0.0,
                     types: Iterable[str] = RESONANCE_TYPES,
                     orders: Iterable[int] = (1, 2)) -> list[ResonanceLine]:
-    """The resonance locations Ω of the seed's Eq. 26 (MODEL.md §7), as :class:`ResonanceLine`.
+    """The resonance speeds Ω of the seed's Eq. 26 (docs/theory.md §7), as ResonanceLine.
 
     types : among "harmonic" ω_i/2k, "subharmonic" ω_i/(2k−1), "sum" (ω_i+ω_j)/2k and
         "difference" (ω_j−ω_i)/2k.
@@ -443,7 +443,7 @@ def analyze_point(model: Model | _cfg.Config, omega: float | None = None,
     resolution : multiplies the step count (error ∝ resolution⁻⁶); default 1.
     method : "magnus6" (|Δρ| ≤ 1e-8, fast) or "dop853" (scipy's DOP853 at rtol 1e-12, slow).
     about : "kinematic" (linearized about the rigid kinematic motion, the seed's method,
-        MODEL.md §5) or "orbit" (about the exact periodic orbit, found by shooting, §10).
+        docs/theory.md §5) or "orbit" (about the exact periodic orbit, found by shooting, §10).
 
     Returns a :class:`ujstab.floquet.FloquetResult` (``about="kinematic"``) or a
     :class:`ujstab.exact.OrbitResult` (``about="orbit"``; ``success`` False and ``stable``
