@@ -210,3 +210,67 @@ def test_config_round_trip_keeps_the_sweep():
         again = cfg.parse_config(conf.to_toml())
         assert again.model == conf.model and again.sweep == conf.sweep
         assert again.solver == conf.solver and again.plot == conf.plot
+
+
+# --- chains of shafts and joints (docs/theory.md §13) ----------------------------------------
+
+def test_a_two_shaft_chain_is_the_two_shaft_model():
+    """The oracle of docs/theory.md §13: a chain of two shafts and one joint is the model of §5."""
+    chain = ujstab.Model.chain([{"elements": 2}, {"elements": 1, "gamma": 1.3, "mu": 0.7}],
+                               [{"alpha": 0.2, "lambda": 0.1}], zeta=0.01)
+    model = ujstab.Model(elements=(2, 1), gamma2=1.3, mu2=0.7, lam=0.1, zeta=0.01)
+    assert chain.is_chain and not chain.is_physical and chain.elements == (2, 1)
+    np.testing.assert_allclose(ujstab.natural_frequencies(chain),
+                               ujstab.natural_frequencies(model), rtol=1e-12)
+    by_chain = ujstab.analyze_point(chain, omega=2.2, alpha=0.6)
+    by_model = ujstab.analyze_point(model, omega=2.2, alpha=0.6)
+    assert by_model.rho_max > 1.01  # a tongue: the check compares growth, not just |ρ| = 1
+    np.testing.assert_allclose(np.sort_complex(by_chain.multipliers),
+                               np.sort_complex(by_model.multipliers), atol=1e-10)
+    # without alpha the joint keeps its own angle (0.2 rad)
+    own = ujstab.analyze_point(chain, omega=2.4)
+    assert own.alpha == 0.2
+    assert own.rho_max == ujstab.analyze_point(model, omega=2.4, alpha=0.2).rho_max
+
+
+def test_chain_sweeps_match_run_sweep_of_the_same_config():
+    conf = ujstab.load_config("configs/truck_two_joint_phasing.toml")
+    model = ujstab.Model.chain_from_physical(conf.model.to_toml()["shaft"],
+                                             conf.model.to_toml()["joint"])
+    assert model.is_chain and model.is_physical and model.rpm_per_omega > 0
+    grid = {"speed_rpm": [8000.0, 30000.0, 6], "phase_deg": [0.0, 90.0, 3]}
+    result = ujstab.sweep(conf, rpm=tuple(grid["speed_rpm"]), phase_deg=(0, 90, 3), jobs=1)
+    data = conf.to_toml()
+    data["sweep"] = {k: v for k, v in data["sweep"].items()
+                     if k not in ("omega", "phase", "phase_deg")} | grid
+    direct = run_sweep(cfg.parse_config(data), jobs=1)
+    assert result.y_name == "phase" and result.shape == (3, 6)
+    np.testing.assert_allclose(np.degrees(result.phase), [0, 45, 90], atol=1e-12)
+    assert np.array_equal(result.rho_max, direct.rho_max)
+    ratio = ujstab.sweep(model, rpm=(8000, 30000, 6), length_ratio=(0.5, 1.0, 2), jobs=1)
+    assert ratio.y_name == "length_ratio" and ratio.shape == (2, 6)
+
+
+CHAIN = ujstab.Model.chain([{"elements": 1}, {"gamma": 1.0}, {"gamma": 1.0}],
+                           [{"alpha": 0.3}, {"alpha": 0.3, "phase": math.pi / 2}])
+BAD_CHAIN_CALLS = {
+    "one shaft": (lambda: ujstab.Model.chain([{"elements": 1}], []), "shafts"),
+    "shafts not a list": (lambda: ujstab.Model.chain({"elements": 1}, []), "shafts"),
+    "negative gamma": (lambda: ujstab.Model.chain([{}, {"gamma": -1}], [{}]),
+                       'shafts[1]["gamma"]'),
+    "joint angle": (lambda: ujstab.Model.chain([{}, {}], [{"alpha": 2.0}]), 'joints[0]["alpha"]'),
+    "orbit": (lambda: ujstab.analyze_point(CHAIN, omega=1.0, about="orbit"), "about"),
+    "NaN speed": (lambda: ujstab.analyze_point(CHAIN, omega=float("nan")), "omega"),
+    "joint number": (lambda: ujstab.sweep(CHAIN, omega=(1, 2, 3), alpha=(0, 1, 3), joint=3),
+                     "joint"),
+    "phase of two shafts": (lambda: ujstab.sweep(ujstab.Model(), omega=(1, 2, 3),
+                                                 phase=(0, 1, 3)), "phase"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_CHAIN_CALLS)
+def test_bad_chain_arguments_name_the_argument(case):
+    call, argument = BAD_CHAIN_CALLS[case]
+    with pytest.raises(ujstab.ArgumentError) as caught:
+        call()
+    assert str(caught.value).startswith(f"argument '{argument}': "), str(caught.value)

@@ -30,6 +30,7 @@ import numpy as np
 
 from . import config as _cfg
 from . import floquet
+from .chain_config import ChainSpec, PhysicalChainSpec
 from .errors import ArgumentError, ConfigError
 from .model import Model as _Dimensionless
 from .physical import PhysicalSpec, Shaft
@@ -45,6 +46,10 @@ if TYPE_CHECKING:  # only for type hints: importing them at run time would be sl
 
 Range = tuple[float, float, int]
 """An axis of a sweep: (start, stop, num), num points from start to stop inclusive."""
+
+CHAIN_ORBIT_REFUSAL = ("the exact-orbit analysis (about = orbit) is not available for chains "
+                       "of shafts yet; use about = kinematic")
+"""Why a chain refuses ``about="orbit"`` (its exact equations are only simulated in time)."""
 
 DEFAULT_NAME = "sweep"
 """The basename of the files :meth:`SweepResult.write` writes when no name was given."""
@@ -81,6 +86,9 @@ def _argument(key: str | None, names: Mapping[str, str]) -> str:
     if key in names:
         return names[key]
     parts = key.split(".")
+    if len(parts) == 3 and parts[1].endswith("]"):  # 'model.shaft[2].gamma' → shafts[1]["gamma"]
+        table, number = parts[1][:-1].split("[")
+        return f'{table}s[{int(number) - 1}]["{parts[2]}"]'
     if parts[0] == "sweep" and len(parts) == 3:
         return f"{_argument('.'.join(parts[:2]), names)}[{('start', 'stop').index(parts[2])}]"
     if parts[0] == "physical" and len(parts) == 3:
@@ -88,7 +96,9 @@ def _argument(key: str | None, names: Mapping[str, str]) -> str:
     return parts[-1]
 
 
-_NAMES = {"model.lambda": "lam", "sweep.speed_rpm": "rpm", "physical.yoke_inertia": "yoke_inertia"}
+_NAMES = {"model.lambda": "lam", "sweep.speed_rpm": "rpm", "physical.yoke_inertia": "yoke_inertia",
+          "model.shaft": "shafts", "model.joint": "joints", "physical.shaft": "shafts",
+          "physical.joint": "joints"}
 
 
 def _parse(data: dict, names: Mapping[str, str] | None = None) -> _cfg.Config:
@@ -206,6 +216,41 @@ class Model:
         return cls._from_spec(_parse({"physical": table}).model)
 
     @classmethod
+    def chain(cls, shafts: Sequence[Mapping[str, Any]], joints: Sequence[Mapping[str, Any]], *,
+              zeta: float = 0.0) -> Model:
+        """A chain of S ≥ 2 shafts and S − 1 U-joints, dimensionless (docs/theory.md §13).
+
+        shafts : S mappings, in order from the driven end. Shaft 1 sets the units and takes
+            only ``elements`` and ``nu``; the others ``elements``, then ``gamma`` = J_s/J_1 and
+            ``mu`` = k_s/k_1, or ``length_ratio`` = l_s/l_1 with ``inertia_ratio`` and
+            ``rigidity_ratio``; damping ``nu`` (ν_s) and ``theta`` (ϑ_s). [-]
+        joints : S − 1 mappings with ``alpha`` [rad] (or ``alpha_deg`` [°]), ``phase`` [rad]
+            (or ``phase_deg`` [°]), the input yoke's angle relative to joint 1's, and ``lambda``
+            (J_d/J_1 of each yoke). [-]
+        zeta : ζ of shaft 1. [-]
+
+        An ``alpha`` given to :func:`analyze_point` or :func:`sweep` sets every joint's angle;
+        without it the joints keep their own.
+        """
+        table = {"shaft": _tables(shafts, "shafts"), "joint": _tables(joints, "joints"),
+                 "zeta": _plain(zeta)}
+        return cls._from_spec(_parse({"model": table}).model)
+
+    @classmethod
+    def chain_from_physical(cls, shafts: Sequence[Mapping[str, Any]],
+                            joints: Sequence[Mapping[str, Any]]) -> Model:
+        """A chain of S ≥ 2 shafts and S − 1 U-joints in SI units (docs/theory.md §13).
+
+        shafts : S mappings, from the driven end, each with the keys of a shaft of
+            :meth:`from_physical` and Rayleigh damping ``a`` [1/s] and ``b`` [s]
+            (C_s = a M_s + b K_s; b of shaft 1 must be > 0 when any coefficient is).
+        joints : S − 1 mappings with ``alpha_deg`` [°] (or ``alpha`` [rad]), ``phase_deg`` [°]
+            (or ``phase`` [rad]) and ``yoke_inertia`` [kg·m²].
+        """
+        table = {"shaft": _tables(shafts, "shafts"), "joint": _tables(joints, "joints")}
+        return cls._from_spec(_parse({"physical": table}).model)
+
+    @classmethod
     def _from_spec(cls, spec: _cfg.ModelSpec | PhysicalSpec) -> Model:
         model = cls.__new__(cls)
         object.__setattr__(model, "_spec", spec)
@@ -222,6 +267,9 @@ class Model:
 
     def __repr__(self):
         table = self.to_dict()
+        if self.is_chain:
+            kind = "chain_from_physical" if self.is_physical else "chain"
+            return f"Model.{kind}({table})"
         if self.is_physical:
             return f"Model.from_physical({table})"
         text = ", ".join(f"{'lam' if k == 'lambda' else k}={v!r}" for k, v in table.items())
@@ -234,28 +282,44 @@ class Model:
     @property
     def is_physical(self) -> bool:
         """True for a driveline given in SI units (:meth:`from_physical`)."""
-        return isinstance(self._spec, PhysicalSpec)
+        return self._spec.table == "physical"
+
+    @property
+    def is_chain(self) -> bool:
+        """True for a chain of shafts and joints (:meth:`chain`, :meth:`chain_from_physical`)."""
+        return getattr(self._spec, "joints", None) is not None
 
     def dimensionless(self, length_ratio: float | None = None) -> _Dimensionless:
         """The dimensionless :class:`ujstab.model.Model` the solvers use, optionally with
         shaft 2 at another l2/l1 (needs ``length_ratio`` or a physical model)."""
         if length_ratio is not None:
             length_ratio = _positive(length_ratio, "length_ratio")
+            if self.is_chain:
+                raise ArgumentError("length_ratio", "not for a chain: give each shaft's "
+                                    "length_ratio in Model.chain (or sweep length_ratio=)")
             if not self.is_physical and self._spec.length_ratio is None:
                 raise ArgumentError("length_ratio", "the model is given by gamma2/mu2; build "
                                     "it with length_ratio= to vary l2/l1")
         return _built(self._spec, length_ratio)
 
     @property
-    def elements(self) -> tuple[int, int]:
-        """(p, q): finite elements of shaft 1 and shaft 2."""
+    def elements(self) -> tuple[int, ...]:
+        """(p, q): finite elements of shaft 1 and shaft 2 (of every shaft of a chain)."""
         return tuple(self.dimensionless().elements)
 
     @property
-    def parameters(self) -> dict[str, float]:
+    def parameters(self) -> dict[str, Any]:
         """The dimensionless groups γ2, μ2, λ, ζ, ν1, ν2, ϑ2 (keys gamma2, mu2, lam, zeta, nu1,
-        nu2, theta2), derived from SI values for a physical model. [-]"""
+        nu2, theta2), derived from SI values for a physical model. [-]
+
+        For a chain: tuples ``gamma``, ``mu`` (shafts 2..S), ``lam`` (per joint), ``nu`` (every
+        shaft), ``theta`` (shafts 2..S), joint angles ``alpha`` and phases ``phase`` [rad], and
+        ``zeta``.
+        """
         m = self.dimensionless()
+        if self.is_chain:
+            return {"gamma": m.gamma, "mu": m.mu, "lam": m.lam, "zeta": m.zeta, "nu": m.nu,
+                    "theta": m.theta, "alpha": m.alpha, "phase": m.phase}
         return {"gamma2": m.gamma2, "mu2": m.mu2, "lam": m.lam, "zeta": m.zeta, "nu1": m.nu1,
                 "nu2": m.nu2, "theta2": m.theta2}
 
@@ -288,6 +352,15 @@ class Model:
         return self._spec
 
 
+def _tables(rows: Any, argument: str) -> list[dict]:
+    """A sequence of mappings (shafts or joints of a chain) as the list of tables of a file."""
+    if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, Sequence) or \
+            not all(isinstance(row, Mapping) for row in rows):
+        raise ArgumentError(argument, f"must be a list of mappings (one per {argument[:-1]}), "
+                            f"got {type(rows).__name__}")
+    return [_plain(row) for row in rows]
+
+
 def _built(spec, length_ratio=None):
     """``spec.model(length_ratio)`` with its errors naming the API argument."""
     try:
@@ -311,7 +384,7 @@ def _model_spec(model: Any, argument: str = "model") -> _cfg.ModelSpec | Physica
         return model._spec
     if isinstance(model, _cfg.Config):
         return model.model
-    if isinstance(model, (_cfg.ModelSpec, PhysicalSpec)):
+    if isinstance(model, (_cfg.ModelSpec, PhysicalSpec, ChainSpec, PhysicalChainSpec)):
         return model
     if isinstance(model, _Dimensionless):
         return _cfg.ModelSpec(tuple(model.elements), model.gamma2, model.mu2, model.lam,
@@ -453,6 +526,8 @@ def analyze_point(model: Model | _cfg.Config, omega: float | None = None,
     spec = _model_spec(model)
     solver = solver_settings(model, tolerance=tolerance, resolution=resolution, method=method,
                              about=about)
+    if getattr(spec, "joints", None) is not None:
+        return _chain_point(model, spec, solver, omega, alpha, rpm, alpha_deg)
     omega, alpha = _point(spec, omega, alpha, rpm, alpha_deg)
     if spec.modes is not None:  # a reduced model: "auto" chooses its modes for this Ω
         if solver.about == "orbit":
@@ -472,6 +547,27 @@ def analyze_point(model: Model | _cfg.Config, omega: float | None = None,
                                         method="dop853" if solver.method == "dop853" else "rk8")
         return floquet.analyze_point(dimensionless, omega, alpha, solver.tolerance,
                                      solver.resolution, solver.method)
+    except floquet.SolverRangeError as exc:
+        raise ArgumentError("omega", str(exc)) from None
+
+
+def _chain_point(model, spec, solver, omega, alpha, rpm, alpha_deg):
+    """:func:`analyze_point` of a chain: α (if given) sets every joint's angle, or the joint a
+    config's [sweep] varies; without α the joints keep their own angles and the result's
+    ``alpha`` is the angle of the joint a sweep would vary (default the last)."""
+    if solver.about == "orbit":
+        raise ArgumentError("about", CHAIN_ORBIT_REFUSAL)
+    keep = alpha is None and alpha_deg is None
+    omega, alpha = _point(spec, omega, 0.0 if keep else alpha, rpm, alpha_deg)
+    joint = model.sweep.joint if isinstance(model, _cfg.Config) and model.sweep else None
+    chain = _built(spec)
+    if keep:
+        chain, alpha = chain.with_axis("none"), float(chain.alpha[(joint or chain.joints) - 1])
+    else:
+        chain = chain.with_axis(joint or "all")
+    try:
+        return floquet.analyze_point(chain, omega, alpha, solver.tolerance, solver.resolution,
+                                     solver.method)
     except floquet.SolverRangeError as exc:
         raise ArgumentError("omega", str(exc)) from None
 
@@ -506,29 +602,32 @@ def jobs_count(jobs: int) -> int:
     return jobs
 
 
-def _sweep_table(base: dict, omega, rpm, alpha, alpha_deg, length_ratio) -> dict:
+_Y_TWINS = (("alpha", "alpha_deg"), ("phase", "phase_deg"), ("length_ratio",))
+
+
+def _sweep_table(base: dict, chain: bool, **given) -> dict:
     """The [sweep] table: ``base`` (a config's) with the given axes put in place. Giving omega
-    or rpm replaces the x axis; giving any of alpha, alpha_deg, length_ratio replaces the y."""
+    or rpm (key speed_rpm) replaces the x axis; giving alpha or alpha_deg (phase or phase_deg)
+    replaces both twins, and a range given for any y key removes the config's other y range."""
     table = dict(base)
-    if omega is not None or rpm is not None:
+    given = {k: _plain(v) for k, v in given.items() if v is not None}
+    if {"omega", "speed_rpm"} & set(given):
         for key in ("omega", "speed_rpm"):
             table.pop(key, None)
-    if alpha is not None or alpha_deg is not None:
-        for key in ("alpha", "alpha_deg"):
-            table.pop(key, None)
-    given = {k: _plain(v) for k, v in (("omega", omega), ("speed_rpm", rpm), ("alpha", alpha),
-                                        ("alpha_deg", alpha_deg), ("length_ratio", length_ratio))
-             if v is not None}
-    if any(isinstance(v, list) for k, v in given.items() if k not in ("omega", "speed_rpm")):
-        # a new y range replaces the config's: only one of α and l2/l1 can be the y axis
-        for key in ("alpha", "alpha_deg", "length_ratio"):
+    for twins in _Y_TWINS:
+        if set(twins) & set(given):
+            for key in twins:
+                table.pop(key, None)
+    y_keys = [key for twins in _Y_TWINS for key in twins]
+    if any(isinstance(v, list) for k, v in given.items() if k in y_keys):
+        for key in y_keys:  # only one y axis: a new range replaces the config's
             if isinstance(table.get(key), list):
                 del table[key]
     table.update(given)
     if "omega" not in table and "speed_rpm" not in table:
         raise ArgumentError("omega", "missing; give the speed axis as omega=(start, stop, num) "
                             "(or rpm=(start, stop, num) with a physical model)")
-    if not {"alpha", "alpha_deg", "length_ratio"} & set(table):
+    if not chain and not {"alpha", "alpha_deg", "length_ratio"} & set(table):
         raise ArgumentError("alpha", "missing; give alpha=(start, stop, num) [rad] (or "
                             "alpha_deg=… [°]), or length_ratio=(start, stop, num) with alpha "
                             "as one angle")
@@ -538,6 +637,8 @@ def _sweep_table(base: dict, omega, rpm, alpha, alpha_deg, length_ratio) -> dict
 def sweep(model_or_config: Model | _cfg.Config, omega: Range | None = None,
           alpha: Range | float | None = None, length_ratio: Range | float | None = None, *,
           rpm: Range | None = None, alpha_deg: Range | float | None = None,
+          phase: Range | None = None, phase_deg: Range | None = None,
+          joint: int | None = None, shaft: int | None = None,
           tolerance: float | None = None, resolution: float | None = None,
           method: str | None = None, about: str | None = None, jobs: int = 2,
           progress: Callable[[int, int], Any] | None = None, name: str | None = None,
@@ -551,6 +652,11 @@ def sweep(model_or_config: Model | _cfg.Config, omega: Range | None = None,
     alpha : the y axis (start, stop, num) of joint angles [rad] (or ``alpha_deg`` [°]); or
     length_ratio : the y axis (start, stop, num) of l2/l1, with ``alpha`` one angle. Exactly
         one of the two is a range; a number for length_ratio with an α range fixes l2/l1.
+    phase, phase_deg : for a chain (:meth:`Model.chain`), the y axis (start, stop, num) of
+        the phase ψ of joint ``joint`` (default the last) [rad] or [°].
+    joint : for a chain, the joint whose angle an ``alpha`` range varies (default: every
+        joint) or whose phase ``phase`` varies. Without alpha a chain keeps its joint angles.
+    shaft : for a chain, the shaft whose l_s/l_1 ``length_ratio`` varies (default the last).
     tolerance, resolution, method, about : the solver, as for :func:`analyze_point`.
     jobs : parallel worker processes; −1 means all cores. Results do not depend on it.
     progress : called as ``progress(points_done, points_total)`` while rows finish.
@@ -566,8 +672,15 @@ def sweep(model_or_config: Model | _cfg.Config, omega: Range | None = None,
     data = base.to_toml()
     data[spec.table] = spec.to_toml()
     data.pop("model" if spec.table == "physical" else "physical", None)
-    data["sweep"] = _sweep_table(data.get("sweep", {}), omega, rpm, alpha, alpha_deg,
-                                 length_ratio)
+    chain = getattr(spec, "joints", None) is not None
+    if not chain:
+        for argument, value in (("phase", phase), ("phase_deg", phase_deg), ("joint", joint),
+                                ("shaft", shaft)):
+            if value is not None:
+                raise ArgumentError(argument, "only for a chain of shafts (Model.chain)")
+    data["sweep"] = _sweep_table(data.get("sweep", {}), chain, omega=omega, speed_rpm=rpm,
+                                 alpha=alpha, alpha_deg=alpha_deg, length_ratio=length_ratio,
+                                 phase=phase, phase_deg=phase_deg, joint=joint, shaft=shaft)
     data["solver"] = _solver_table(base.solver, tolerance=tolerance, resolution=resolution,
                                    method=method, about=about)
     for key, value in (("name", name), ("title", title)):
@@ -590,6 +703,8 @@ def run_config(conf: _cfg.Config, jobs: int = 2,
     if conf.sweep is None:
         raise ArgumentError("model_or_config", "has no [sweep] table; give omega= and alpha= "
                             "(or length_ratio=)")
+    if getattr(conf.model, "joints", None) is not None and conf.solver.about == "orbit":
+        raise ArgumentError("about", CHAIN_ORBIT_REFUSAL)
     try:
         check_grid(conf)
     except floquet.SolverRangeError as exc:
@@ -606,7 +721,8 @@ class SweepResult:
     omega : (nx,) dimensionless speeds Ω. [-]      speed_rpm : (nx,) or None. [rpm]
     alpha : (ny,) joint angle of each row. [rad]    alpha_deg : (ny,) or None. [°]
     length_ratio : (ny,) l2/l1 of each row (NaN where the model gives γ2, μ2 only). [-]
-    y_name : "alpha" or "length_ratio", what the rows vary; ``y`` is that array.
+    phase : (ny,) for a phase sweep of a chain, ψ of the swept joint, else None. [rad]
+    y_name : "alpha", "length_ratio" or "phase", what the rows vary; ``y`` is that array.
     rho_max : (ny, nx) largest Floquet multiplier modulus max|ρ|. [-]
     multipliers : (ny, nx, 2n) complex, sorted by decreasing modulus. [-]
     stable, unstable : (ny, nx) bool verdicts (both False where there is no verdict).
@@ -630,8 +746,12 @@ class SweepResult:
     omega = property(lambda self: self.grid.omega, doc="(nx,) speeds Ω of the columns. [-]")
     alpha = property(lambda self: self.grid.alpha, doc="(ny,) joint angles of the rows. [rad]")
     length_ratio = property(lambda self: self.grid.length_ratio, doc="(ny,) l2/l1. [-]")
-    y_name = property(lambda self: self.grid.y_name, doc='"alpha" or "length_ratio".')
-    y = property(lambda self: self.grid.y, doc="(ny,) the row values (alpha or length_ratio).")
+    phase = property(lambda self: self.grid.phase,
+                     doc="(ny,) ψ of the swept joint for a phase sweep of a chain, else None. "
+                         "[rad]")
+    y_name = property(lambda self: self.grid.y_name,
+                      doc='"alpha", "length_ratio" or (chains) "phase".')
+    y = property(lambda self: self.grid.y, doc="(ny,) the row values (y_name's array).")
     rho_max = property(lambda self: self.grid.rho_max, doc="(ny, nx) max|ρ|. [-]")
     multipliers = property(lambda self: self.grid.multipliers, doc="(ny, nx, 2n) ρ. [-]")
     zone = property(lambda self: self.grid.zone, doc="(ny, nx) zone types, '' where stable.")
