@@ -32,13 +32,26 @@ def fresh_python(code):
     return out.stdout.strip()
 
 
-@pytest.mark.parametrize("module", ["ujstab", "ujstab.cli"])
-def test_import_is_light(module):
-    """`import ujstab` and `ujstab --help` must not wait for the heavy optional parts."""
+HEAVY = ("matplotlib", "scipy.integrate", "scipy.linalg", "joblib")
+
+
+@pytest.mark.parametrize("module, heavy", [("ujstab", ("numpy",) + HEAVY),
+                                           ("ujstab.cli_group", ("numpy",) + HEAVY),
+                                           ("ujstab.cli", HEAVY)])
+def test_import_is_light(module, heavy):
+    """`import ujstab` and `ujstab --help` must not wait for the numerical modules, and the
+    commands not for the heavy optional parts."""
     loaded = fresh_python(
-        f"import sys, {module}; print(' '.join(m for m in ('matplotlib', 'scipy.integrate', "
-        "'scipy.linalg', 'joblib') if m in sys.modules))")
+        f"import sys, {module}; print(' '.join(m for m in {heavy!r} if m in sys.modules))")
     assert loaded == ""
+
+
+def test_the_sweep_function_survives_its_submodule():
+    """The submodule ujstab.sweep, loaded before the function ujstab.sweep is first looked up,
+    must not take its name."""
+    assert fresh_python("import ujstab\nfrom ujstab.sweep import run_sweep\n"
+                        "print(callable(ujstab.sweep), ujstab.sweep.__module__)") == \
+        "True ujstab.api"
 
 
 def test_public_names_and_version():

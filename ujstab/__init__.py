@@ -9,54 +9,59 @@ The Python API in a few lines (a chart of a config file into your own matplotlib
     fig, ax = plt.subplots(layout="constrained")
     result.plot(ax=ax)
 
-Also: :class:`Model` (plain keywords, or :meth:`Model.from_physical` in SI units),
-:func:`natural_frequencies`, :func:`resonance_lines` (the seed's Eq. 26) and
-:func:`analyze_point` (one operating point). Every function checks its arguments and raises
-:class:`UjstabError` subclasses that are also ``ValueError``, naming the argument.
+Also: :class:`Model` (plain keywords, :meth:`Model.from_physical` in SI units,
+:meth:`Model.chain` for several joints), :func:`natural_frequencies`, :func:`resonance_lines`
+(the seed's Eq. 26) and :func:`analyze_point` (one operating point). Every function checks its
+arguments and raises :class:`UjstabError` subclasses that are also ``ValueError``, naming the
+argument. The functions live in :mod:`ujstab.api`.
+
+The names below are loaded on first use, so that ``import ujstab`` and ``ujstab --help`` do not
+wait for numpy and the numerical modules.
 """
 
-# The submodule ujstab.sweep is imported first, so that the function ujstab.sweep bound below
-# keeps the name (importing a submodule later would bind the module over it).
-from . import sweep as _sweep_module  # noqa: F401
-from .api import (
-    Model,
-    SweepResult,
-    analyze_point,
-    load_config,
-    natural_frequencies,
-    resonance_lines,
-    sweep,
-)
-from .errors import ArgumentError, ConfigError, UjstabError
-from .floquet import FloquetResult, SolverRangeError
-from .resonance import ResonanceLine
+import sys
+import types
+
+# name → the submodule that defines it
+_PUBLIC = {
+    "Model": "api", "load_config": "api", "natural_frequencies": "api",
+    "resonance_lines": "api", "analyze_point": "api", "sweep": "api", "SweepResult": "api",
+    "FloquetResult": "floquet", "SolverRangeError": "floquet", "ResonanceLine": "resonance",
+    "UjstabError": "errors", "ArgumentError": "errors", "ConfigError": "errors",
+}
+
+__all__ = ["__version__", "Model", "load_config", "natural_frequencies", "resonance_lines",
+           "analyze_point", "sweep", "SweepResult", "FloquetResult", "ResonanceLine",
+           "UjstabError", "ArgumentError", "ConfigError", "SolverRangeError"]
 
 
 def __getattr__(name):
-    if name == "__version__":  # looked up on first use: importlib.metadata is slow to import
+    if name == "__version__":  # importlib.metadata is slow to import
         from ._version import version
 
         return version()
+    if name in _PUBLIC:
+        from importlib import import_module
+
+        value = getattr(import_module(f".{_PUBLIC[name]}", __name__), name)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module 'ujstab' has no attribute {name!r}")
 
 
 def __dir__():
-    return sorted(set(globals()) | {"__version__"})
+    return sorted(set(globals()) | set(__all__))
 
 
-__all__ = [
-    "__version__",
-    "Model",
-    "load_config",
-    "natural_frequencies",
-    "resonance_lines",
-    "analyze_point",
-    "sweep",
-    "SweepResult",
-    "FloquetResult",
-    "ResonanceLine",
-    "UjstabError",
-    "ArgumentError",
-    "ConfigError",
-    "SolverRangeError",
-]
+class _Package(types.ModuleType):
+    """The package's module type: the import system binds every loaded submodule as an
+    attribute of its package, and the submodule ujstab.sweep (the grid engine) must not hide
+    the function ujstab.sweep. (Import the engine as ``from ujstab.sweep import …``.)"""
+
+    def __setattr__(self, name, value):
+        if name == "sweep" and isinstance(value, types.ModuleType):
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

@@ -3,7 +3,8 @@
 A thin layer over the Python API (:mod:`ujstab.api`, what ``import ujstab`` offers): options
 are parsed here, computed there, and the results printed or written here. The heavy modules
 (the report's matplotlib, the sweep's joblib, the exact equations' scipy.integrate) are
-imported by the commands that use them, so ``ujstab --help`` answers at once.
+imported by the commands that use them. The command group itself is ujstab/cli_group.py,
+which answers ``ujstab --help`` without importing this module.
 """
 
 import json
@@ -18,6 +19,7 @@ import numpy as np
 
 from . import api, floquet, mesh
 from . import config as cfg
+from .cli_group import main
 from .cli_options import chart_options
 from .errors import ArgumentError, OutputExistsError, UjstabError
 from .reduction import EXACT_REFUSAL
@@ -94,18 +96,6 @@ def _refuse_chain_orbit(config, where):
 
 
 config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
-
-
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(package_name="ujstab")
-def main():
-    """Parametric torsional stability of two shafts linked by a U-joint.
-
-    Floquet analysis of the linearized driveline model (MODEL.md): natural frequencies,
-    single operating points and stability charts over speed and joint angle.
-
-    Example: ujstab frequencies
-    """
 
 
 @main.command(short_help="Natural frequencies and the resonance speeds of Eq. 26.")
