@@ -442,6 +442,9 @@ def resonance_lines(model: Model | _cfg.Config, *, alpha: float = 0.0,
     spec = _model_spec(model)
     if isinstance(types, str):
         types = [types]
+    for argument, value in (("types", types), ("orders", orders)):
+        if not isinstance(value, Iterable) or isinstance(value, (str, bytes)):
+            raise ArgumentError(argument, f"must be a list, got {value!r}")
     plot = _parse({"plot": {"resonances": _plain(list(types)), "orders": _plain(list(orders))}},
                   {"plot.resonances": "types"}).plot
     alpha = _check("alpha", alpha, "alpha")
