@@ -152,25 +152,3 @@ def test_top_level_help_loads_no_numerics():
     assert "Commands:" in out and out.strip().endswith("LOADED False False"), out
     init = run("init", "--help")
     assert init.exit_code == 0 and "template" in init.output
-
-
-def test_orbit_sweeps_report_progress_by_waves_of_columns_with_the_same_bits():
-    """An orbit sweep reports after every wave of Ω columns (so the first report comes early),
-    and the waves change no bit: each row is continued along Ω as in one call."""
-    import numpy as np
-
-    from ujstab import config as cfg
-    from ujstab.sweep import compute_orbit_rows, grid_rows, run_sweep
-
-    conf = cfg.parse_config({"name": "waves", "sweep": {"omega": [2.5, 4.0, 3],
-                                                         "alpha": [0.2, 0.4, 2]},
-                             "solver": {"about": "orbit"}})
-    calls = []
-    waves = run_sweep(conf, jobs=1, progress=lambda done, total: calls.append(done))
-    assert calls == [2, 4, 6]  # three columns, three waves
-    # one row per task here (2 rows, 4 tasks): each row continued along all of Ω in one call
-    whole = [compute_orbit_rows(conf.model, conf.solver, conf.sweep.omega.values(), [row])[0]
-             for row in grid_rows(conf)]
-    assert np.array_equal(waves.multipliers, np.stack([r[0] for r in whole]), equal_nan=True)
-    assert np.array_equal(waves.converged, np.stack([r[3] for r in whole]))
-    assert waves.converged.any()  # (--jobs 1 against 2: tests/test_orbit_sweep.py)

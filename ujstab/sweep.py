@@ -16,7 +16,6 @@ from .resonance import natural_frequencies
 
 _ROWS_PER_TASK = 2  # small tasks keep both workers busy and the progress bar moving
 _ORBIT_TASKS = 4  # orbit sweeps: rows of one task are shot together, so few large tasks
-_ORBIT_WAVES = 20  # … and their Ω columns are computed in this many waves, for progress reports
 
 
 @dataclass(frozen=True)
@@ -136,22 +135,12 @@ def compute_row(model_spec, solver, omegas, alpha, length_ratio):
 
 
 def compute_orbit_rows(model_spec, solver, omegas, rows):
-    """Rows analysed about the exact periodic orbit (docs/theory.md §10), continued along Ω.
+    """Rows analysed about the exact periodic orbit (MODEL.md §10), continued along Ω.
 
     Each point starts Newton from the previous point's orbit in its row (falling back to the
     kinematic motion); rows of one model are shot together in one batch. Per row returns
     (multipliers, zones, steps, converged); where Newton fails the multipliers are NaN and
     the zone is "" — such a point has no verdict.
-    """
-    return _orbit_columns(model_spec, solver, omegas, rows)[0]
-
-
-def _orbit_columns(model_spec, solver, omegas, rows, guesses=None):
-    """:func:`compute_orbit_rows` over some Ω columns, continuing from ``guesses`` (what an
-    earlier call returned for the columns before, or None at the first column).
-
-    Returns (per-row results, guesses): the second is {l2/l1: (rows, 2n) starting states} after
-    the last column, so that calls over consecutive column blocks give the bits of one call.
     """
     from . import exact  # only orbit sweeps need it
 
@@ -159,7 +148,6 @@ def _orbit_columns(model_spec, solver, omegas, rows, guesses=None):
     by_model = {}
     for i, (_, ratio) in enumerate(rows):
         by_model.setdefault(ratio, []).append(i)
-    state = {}
     for ratio, index in by_model.items():
         model = model_spec.model(ratio)
         system = exact.exact_system(model)
@@ -169,22 +157,21 @@ def _orbit_columns(model_spec, solver, omegas, rows, guesses=None):
         zone = np.full((len(index), len(omegas)), "", dtype="<U11")
         steps = np.zeros((len(index), len(omegas)), dtype=int)
         converged = np.zeros((len(index), len(omegas)), dtype=bool)
-        start = None if guesses is None else guesses[ratio]
+        guesses = None
         for col, omega in enumerate(omegas):
-            found = exact.periodic_orbits(model, omega, alphas, start, solver.tolerance,
+            found = exact.periodic_orbits(model, omega, alphas, guesses, solver.tolerance,
                                           resolution=solver.resolution, system=system)
-            start = np.array([f.initial_state if f.success else np.full(d, np.nan)
-                              for f in found])
+            guesses = np.array([f.initial_state if f.success else np.full(d, np.nan)
+                                for f in found])
             for k, orbit in enumerate(found):
                 steps[k, col] = orbit.steps
                 if orbit.success:
                     converged[k, col] = True
                     rho[k, col] = orbit.multipliers
                     zone[k, col] = orbit.zone
-        state[ratio] = start
         for k, i in enumerate(index):
             out[i] = (rho[k], zone[k], steps[k], converged[k])
-    return out, state
+    return out
 
 
 def _compute_rows(model_spec, solver, omegas, rows):
@@ -192,39 +179,6 @@ def _compute_rows(model_spec, solver, omegas, rows):
         return compute_orbit_rows(model_spec, solver, omegas, rows)
     return [compute_row(model_spec, solver, omegas, a, r) + (np.ones(len(omegas), bool),)
             for a, r in rows]
-
-
-def _orbit_waves(config, omegas, chunks, jobs, progress, total):
-    """The chunks of an orbit sweep, computed in waves of consecutive Ω columns (every chunk
-    continues from its own previous wave), so that progress is reported after each wave, a
-    few seconds into the sweep, and not only once a whole chunk of rows is done. The bits do
-    not depend on the waves or on ``jobs``: each row is continued along Ω exactly as in one
-    call of :func:`compute_orbit_rows`."""
-    blocks = np.array_split(np.arange(len(omegas)), min(_ORBIT_WAVES, len(omegas)))
-    guesses = [None] * len(chunks)
-    pieces = [[] for _ in chunks]
-    order = list(reversed(range(len(chunks))))  # the costlier large-α chunks first
-    done = 0
-    for block in blocks:
-        cols = omegas[block]
-        if jobs == 1:
-            results = [_orbit_columns(config.model, config.solver, cols, chunks[c], guesses[c])
-                       for c in order]
-        else:
-            import joblib
-
-            results = joblib.Parallel(n_jobs=jobs)(
-                joblib.delayed(_orbit_columns)(config.model, config.solver, cols, chunks[c],
-                                               guesses[c]) for c in order)
-        for c, (out, state) in zip(order, results):
-            pieces[c].append(out)
-            guesses[c] = state
-        done += sum(len(chunk) for chunk in chunks) * len(cols)
-        if progress is not None:
-            progress(done, total)
-    return [[tuple(np.concatenate([piece[k][part] for piece in pieces[c]])
-                   for part in range(4)) for k in range(len(chunks[c]))]
-            for c in range(len(chunks))]
 
 
 def run_sweep(config, jobs=2, progress=None):
@@ -241,9 +195,7 @@ def run_sweep(config, jobs=2, progress=None):
     size = -(-len(rows) // _ORBIT_TASKS) if config.solver.about == "orbit" else _ROWS_PER_TASK
     chunks = [rows[i : i + size] for i in range(0, len(rows), size)]
     start = time.perf_counter()
-    if config.solver.about == "orbit":
-        computed = _orbit_waves(config, omegas, chunks, jobs, progress, total)
-    elif jobs == 1:
+    if jobs == 1:
         outputs = (_compute_rows(config.model, config.solver, omegas, chunk) for chunk in chunks)
     else:
         import joblib  # here, not at the top: `import ujstab` must not wait for it
@@ -253,15 +205,14 @@ def run_sweep(config, jobs=2, progress=None):
         outputs = joblib.Parallel(n_jobs=jobs, return_as="generator")(
             joblib.delayed(_compute_rows)(config.model, config.solver, omegas, chunk)
             for chunk in reversed(chunks))
-    if config.solver.about != "orbit":
-        computed, done = [], 0
-        for out in outputs:
-            computed.append(out)
-            done += len(out) * len(omegas)
-            if progress is not None:
-                progress(done, total)
-        if jobs != 1:
-            computed.reverse()
+    computed, done = [], 0
+    for out in outputs:
+        computed.append(out)
+        done += len(out) * len(omegas)
+        if progress is not None:
+            progress(done, total)
+    if jobs != 1:
+        computed.reverse()
     computed = [row for chunk in computed for row in chunk]
     seconds = time.perf_counter() - start
 
