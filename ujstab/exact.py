@@ -355,11 +355,14 @@ class OrbitResult:
     rho_max : largest modulus, NaN where failed. [-]
     stable : ``rho_max <= 1 + tolerance``; None where failed (no verdict).
     zone : "harmonic", "subharmonic", "combination" or "" (as :func:`ujstab.floquet.classify`).
-    peak_twist : (shaft 1, shaft 2) peak of |θ_2p − θ_0| and |Φ_2q − Φ_0| over the orbit. [rad]
+    peak_twist : (shaft 1, shaft 2) peak of |θ_2p − θ_0| and |Φ_2q − Φ_0| over the orbit,
+        located between the integrator's steps (docs/theory.md §11). [rad]
     peak_speed_fluctuation : peak |Φ_2q' − 1| of the free end of shaft 2 over the orbit. [-]
     monodromy : Φ of the variational equation about the orbit, (2n, 2n); NaN where failed.
     tolerance : the verdict's tolerance on max|ρ| − 1. [-]
     steps : Runge–Kutta steps per period (0 for the dop853 method).
+    torque1 : peak torque of shaft 1 at the joint over the orbit, from the strain of its last
+        element there (docs/theory.md §11); NaN where failed. [k1·rad]
     """
 
     omega: float
@@ -379,6 +382,39 @@ class OrbitResult:
     tolerance: float
     steps: int
     monodromy: np.ndarray = field(repr=False)
+    torque1: float = float("nan")
+
+
+def orbit_signals(model, alpha, tau, x):
+    """(θ_2p − θ_0, Φ_2q − Φ_0, T1/k1) along deviation coordinates x (..., T, n) (ψ = Φ − τ)
+    at times tau (..., T); alpha broadcasts against the leading axes. [rad, rad, k1·rad]"""
+    from .forced import torque_vector
+
+    p, _ = model.elements
+    k = 2 * p - 1
+    angle0 = mdl.output_angle(tau + x[..., k], np.asarray(alpha, dtype=float)[..., None]) - tau
+    return np.stack([x[..., k], x[..., -1] - angle0, x @ torque_vector(model)], axis=-1)
+
+
+def _orbit_peaks(system, omega, alpha, tau, path):
+    """Peaks of |twist1|, |twist2| and |torque1| over one period of an orbit (tau (T + 1,),
+    path (T + 1, 2n) in deviation coordinates), located between steps by quintic Hermite
+    interpolation with x'' from the equations of motion (:func:`ujstab.forced.refined_peaks`)."""
+    from . import forced
+
+    n = system.n
+    model = system.model
+    nodes, times = forced.peak_brackets(tau[None], orbit_signals(model, alpha, tau,
+                                                                   path[:, :n])[None])
+    states = path[nodes[0]].reshape(-1, 2 * n)  # (9, 2n)
+    batch = _Batch(system, np.full(len(states), omega), np.full(len(states), alpha))
+    g, _ = _derivatives(batch, times.ravel(), states)
+    shape = (1, 3, 3, n)
+    peaks = forced.refined_peaks(
+        lambda t, x, a: orbit_signals(model, a[:, None], t, x), times,
+        states[:, :n].reshape(shape), states[:, n:].reshape(shape), g[:, n:].reshape(shape),
+        np.array([alpha]))
+    return peaks[0]
 
 
 def _twists(model, alpha, tau, path):
@@ -470,7 +506,7 @@ def periodic_orbits(model, omegas, alphas, guesses=None, tolerance=floquet.DEFAU
         for i, shot in zip(retry, again):
             found[i] = shot._replace(iterations=shot.iterations + found[i].iterations,
                                      restarted=True)
-    return [_result(model, omegas[i], alphas[i], shot.start + offset, shot, tolerance,
+    return [_result(system, omegas[i], alphas[i], shot.start + offset, shot, tolerance,
                     int(steps[i])) for i, shot in enumerate(found)]
 
 
@@ -484,7 +520,8 @@ def periodic_orbit(model, omega, alpha, guess=None, **options):
     return periodic_orbits(model, [omega], [alpha], guesses, **options)[0]
 
 
-def _result(model, omega, alpha, z0, shot, tolerance, steps):
+def _result(system, omega, alpha, z0, shot, tolerance, steps):
+    model = system.model
     status, residual, iterations, monodromy = shot.status, shot.residual, shot.iterations, \
         shot.monodromy
     d = 2 * model.n_free
@@ -498,18 +535,19 @@ def _result(model, omega, alpha, z0, shot, tolerance, steps):
         rho = floquet.sorted_multipliers(monodromy)
         stable, zone = floquet.classify(rho, tolerance)
         stable = bool(stable)
-        twist1, twist2, speed = _twists(model, alpha, shot.tau, shot.path)
-        peaks = (float(np.max(np.abs(twist1))), float(np.max(np.abs(twist2))))
+        _, _, speed = _twists(model, alpha, shot.tau, shot.path)
+        twist1, twist2, torque1 = _orbit_peaks(system, omega, alpha, shot.tau, shot.path)
+        peaks = (float(twist1), float(twist2))
         peak_speed = float(np.max(np.abs(speed)))
         message += f" in {steps_done} (residual {residual:.1e})"
     else:
         rho = np.full(d, np.nan + 1j * np.nan)
-        stable, zone, peaks, peak_speed = None, "", (np.nan, np.nan), np.nan
+        stable, zone, peaks, peak_speed, torque1 = None, "", (np.nan, np.nan), np.nan, np.nan
         monodromy = np.full((d, d), np.nan)
     return OrbitResult(float(omega), float(alpha), bool(success), int(status), message,
                        float(residual), int(iterations), z0, rho,
                        float(abs(rho[0])) if success else np.nan, stable, zone, peaks,
-                       peak_speed, float(tolerance), steps, monodromy)
+                       peak_speed, float(tolerance), steps, monodromy, float(torque1))
 
 
 def _newton_step(matrix, residual):

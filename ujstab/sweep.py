@@ -39,6 +39,14 @@ class SweepResult:
         (about the exact periodic orbit, MODEL.md §10).
     converged : (ny, nx) False where no periodic orbit was found: such points have NaN
         multipliers and no verdict (neither stable nor unstable). All True for "kinematic".
+    twist1, twist2 : (ny, nx) peak forced twist of shaft 1 (|θ_2p − θ_0|) and shaft 2
+        (|φ_2q − φ_0|) over a period (docs/theory.md §11); NaN where there is no number. [rad]
+    torque1 : (ny, nx) peak torque of shaft 1 at the joint from its end element's strain
+        (§11); NaN where there is no number. [k1·rad]
+    response : (ny, nx) "finite", "resonant" (the forced response does not exist or exceeds
+        :data:`ujstab.forced.TWIST_BOUND`), or "" where no orbit was found (about = "orbit").
+    orbit : (ny, nx) "converged", "failed" or "resonant" for about = "orbit", else None.
+    torque_unit : k1 [N·m/rad] of a physical model (torque1 × torque_unit is in N·m), else None.
     """
 
     omega: np.ndarray
@@ -55,6 +63,19 @@ class SweepResult:
     degrees: bool = False
     about: str = "kinematic"
     converged: np.ndarray | None = None
+    twist1: np.ndarray | None = None
+    twist2: np.ndarray | None = None
+    torque1: np.ndarray | None = None
+    response: np.ndarray | None = None
+    orbit: np.ndarray | None = None
+    torque_unit: float | None = None
+
+    @property
+    def torque1_nm(self):
+        """(ny, nx) peak torque of shaft 1 at the joint, or None without a physical model. [N·m]"""
+        if self.torque_unit is None or self.torque1 is None:
+            return None
+        return self.torque1 * self.torque_unit
 
     @property
     def speed_rpm(self):
@@ -126,6 +147,30 @@ def compute_row(model_spec, solver, omegas, alpha, length_ratio):
     return rho, np.array(zones, dtype="<U11"), steps
 
 
+def compute_response_row(model_spec, solver, omegas, alpha, length_ratio):
+    """One row about the kinematic motion with its periodic forced response (theory §11).
+
+    The multipliers come from the same propagation as the forced response
+    (:func:`ujstab.forced.forced_responses`, identical to :func:`compute_row`'s), or from the
+    dop853 reference with ``method = "dop853"`` (the response is then still Magnus-6).
+    Returns (multipliers, zones, steps, converged, response) with response a dict of
+    (nx,) arrays: twist1, twist2, torque1 (NaN where resonant) and response ("finite" /
+    "resonant").
+    """
+    from . import forced  # only kinematic sweeps need it
+
+    model = model_spec.model(length_ratio)
+    found = forced.forced_responses(model, omegas, alpha, solver.resolution)
+    phi, steps = found.monodromy, found.steps
+    if solver.method != "magnus6":
+        phi, steps = floquet.monodromies(model, omegas, alpha, solver.resolution, solver.method)
+    rho = floquet.sorted_multipliers(phi)
+    zones = [floquet.classify(r, solver.tolerance)[1] for r in rho]
+    response = {"twist1": found.twist1, "twist2": found.twist2, "torque1": found.torque1,
+                "response": found.response.astype("<U8")}
+    return (rho, np.array(zones, dtype="<U11"), steps, np.ones(len(omegas), bool), response)
+
+
 def compute_orbit_rows(model_spec, solver, omegas, rows):
     """Rows analysed about the exact periodic orbit (MODEL.md §10), continued along Ω.
 
@@ -169,8 +214,7 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
 def _compute_rows(model_spec, solver, omegas, rows):
     if solver.about == "orbit":
         return compute_orbit_rows(model_spec, solver, omegas, rows)
-    return [compute_row(model_spec, solver, omegas, a, r) + (np.ones(len(omegas), bool),)
-            for a, r in rows]
+    return [compute_response_row(model_spec, solver, omegas, a, r) for a, r in rows]
 
 
 def run_sweep(config, jobs=2, progress=None):
@@ -213,7 +257,13 @@ def run_sweep(config, jobs=2, progress=None):
     # NaN where the model is given by γ2, μ2 that do not correspond to a known l2/l1
     ratio = np.array([(np.nan if default_ratio is None else default_ratio) if r is None else r
                       for _, r in rows], dtype=float)
+    response = {key: np.stack([c[4][key] for c in computed])
+                for key in ("twist1", "twist2", "torque1", "response")}
+    orbit = np.stack([c[4]["orbit"] for c in computed]) if config.solver.about == "orbit" \
+        else None
     return SweepResult(
+        **response, orbit=orbit,
+        torque_unit=None if physical is None else physical.derived().stiffness1,
         omega=omegas, y_name=sweep.y_name, alpha=alpha, length_ratio=ratio,
         multipliers=rho, rho_max=np.abs(rho[..., 0]),
         zone=np.stack([c[1] for c in computed]), steps=np.stack([c[2] for c in computed]),

@@ -1,0 +1,455 @@
+"""Periodic forced response of the linearized driveline (docs/theory.md §11).
+
+The kinematic motion (θ = 0, φ = 0 in MODEL.md §5's coordinates) is not a solution of the
+exact equations of §9: linearized about it they read
+
+    M(τ) x'' + C(τ) x' + K(τ) x = N(τ),
+    N(τ) = −Gᵀ(τ) [η0'(τ) Mf 1₂ + Cf (1₁ + η0(τ) 1₂)],
+
+with 1₁, 1₂ the indicator vectors of the nodes of shaft 1 and shaft 2 (full coordinates).
+The first term is the inertia of shaft 2 (and of the output yoke) accelerated by the
+non-uniform output speed, η0' = dη/dτ; the second is the drag of the mass-proportional
+damping on the rigid rotation (stiffness-proportional damping does not see a rigid motion,
+and Kf sees no twist along it). N is π-periodic, so wherever 1 is not a Floquet multiplier
+the equations have exactly one π-periodic solution x_p: the forced response.
+
+It comes from the same Magnus-6 propagation as the monodromy (:mod:`ujstab.floquet`): in the
+canonical coordinates w = [x; p] the forcing enters as w' = A_w w + [0; N], which is linear
+in the augmented state [w; 1]. Each step's propagator is the exponential of an augmented
+Magnus generator [[Ω_k, v_k], [0, 0]] (the commutators keep that form), i.e. the step's matrix
+E_k = exp(Ω_k), the same bits as the stability engine's, plus a vector c_k. One period gives
+w(π) = Φ w(0) + c, and one linear solve (I − Φ) w0 = c the periodic initial state. Undamped
+models are time-reversible also with the forcing (N is odd in τ), so half a period suffices,
+as for the monodromy.
+
+The maxima over a period of the twist and torque are located between the step points: the
+largest step value is refined by quintic Hermite interpolation of x (x, x', x'' at both ends
+of the two steps around it, x'' from the equations of motion), evaluated on a fine sub-grid
+and sharpened by a parabola through the best sub-grid point.
+
+Quantities per point (all of the response, i.e. peak of the periodic solution):
+    twist1 = max_τ |θ_2p − θ_0| [rad], twist2 = max_τ |φ_2q − φ_0| [rad] (φ_0 = η0 θ_2p),
+    torque1 = max_τ |T1| [k1·rad] with T1 = k1 l1 ∂θ/∂s at the joint end of shaft 1: the
+        strain of the last quadratic element there, T1/k1 = p (θ_2p−2 − 4 θ_2p−1 + 3 θ_2p).
+A point is "resonant" (no numbers) where I − Φ is numerically singular (condition number
+above :data:`CONDITION_LIMIT`) or the response exceeds :data:`TWIST_BOUND` in either twist.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import floquet
+from . import model as mdl
+
+TWIST_BOUND = 1.0
+"""Largest forced twist [rad] reported as a number. Beyond it the response is "resonant": a
+twist of a radian is far beyond the elastic range of any real shaft and beyond the small
+deviations that the linearization about the kinematic motion assumes (MODEL.md §10), so the
+number would not describe the driveline."""
+CONDITION_LIMIT = 1e12
+"""Largest condition number of I − Φ accepted: beyond it a multiplier is at 1 to within
+round-off (an undamped forced resonance) and the periodic solution is not determined."""
+RESPONSES = ("finite", "resonant")
+_REFINE = 16  # sub-grid points per step in the refinement of a peak
+
+
+# ---------------------------------------------------------------------------------------------
+# The residual forcing
+
+def residual_forcing(model, alpha, tau, full=None):
+    """N(τ) of docs/theory.md §11, split by power of 1/Ω: ``(N0, N1)``, N = N0 + N1/Ω.
+
+    model : :class:`ujstab.model.Model`; alpha : joint angle [rad]; tau : times, shape (T,).
+    Returns two arrays of shape (T, n) in the free coordinates of MODEL.md §5. N0 is the
+    inertia of the non-uniform output speed, N1 the drag of mass-proportional damping.
+    """
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    full = mdl.full_matrices(model) if full is None else full
+    eta, eta1, _ = mdl.speed_ratio(tau, alpha)
+    gt = np.swapaxes(mdl.constraint_matrices(model, eta), 1, 2)  # (T, n, N)
+    shaft2 = np.zeros(full.mass.shape[0])
+    shaft2[full.shaft2] = 1.0
+    shaft1 = 1.0 - shaft2
+    inertial = -(gt @ (full.mass @ shaft2)) * eta1[:, None]
+    drag = -(gt @ (full.damping @ shaft1) + (gt @ (full.damping @ shaft2)) * eta[:, None])
+    return inertial, drag
+
+
+def _canonical_forcing(model, alpha, tau):
+    """[0; N] split by powers of 1/Ω as the pieces of :func:`ujstab.model.canonical_pieces`:
+    shape (3, T, 2n)."""
+    n = model.n_free
+    inertial, drag = residual_forcing(model, alpha, tau)
+    out = np.zeros((3, len(np.atleast_1d(tau)), 2 * n))
+    out[0, :, n:] = inertial
+    out[1, :, n:] = drag
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Results
+
+@dataclass(frozen=True)
+class ForcedResponse:
+    """Periodic forced response of the linearized equations at a batch of points.
+
+    omega : (B,) speeds Ω [-]; alpha : joint angle [rad].
+    twist1, twist2 : (B,) peak |θ_2p − θ_0| and |φ_2q − φ_0| over a period; NaN where
+        resonant. [rad]
+    torque1 : (B,) peak torque of shaft 1 at the joint from its end element's strain; NaN
+        where resonant. [k1·rad]
+    resonant : (B,) True where the response does not exist or exceeds :data:`TWIST_BOUND`.
+    condition : (B,) condition number of I − Φ (canonical coordinates). [-]
+    initial_state : (B, 2n) z = [x; x'] of MODEL.md §5 at τ = 0 on the periodic solution.
+    monodromy : (B, 2n, 2n) Φ in z = [x; x'] (the same as :func:`ujstab.floquet.monodromies`).
+    steps : (B,) Magnus steps per period.
+    """
+
+    omega: np.ndarray
+    alpha: float
+    twist1: np.ndarray
+    twist2: np.ndarray
+    torque1: np.ndarray
+    resonant: np.ndarray
+    condition: np.ndarray
+    initial_state: np.ndarray
+    monodromy: np.ndarray
+    steps: np.ndarray
+
+    @property
+    def response(self):
+        """(B,) "finite" or "resonant"."""
+        return np.where(self.resonant, "resonant", "finite")
+
+
+def torque_vector(model):
+    """c with T1/k1 = c·x: the strain of shaft 1's last element at the joint, (n,). [-]"""
+    p, _ = model.elements
+    c = np.zeros(model.n_free)
+    for node, weight in ((2 * p - 2, 1.0), (2 * p - 1, -4.0), (2 * p, 3.0)):
+        if node >= 1:  # θ_0 = 0 is held; free index of θ_j is j − 1
+            c[node - 1] = p * weight
+    return c
+
+
+def response_signals(model, alpha, tau, x):
+    """(θ_2p − θ_0, φ_2q − φ_0, T1/k1) along x of shape (..., T, n) at times tau (..., T).
+
+    alpha broadcasts against the leading axes (shape (...,) or scalar). [rad, rad, k1·rad]
+    """
+    p, _ = model.elements
+    k = 2 * p - 1
+    eta, _, _ = mdl.speed_ratio(tau, np.asarray(alpha, dtype=float)[..., None])
+    return np.stack([x[..., k], x[..., -1] - eta * x[..., k], x @ torque_vector(model)],
+                    axis=-1)
+
+
+def _hermite_basis(t):
+    """Quintic Hermite basis on [0, 1] at t (m,): (6, m) for y0, h y0', h² y0'', y1, h y1',
+    h² y1''."""
+    t2, t3 = t * t, t**3
+    t4, t5 = t3 * t, t3 * t2
+    return np.array([1 - 10 * t3 + 15 * t4 - 6 * t5, t - 6 * t3 + 8 * t4 - 3 * t5,
+                     0.5 * (t2 - 3 * t3 + 3 * t4 - t5), 10 * t3 - 15 * t4 + 6 * t5,
+                     -4 * t3 + 7 * t4 - 3 * t5, 0.5 * (t3 - 2 * t4 + t5)])
+
+
+def peak_brackets(tau, signals):
+    """The step point of largest |signal| and its two neighbours, for each point and signal.
+
+    tau : (B, T + 1) step points of one period (the last is the first plus π); signals :
+    (B, T + 1, K). Returns (nodes, times), each (B, K, 3): the indices of the step points
+    k − 1, k, k + 1 (modulo the period) and their times unwrapped across the period's end.
+    """
+    size, count = tau.shape
+    period = count - 1
+    k = np.argmax(np.abs(signals[:, :-1]), axis=1)  # (B, K); node T repeats node 0
+    nodes = np.stack([(k - 1) % period, k, (k + 1) % period], axis=-1)
+    times = np.take_along_axis(tau[:, None, :], nodes, axis=2)
+    times[..., 0] -= np.where(k == 0, mdl.PERIOD, 0.0)
+    times[..., 2] += np.where(nodes[..., 2] == 0, mdl.PERIOD, 0.0)
+    return nodes, times
+
+
+def refined_peaks(signals_at, times, x, dx, ddx, alpha):
+    """Peaks of |signal| located between step points (docs/theory.md §11).
+
+    times : (B, K, 3) the step points around the largest step value of signal k (from
+    :func:`peak_brackets`); x, dx, ddx : (B, K, 3, n) the state and its first two
+    τ-derivatives there. ``signals_at(tau, x, alpha)`` maps (B, K, m), (B, K, m, n) and α
+    (B,) to the signals (B, K, m, K). The two steps are interpolated by quintic Hermite
+    polynomials, sampled :data:`_REFINE` times per step, and the best sample is sharpened by
+    the vertex of a parabola through it and its neighbours. Returns (B, K).
+    """
+    t = np.linspace(0.0, 1.0, _REFINE + 1)[1:]
+    basis = _hermite_basis(t)  # (6, m)
+    xs, ts = [x[:, :, 0, None]], [times[:, :, 0, None]]
+    for a in (0, 1):
+        h = (times[:, :, a + 1] - times[:, :, a])[..., None]
+        coeffs = np.stack([x[:, :, a], h * dx[:, :, a], h * h * ddx[:, :, a], x[:, :, a + 1],
+                           h * dx[:, :, a + 1], h * h * ddx[:, :, a + 1]], axis=2)
+        xs.append(np.einsum("lm,bklj->bkmj", basis, coeffs))
+        ts.append(times[:, :, a, None] + h * t)
+    signals = signals_at(np.concatenate(ts, axis=2), np.concatenate(xs, axis=2), alpha)
+    kinds = signals.shape[1]
+    values = np.abs(signals[:, np.arange(kinds), :, np.arange(kinds)])  # (K, B, 2m + 1)
+    values = np.moveaxis(values, 0, 1)
+    j = np.clip(np.argmax(values, axis=-1), 1, values.shape[-1] - 2)[..., None]
+    y0, y1, y2 = (np.take_along_axis(values, j + o, axis=-1)[..., 0] for o in (-1, 0, 1))
+    curvature = y0 - 2.0 * y1 + y2
+    top = values.max(axis=-1)
+    with np.errstate(all="ignore"):
+        vertex = y1 - 0.125 * (y2 - y0) ** 2 / curvature
+    # A parabola through a peak curves down; elsewhere keep the best sample.
+    return np.where(curvature < 0, np.maximum(vertex, top), top)
+
+
+# ---------------------------------------------------------------------------------------------
+# The periodic solution
+
+def _affine_steps(model, omegas, alpha, steps):
+    """Step propagators w ← E_k w + c_k over the stability engine's mesh, for all ``omegas``
+    sharing one step count: E (B, S, d, d), c (B, S, d) and the mesh (S + 1,).
+
+    The augmented state matrix [[A_w, f], [0, 0]] is, like A_w, a polynomial in 1/Ω (in 1/Ω²
+    when undamped), so the stability engine's Magnus-6 generator polynomial applies to it
+    unchanged; its exponential is taken by :func:`expm_affine`.
+    """
+    n = model.n_free
+    d = 2 * n
+    reversible = not model.damped
+    stop = mdl.PERIOD / 2 if reversible else mdl.PERIOD
+    mesh_steps = steps // 2 if reversible else steps
+    tau = floquet.step_mesh(alpha, mesh_steps, stop)
+    h = np.diff(tau)
+    nodes = (tau[:-1, None] + floquet._GAUSS3[None] * h[:, None]).ravel()
+    pieces = np.zeros((3, len(nodes), d + 1, d + 1))
+    pieces[:, :, :d, :d] = mdl.canonical_pieces(model, alpha, nodes)
+    pieces[:, :, :d, d] = _canonical_forcing(model, alpha, nodes)
+    pieces = pieces.reshape(3, mesh_steps, 3, d + 1, d + 1)
+    omegas = np.asarray(omegas, dtype=float)
+    if model.damped:
+        a, x = floquet._MatrixPolynomial(pieces), 1.0 / omegas
+    else:
+        a, x = floquet._MatrixPolynomial(pieces[[0, 2]]), 1.0 / omegas**2
+    mats = np.empty((len(omegas), mesh_steps, d, d))
+    vecs = np.empty((len(omegas), mesh_steps, d))
+    chunk = max(1, floquet._MAX_BATCH // mesh_steps)
+    if len(omegas) < floquet._POLYNOMIAL_MIN_POINTS:
+        for lo in range(0, len(omegas), chunk):
+            gen = floquet.magnus6_generators(a.evaluate(x[lo : lo + chunk]), h)
+            mats[lo : lo + chunk], vecs[lo : lo + chunk] = expm_affine(
+                np.ascontiguousarray(gen[..., :d, :d]), np.ascontiguousarray(gen[..., :d, d]))
+    else:
+        nodes3 = [floquet._MatrixPolynomial(a.coef[:, :, i]) for i in range(3)]
+        gen = floquet._magnus6(*nodes3, h[:, None, None], floquet._MatrixPolynomial.commutator)
+        mat = floquet._MatrixPolynomial(np.ascontiguousarray(gen.coef[..., :d, :d]))
+        vec = floquet._MatrixPolynomial(np.ascontiguousarray(gen.coef[..., :d, d]))
+        for lo in range(0, len(omegas), chunk):
+            mats[lo : lo + chunk], vecs[lo : lo + chunk] = expm_affine(
+                mat.evaluate(x[lo : lo + chunk]), vec.evaluate(x[lo : lo + chunk]))
+    return mats, vecs, tau
+
+
+def _matvec(a, v):
+    return np.einsum("...ij,...j->...i", a, v)
+
+
+def expm_affine(x, v):
+    """exp([[x, v], [0, 0]]) = [[E, c], [0, 1]] for stacks x (..., d, d) and v (..., d).
+
+    E is computed exactly as :func:`ujstab.floquet.expm_batch` does (the same scaling by the
+    1-norm of x, degree-16 Taylor polynomial and squarings), so it has the same bits;
+    c = φ1(x) v with φ1(x) = Σ_j x^j/(j + 1)!, by the same Paterson–Stockmeyer scheme on
+    vectors and the squaring rule c ← E c + c. The truncation error of c relative to |v| is
+    that of E (below 3e-15), whatever the size of v. Returns (E, c).
+    """
+    norm = np.max(np.sum(np.abs(x), axis=-2))
+    squarings = max(0, int(np.ceil(np.log2(norm)))) if norm > 1.0 else 0
+    x = x / 2.0**squarings
+    v = v / 2.0**squarings
+    eye = np.eye(x.shape[-1])
+    x2 = x @ x
+    x3 = x2 @ x
+    x4 = x2 @ x2
+    coef = _TAYLOR
+
+    def block(k):  # Σ_{i<4} coef[4k+i] x^i
+        return coef[4 * k] * eye + coef[4 * k + 1] * x + coef[4 * k + 2] * x2 + coef[4 * k + 3] * x3
+
+    result = block(3) + coef[16] * x4
+    for k in (2, 1, 0):
+        result = block(k) + x4 @ result
+    u = (v, _matvec(x, v), _matvec(x2, v), _matvec(x3, v))
+
+    def vector_block(k):  # Σ_{i<4} coef[4k+i+1] x^i v
+        return (coef[4 * k + 1] * u[0] + coef[4 * k + 2] * u[1] + coef[4 * k + 3] * u[2]
+                + coef[4 * k + 4] * u[3])
+
+    c = vector_block(3)
+    for k in (2, 1, 0):
+        c = vector_block(k) + _matvec(x4, c)
+    for _ in range(squarings):
+        c = _matvec(result, c) + c
+        result = result @ result
+    return result, c
+
+
+_TAYLOR = 1.0 / np.cumprod(np.concatenate([[1.0], np.arange(1.0, 17.0)]))  # 1/k!, k ≤ 16
+
+
+def _pad(mats, vecs):
+    """Append an identity step (E = I, c = 0) along the step axis."""
+    eye = np.broadcast_to(np.eye(mats.shape[-1]), (len(mats), 1) + mats.shape[2:])
+    return (np.concatenate([mats, eye], axis=1),
+            np.concatenate([vecs, np.zeros((len(vecs), 1, vecs.shape[-1]))], axis=1))
+
+
+def product_tree(mats, vecs):
+    """Compose affine steps w ← E_k w + c_k along the step axis, (B, S, d, d) and (B, S, d),
+    by pairwise reduction (as :func:`ujstab.floquet.chain_product` for the matrices).
+
+    Returns ((Φ, c), levels): the one-period map w(S) = Φ w(0) + c and the tree's levels,
+    which :func:`prefix_states` walks back down.
+    """
+    levels = []
+    while mats.shape[1] > 1:
+        if mats.shape[1] % 2:
+            mats, vecs = _pad(mats, vecs)
+        levels.append((mats, vecs))
+        vecs = _matvec(mats[:, 1::2], vecs[:, 0::2]) + vecs[:, 1::2]
+        mats = mats[:, 1::2] @ mats[:, 0::2]
+    return (mats[:, 0], vecs[:, 0]), levels
+
+
+def prefix_states(levels, total, start, count):
+    """States at all ``count`` + 1 step points from ``start`` (B, d): a down-sweep of the
+    product tree (log S batched products instead of S sequential ones). (B, S + 1, d)."""
+    states = start[:, None, :]  # states at the starts of the blocks of the current level
+    for mats, vecs in reversed(levels):
+        states = states[:, : mats.shape[1] // 2]  # drop the states of padding blocks
+        inner = _matvec(mats[:, 0::2], states) + vecs[:, 0::2]  # after each left child
+        states = np.stack([states, inner], axis=2).reshape(len(start), -1, start.shape[-1])
+    last = _matvec(total[0], start) + total[1]
+    return np.concatenate([states[:, :count], last[:, None]], axis=1)
+
+
+def _safe_inverse(matrix):
+    try:
+        return np.linalg.inv(matrix)
+    except np.linalg.LinAlgError:
+        return np.full(matrix.shape, np.inf)
+
+
+def _group_response(model, omegas, alpha, steps):
+    """Forced response of the points ``omegas`` sharing one step count: canonical Φ,
+    cond(I − Φ), solvable mask, the period's step points (T + 1,) and the canonical states
+    there (B, T + 1, 2n)."""
+    n = model.n_free
+    d = 2 * n
+    mats, vecs, tau = _affine_steps(model, omegas, alpha, steps)
+    (phi, c), levels = product_tree(mats, vecs)
+    half = (phi, c)
+    if not model.damped:
+        # Φ(π) = R Φ_h⁻¹ R Φ_h and c(π) = R Φ_h⁻¹ (R + I) c_h (reversibility, theory §11).
+        r = floquet.reversal(n)
+        inverse = np.linalg.inv(phi)
+        jump = np.zeros_like(c)
+        jump[:, :n] = 2.0 * c[:, :n]
+        c = np.einsum("ij,bjk,bk->bi", r, inverse, jump)
+        phi = r @ inverse @ r @ phi
+    system = np.eye(d) - phi
+    w0 = np.zeros((len(omegas), d))
+    try:
+        inverse = np.linalg.inv(system)
+    except np.linalg.LinAlgError:  # an exactly singular one among them: one at a time
+        inverse = np.array([_safe_inverse(m) for m in system])
+    # 1-norm condition number from the inverse that also gives the solution.
+    condition = np.abs(system).sum(axis=1).max(axis=1) * np.abs(inverse).sum(axis=1).max(axis=1)
+    solvable = np.isfinite(condition) & (condition < CONDITION_LIMIT)
+    w0[solvable] = _matvec(inverse[solvable], c[solvable])
+    states = prefix_states(levels, half, w0, mats.shape[1])
+    if not model.damped:  # w(π − τ) = −R w(τ): x odd, p even about the half period
+        mirrored = states[:, -2::-1].copy()
+        mirrored[:, :, :n] *= -1.0
+        states = np.concatenate([states, mirrored], axis=1)
+        tau = np.concatenate([tau, mdl.PERIOD - tau[-2::-1]])
+    return phi, condition, solvable, tau, states
+
+
+def _state_derivatives(model, omegas, alpha, tau, states):
+    """x, x', x'' from canonical states w = [x; p] (..., 2n) at times tau (...), for points of
+    speed ``omegas`` broadcast against tau's leading axis (MODEL.md §5 with the forcing)."""
+    n = model.n_free
+    shape = tau.shape
+    flat = tau.ravel()
+    co = mdl.coefficients(model, flat, alpha)
+    inertial, drag = residual_forcing(model, alpha, flat)
+    inv_w = np.broadcast_to((1.0 / np.asarray(omegas, dtype=float)).reshape(
+        (-1,) + (1,) * (len(shape) - 1)), shape).ravel()
+    w = inv_w[:, None, None]
+    x = states.reshape(-1, 2 * n)[:, :n]
+    p = states.reshape(-1, 2 * n)[:, n:]
+    minv = np.linalg.inv(co.mass)
+    dx = np.einsum("bij,bj->bi", minv, p - np.einsum("bij,bj->bi", co.gyro, x))
+    damping = co.damping_free + co.damping * w
+    stiffness = co.stiffness0 + co.stiffness1 * w + co.stiffness2 * w * w
+    rhs = (inertial + drag * inv_w[:, None] - np.einsum("bij,bj->bi", damping, dx)
+           - np.einsum("bij,bj->bi", stiffness, x))
+    ddx = np.einsum("bij,bj->bi", minv, rhs)
+    return tuple(v.reshape(shape + (n,)) for v in (x, dx, ddx))
+
+
+def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION):
+    """The periodic forced response at every Ω of ``omegas`` for one joint angle α [rad].
+
+    Uses the stability engine's step counts and meshes (``resolution`` as there). Returns a
+    :class:`ForcedResponse`; its monodromies agree with :func:`ujstab.floquet.monodromies`
+    to round-off (the top-left block of the same augmented products).
+    """
+    from .resonance import natural_frequencies  # frequencies set the step count
+
+    omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
+    size = len(omegas)
+    n = model.n_free
+    d = 2 * n
+    steps = floquet.step_count(omegas, alpha, natural_frequencies(model)[-1], resolution)
+    canonical = np.empty((size, d, d))
+    condition = np.empty(size)
+    w0 = np.full((size, d), np.nan)
+    times = np.zeros((size, 3, 3))
+    around = np.zeros((size, 3, 3, d))
+    alphas = np.full(size, float(alpha))
+    for count in np.unique(steps):
+        where = np.flatnonzero(steps == count)
+        phi, cond, solvable, tau, states = _group_response(model, omegas[where], alpha,
+                                                           int(count))
+        canonical[where], condition[where] = phi, cond
+        signals = response_signals(model, alpha, tau, states[..., :n])
+        nodes, times[where] = peak_brackets(np.broadcast_to(tau, states.shape[:2]), signals)
+        around[where] = np.take_along_axis(states[:, None], nodes[..., None], axis=2)
+        w0[where[solvable]] = states[solvable, 0]
+    known = np.all(np.isfinite(w0), axis=1)
+    peaks = np.full((size, 3), np.nan)
+    if known.any():
+        x, dx, ddx = _state_derivatives(model, omegas[known], alpha, times[known],
+                                        around[known])
+        peaks[known] = refined_peaks(lambda t, x, a: response_signals(model, a[:, None], t, x),
+                                     times[known], x, dx, ddx, alphas[known])
+    s = mdl.canonical_transform(model, alpha, 0.0)
+    monodromy = np.linalg.solve(s, canonical @ s)
+    z0 = np.full((size, d), np.nan)
+    if known.any():
+        z0[known] = np.linalg.solve(s, w0[known].T).T
+    with np.errstate(invalid="ignore"):
+        resonant = ~np.all(np.isfinite(peaks), axis=1) | (np.max(
+            np.where(np.isfinite(peaks[:, :2]), peaks[:, :2], np.inf), axis=1) > TWIST_BOUND)
+    peaks[resonant] = np.nan
+    return ForcedResponse(omegas, float(alpha), peaks[:, 0], peaks[:, 1], peaks[:, 2],
+                          resonant, condition, z0, monodromy, steps)
+
+
+def forced_response(model, omega, alpha, resolution=floquet.DEFAULT_RESOLUTION):
+    """The forced response at one point (Ω [-], α [rad]): a :class:`ForcedResponse` of one."""
+    return forced_responses(model, [omega], alpha, resolution)
