@@ -172,43 +172,111 @@ def compute_response_row(model_spec, solver, omegas, alpha, length_ratio):
 
 
 def compute_orbit_rows(model_spec, solver, omegas, rows):
-    """Rows analysed about the exact periodic orbit (MODEL.md §10), continued along Ω.
+    """Rows analysed about the exact periodic orbit (MODEL.md §10).
 
-    Each point starts Newton from the previous point's orbit in its row (falling back to the
-    kinematic motion); rows of one model are shot together in one batch. Per row returns
-    (multipliers, zones, steps, converged); where Newton fails the multipliers are NaN and
-    the zone is "" — such a point has no verdict.
+    Every point first shoots from the linear forced response at that point (docs/theory.md
+    §11, accurate to O(α²) relative), all points of the rows in one batch; where that fails,
+    from the orbit of the previous converged Ω of its row (continuation along Ω, rows shot
+    together column by column). Per row returns (multipliers, zones, steps, converged,
+    response) as :func:`compute_response_row`, plus response["orbit"]: "converged",
+    "resonant" (Φ − I singular: a multiplier at +1, no isolated orbit) or "failed" (Newton
+    found none). Points without an orbit have NaN multipliers, zone "" and no verdict. A
+    converged orbit whose twist exceeds :data:`ujstab.forced.TWIST_BOUND` keeps its verdict;
+    its response is "resonant" (no numbers).
     """
-    from . import exact  # only orbit sweeps need it
+    from . import exact, forced  # only orbit sweeps need them
 
     out = [None] * len(rows)
     by_model = {}
     for i, (_, ratio) in enumerate(rows):
         by_model.setdefault(ratio, []).append(i)
+    nx = len(omegas)
     for ratio, index in by_model.items():
         model = model_spec.model(ratio)
         system = exact.exact_system(model)
         alphas = np.array([rows[i][0] for i in index])
+        ny = len(index)
         d = 2 * model.n_free
-        rho = np.full((len(index), len(omegas), d), np.nan, dtype=complex)
-        zone = np.full((len(index), len(omegas)), "", dtype="<U11")
-        steps = np.zeros((len(index), len(omegas)), dtype=int)
-        converged = np.zeros((len(index), len(omegas)), dtype=bool)
-        guesses = None
-        for col, omega in enumerate(omegas):
-            found = exact.periodic_orbits(model, omega, alphas, guesses, solver.tolerance,
-                                          resolution=solver.resolution, system=system)
-            guesses = np.array([f.initial_state if f.success else np.full(d, np.nan)
-                                for f in found])
-            for k, orbit in enumerate(found):
-                steps[k, col] = orbit.steps
-                if orbit.success:
-                    converged[k, col] = True
-                    rho[k, col] = orbit.multipliers
-                    zone[k, col] = orbit.zone
+        guesses = np.full((ny, nx, d), np.nan)
+        for k, alpha in enumerate(alphas):
+            linear = forced.forced_responses(model, omegas, alpha, solver.resolution)
+            guesses[k] = exact.kinematic_state(model, alpha) + linear.initial_state
+        grid_alpha = np.repeat(alphas, nx)
+        grid_omega = np.tile(omegas, ny)
+        found = exact.periodic_orbits(model, grid_omega, grid_alpha, guesses.reshape(-1, d),
+                                      solver.tolerance, resolution=solver.resolution,
+                                      system=system, fallback=False)
+        found = [found[k * nx : (k + 1) * nx] for k in range(ny)]
+        # Continuation along Ω where the linear start failed: from the last converged orbit
+        # of the row, in substeps with a secant predictor (docs/theory.md §11).
+        for col in range(1, nx):
+            retry = [k for k in range(ny) if not found[k][col].success
+                     and any(f.success for f in found[k][:col])]
+            if retry:
+                last = [max(c for c in range(col) if found[k][c].success) for k in retry]
+                again = _continue(exact, model, system, solver, omegas, alphas[retry],
+                                  [found[k][c] for k, c in zip(retry, last)], omegas[col])
+                for k, orbit in zip(retry, again):
+                    if orbit.success or orbit.status == exact.SINGULAR:
+                        found[k][col] = orbit
         for k, i in enumerate(index):
-            out[i] = (rho[k], zone[k], steps[k], converged[k])
+            out[i] = _orbit_row(found[k], d)
     return out
+
+
+_SUBSTEPS = 4  # continuation substeps from the last converged Ω to a failed one
+
+
+def _continue(exact, model, system, solver, omegas, alphas, starts, target):
+    """Orbits at Ω = ``target`` for the rows ``alphas``, continued from the converged orbits
+    ``starts`` (at smaller Ω) in :data:`_SUBSTEPS` substeps, each Newton started from the
+    secant extrapolation of the previous two. Returns OrbitResults at ``target``."""
+    begin = np.array([s.omega for s in starts])
+    states = np.array([s.initial_state for s in starts])
+    previous = None
+    result = None
+    for step in range(1, _SUBSTEPS + 1):
+        omega = begin + (target - begin) * step / _SUBSTEPS
+        guess = states if previous is None else 2.0 * states - previous
+        result = exact.periodic_orbits(model, omega, alphas, guess, solver.tolerance,
+                                       resolution=solver.resolution, system=system,
+                                       fallback=False)
+        ok = np.array([r.success for r in result])
+        if not ok.any():
+            break
+        new = np.array([r.initial_state for r in result])
+        # a point that failed a substep keeps its last state (its later substeps fail too)
+        previous = np.where(ok[:, None], states, previous if previous is not None else states)
+        states = np.where(ok[:, None], new, states)
+    return result
+
+
+def _orbit_row(found, d):
+    """The per-row arrays of :func:`compute_orbit_rows` from a row of OrbitResults."""
+    from . import exact, forced
+
+    nx = len(found)
+    rho = np.full((nx, d), np.nan, dtype=complex)
+    zone = np.full(nx, "", dtype="<U11")
+    steps = np.array([f.steps for f in found], dtype=int)
+    converged = np.array([f.success for f in found])
+    response = {key: np.full(nx, np.nan) for key in ("twist1", "twist2", "torque1")}
+    response["response"] = np.full(nx, "", dtype="<U8")
+    response["orbit"] = np.full(nx, "failed", dtype="<U9")
+    for col, orbit in enumerate(found):
+        if orbit.success:
+            rho[col], zone[col] = orbit.multipliers, orbit.zone
+            twist = orbit.peak_twist
+            response["orbit"][col] = "converged"
+            if max(twist) > forced.TWIST_BOUND:  # the verdict stands; the size is no number
+                response["response"][col] = "resonant"
+            else:
+                response["twist1"][col], response["twist2"][col] = twist
+                response["torque1"][col] = orbit.torque1
+                response["response"][col] = "finite"
+        elif orbit.status == exact.SINGULAR:
+            response["response"][col] = response["orbit"][col] = "resonant"
+    return rho, zone, steps, converged, response
 
 
 def _compute_rows(model_spec, solver, omegas, rows):
