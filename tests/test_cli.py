@@ -111,7 +111,8 @@ def test_sweep_writes_five_files(tmp_path):
     assert png_size(out / "small.png") == (1650, 975)
     with open(out / "small_grid.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert list(rows[0]) == ["omega", "alpha", "length_ratio", "rho_max", "stable", "zone"]
+    assert list(rows[0]) == ["omega", "alpha", "length_ratio", "rho_max", "stable", "zone",
+                             "twist1", "twist2", "torque1", "response"]
     assert len(rows) == 24 * 6
     assert {r["zone"] for r in rows} <= {"", "harmonic", "subharmonic", "combination"}
     assert all((r["stable"] == "true") == (float(r["rho_max"]) <= 1 + 1e-6) for r in rows)

@@ -71,11 +71,15 @@ def test_orbit_sweep_marks_failures_in_the_grid_csv(tmp_path):
     assert "without a periodic orbit" in result.output
     with open(tmp_path / "a" / "o_grid.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert list(rows[0])[-1] == "orbit"
-    failed = [r for r in rows if r["orbit"] == "failed"]
-    assert failed, "Ω = 1.2, α ≈ 0.3 has no orbit"
-    assert all(r["rho_max"] == r["stable"] == r["zone"] == "" for r in failed)
+    assert list(rows[0])[6:] == ["orbit", "twist1", "twist2", "torque1", "response"]
+    # Ω = 1.2 ≈ ω2/2 (H21): at α = 0.25 continuation from Ω = 1.1 reaches a large orbit
+    # (twist2 ≈ 0.9 rad, the linear response is resonant there); at 0.35 none is found.
+    failed = [r for r in rows if r["orbit"] in ("failed", "resonant")]
+    assert [(r["omega"], r["alpha"]) for r in failed] == [("1.2", "0.35")]
+    assert all(r["rho_max"] == r["stable"] == r["zone"] == r["twist1"] == "" for r in failed)
     assert all(r["rho_max"] != "" for r in rows if r["orbit"] == "converged")
+    big = next(r for r in rows if (r["omega"], r["alpha"]) == ("1.2", "0.25"))
+    assert big["orbit"] == "converged" and 0.5 < float(big["twist2"]) < 1.0
     # the resolved config remembers the choice
     assert 'about = "orbit"' in (tmp_path / "a" / "o.toml").read_text()
     again = run("sweep", conf, "--about", "orbit", "--out", tmp_path / "b", "--jobs", 2)

@@ -164,8 +164,9 @@ def test_physical_grid_csv_matches_the_twin_and_adds_physical_columns(tmp_path):
         result = run("sweep", path, "--out", tmp_path / "out", "--jobs", 1)
         assert result.exit_code == 0, result.output
     phys, twin = read_csv(tmp_path / "out/phys_grid.csv"), read_csv(tmp_path / "out/twin_grid.csv")
-    assert list(phys[0]) == list(GRID_COLUMNS) + ["speed_rpm", "alpha_deg"]
-    assert list(twin[0]) == list(GRID_COLUMNS)
+    assert list(phys[0]) == list(GRID_COLUMNS) + ["speed_rpm", "alpha_deg", "twist1", "twist2",
+                                                  "torque1", "torque1_Nm", "response"]
+    assert list(twin[0]) == list(GRID_COLUMNS) + ["twist1", "twist2", "torque1", "response"]
     assert len(phys) == len(twin) == 36 * 6
     for p, t in zip(phys, twin):
         for key in ("omega", "alpha", "length_ratio", "rho_max"):  # printed with 7–10 digits

@@ -263,6 +263,10 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     angle is --alpha [rad] or --alpha-deg [°]. With --about orbit the multipliers are those
     of the exact periodic orbit (found by shooting; where none is found there is no verdict).
 
+    Also prints the periodic forced response there (docs/theory.md §11): peak twists, the
+    peak torque shaft 1 carries at the joint (in N·m too for a [physical] CONFIG), or
+    "resonant" where there is none.
+
     Example: ujstab point --omega 0.786 --alpha 0.3
     """
     conf = _load(config)
@@ -287,6 +291,7 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         else:
             result = floquet.analyze_point(model, omega, alpha, conf.solver.tolerance,
                                            conf.solver.resolution, conf.solver.method)
+        response = _point_response(model, omega, alpha, conf, orbit, physical)
     except floquet.SolverRangeError as exc:
         raise InputError(f"options '--omega', '--alpha': {exc}") from None
     if as_json:
@@ -306,11 +311,13 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         if orbit is not None:
             out.update(orbit=orbit.message, converged=orbit.success, residual=orbit.residual,
                        peak_twist=[float(t) for t in orbit.peak_twist])
+        out.update(response)
         click.echo(json_text(out))
         return
     if orbit is not None and not orbit.success:
         click.echo(f"Ω = {omega:g}, α = {alpha:g} rad   no verdict: {orbit.message}")
         return
+    forced_line = _response_line(response)
     verdict = "stable" if result.stable else f"UNSTABLE ({result.zone} type)"
     where = f"Ω = {omega:g}, α = {alpha:g} rad"
     if physical is not None:
@@ -321,6 +328,7 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         click.echo(f"about the exact periodic orbit: {orbit.message}; peak twist "
                    f"{orbit.peak_twist[0]:.4g} rad (shaft 1), {orbit.peak_twist[1]:.4g} rad "
                    "(shaft 2)")
+    click.echo(forced_line)
     method = "rk8 shooting" if orbit is not None else conf.solver.method
     click.echo(f"tolerance {result.tolerance:g}, method {method}, "
                f"{result.steps} steps per period")
@@ -328,6 +336,41 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     for rho in result.multipliers:
         click.echo(f"{rho.real:>16.10f} {rho.imag:+16.10f}i  {abs(rho):>12.10f}  "
                    f"{np.angle(rho) / np.pi:>10.6f}")
+
+
+def _point_response(model, omega, alpha, conf, orbit, physical):
+    """The forced response at the point (docs/theory.md §11): the JSON keys twist1, twist2,
+    torque1 [rad, rad, k1·rad], torque1_Nm for a physical model, and response. About the
+    exact orbit the response is the orbit itself ("" and no numbers where none was found)."""
+    from . import exact, forced
+
+    if orbit is not None:
+        word = ("resonant" if max(orbit.peak_twist) > forced.TWIST_BOUND else "finite") \
+            if orbit.success else ("resonant" if orbit.status == exact.SINGULAR else "")
+        values = (*orbit.peak_twist, orbit.torque1) if word == "finite" else (None,) * 3
+    else:
+        found = forced.forced_response(model, omega, alpha, conf.solver.resolution)
+        word = str(found.response[0])
+        values = (found.twist1[0], found.twist2[0], found.torque1[0]) if word == "finite" \
+            else (None,) * 3
+    values = [None if v is None else float(v) for v in values]
+    out = {"twist1": values[0], "twist2": values[1], "torque1": values[2]}
+    if physical is not None:
+        k1 = physical.derived().stiffness1
+        out["torque1_Nm"] = None if values[2] is None else values[2] * k1
+    out["response"] = word
+    return out
+
+
+def _response_line(response):
+    if response["response"] != "finite":
+        return "forced response: resonant (none, or a twist beyond the bound; no numbers)"
+    line = (f"forced response: peak twist {response['twist1']:.4g} rad (shaft 1), "
+            f"{response['twist2']:.4g} rad (shaft 2); peak joint torque of shaft 1 "
+            f"{response['torque1']:.4g} k1·rad")
+    if "torque1_Nm" in response:
+        line += f" = {response['torque1_Nm']:.5g} N·m"
+    return line
 
 
 def _point_speed(omega, rpm, physical):
@@ -431,13 +474,16 @@ def sweep(config, out_dir, jobs, grid, about):
 
     Writes into --out: NAME.png (the chart with Eq. 26 lines and zone labels), NAME_grid.csv
     (every point: omega, alpha, length_ratio, rho_max, stable, zone, and speed_rpm, alpha_deg
-    for a [physical] config), NAME_resonances.csv (Eq. 26 at α = 0), NAME_zones.csv
+    for a [physical] config, then the forced response: twist1, twist2, torque1, torque1_Nm
+    for a [physical] config, response), NAME_resonances.csv (Eq. 26 at α = 0), NAME_zones.csv
     (unstable Ω intervals per row with their resonance label) and NAME.toml (the resolved
     config). Files appear only when all are complete.
 
     With --about orbit (or [solver] about = "orbit") each point is analysed about the exact
     periodic orbit, continued along Ω; points where no orbit is found are marked in the grid
-    CSV (orbit = failed), drawn in their own colour, and counted in the summary.
+    CSV (orbit = failed, or resonant where Φ − I is singular), drawn in their own colour,
+    and counted in the summary. [plot] shade = "torque" shades the chart by the peak joint
+    torque of the forced response.
 
     Example: ujstab sweep configs/fig2.toml --grid 200x100
     """

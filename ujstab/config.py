@@ -50,8 +50,9 @@ DEFAULTS = {
 
 PLOT_LINES = ("alpha0", "averaged")
 """[plot] lines: straight Eq. 26 lines at α = 0, or curves of the time-averaged frequencies."""
-PLOT_SHADES = ("binary", "growth")
-"""[plot] shade: unstable points in one grey, or by their Floquet exponent ln(max|ρ|)/π."""
+PLOT_SHADES = ("binary", "growth", "torque")
+"""[plot] shade: unstable points in one grey, by their Floquet exponent ln(max|ρ|)/π, or the
+whole chart by the peak joint torque of the forced response (log scale; unstable hatched)."""
 
 ABOUT = ("kinematic", "orbit")
 """[solver] about: linearize about the kinematic motion (MODEL.md §5) or the exact orbit (§10)."""

@@ -76,6 +76,62 @@ def residual_forcing(model, alpha, tau, full=None):
     return inertial, drag
 
 
+class _AffinePolynomial:
+    """[[A, f], [0, 0]] with A a matrix polynomial (coef (k, ..., d, d)) and f a vector
+    polynomial (coef (k, ..., d)) in 1/Ω. The matrix part goes through exactly the operations
+    of the stability engine, so the generators' matrices are its bits."""
+
+    def __init__(self, mat, vec):
+        self.mat, self.vec = mat, vec
+
+    def __add__(self, other):
+        return _AffinePolynomial(self.mat + other.mat, self.vec + other.vec)
+
+    def __sub__(self, other):
+        return _AffinePolynomial(self.mat - other.mat, self.vec - other.vec)
+
+    def __mul__(self, scale):
+        vec_scale = scale[..., 0] if np.ndim(scale) >= 2 else scale
+        return _AffinePolynomial(self.mat * scale, self.vec * vec_scale)
+
+    @staticmethod
+    def commutator(p, q):
+        # [[A, f], [0, 0]] commuted with [[B, g], [0, 0]] is [[AB − BA, A g − B f], [0, 0]].
+        a, b, f, g = p.mat.coef, q.mat.coef, p.vec.coef, q.vec.coef
+        vec = np.zeros((len(a) + len(g) - 1,) + np.broadcast_shapes(f.shape[1:], g.shape[1:]))
+        for i in range(len(a)):
+            for j in range(len(g)):
+                vec[i + j] += _matvec(a[i], g[j]) - _matvec(b[j], f[i])
+        return _AffinePolynomial(floquet._MatrixPolynomial.commutator(p.mat, q.mat),
+                                 floquet._MatrixPolynomial(vec))
+
+
+class _AffineArray:
+    """The same for plain arrays (few points per mesh, as the stability engine does then)."""
+
+    def __init__(self, mat, vec):
+        self.mat, self.vec = mat, vec
+
+    def __add__(self, other):
+        return _AffineArray(self.mat + other.mat, self.vec + other.vec)
+
+    def __sub__(self, other):
+        return _AffineArray(self.mat - other.mat, self.vec - other.vec)
+
+    def __mul__(self, scale):
+        vec_scale = scale[..., 0] if np.ndim(scale) >= 2 else scale
+        return _AffineArray(self.mat * scale, self.vec * vec_scale)
+
+    @staticmethod
+    def commutator(p, q):
+        return _AffineArray(floquet._commutator(p.mat, q.mat),
+                            _matvec(p.mat, q.vec) - _matvec(q.mat, p.vec))
+
+
+def _matvec(a, v):
+    return np.einsum("...ij,...j->...i", a, v)
+
+
 def _canonical_forcing(model, alpha, tau):
     """[0; N] split by powers of 1/Ω as the pieces of :func:`ujstab.model.canonical_pieces`:
     shape (3, T, 2n)."""
@@ -213,8 +269,9 @@ def _affine_steps(model, omegas, alpha, steps):
     sharing one step count: E (B, S, d, d), c (B, S, d) and the mesh (S + 1,).
 
     The augmented state matrix [[A_w, f], [0, 0]] is, like A_w, a polynomial in 1/Ω (in 1/Ω²
-    when undamped), so the stability engine's Magnus-6 generator polynomial applies to it
-    unchanged; its exponential is taken by :func:`expm_affine`.
+    when undamped), so the stability engine's Magnus-6 generator polynomial applies to it:
+    its matrix part is the engine's (same operations), its vector part is formed alongside
+    (:class:`_AffinePolynomial`); the exponential is taken by :func:`expm_affine`.
     """
     n = model.n_free
     d = 2 * n
@@ -224,36 +281,32 @@ def _affine_steps(model, omegas, alpha, steps):
     tau = floquet.step_mesh(alpha, mesh_steps, stop)
     h = np.diff(tau)
     nodes = (tau[:-1, None] + floquet._GAUSS3[None] * h[:, None]).ravel()
-    pieces = np.zeros((3, len(nodes), d + 1, d + 1))
-    pieces[:, :, :d, :d] = mdl.canonical_pieces(model, alpha, nodes)
-    pieces[:, :, :d, d] = _canonical_forcing(model, alpha, nodes)
-    pieces = pieces.reshape(3, mesh_steps, 3, d + 1, d + 1)
+    pieces = mdl.canonical_pieces(model, alpha, nodes).reshape(3, mesh_steps, 3, d, d)
+    forcing = _canonical_forcing(model, alpha, nodes).reshape(3, mesh_steps, 3, d)
     omegas = np.asarray(omegas, dtype=float)
     if model.damped:
-        a, x = floquet._MatrixPolynomial(pieces), 1.0 / omegas
+        x = 1.0 / omegas
     else:
-        a, x = floquet._MatrixPolynomial(pieces[[0, 2]]), 1.0 / omegas**2
+        pieces, forcing, x = pieces[[0, 2]], forcing[[0, 2]], 1.0 / omegas**2
+    a = _AffinePolynomial(floquet._MatrixPolynomial(pieces), floquet._MatrixPolynomial(forcing))
     mats = np.empty((len(omegas), mesh_steps, d, d))
     vecs = np.empty((len(omegas), mesh_steps, d))
     chunk = max(1, floquet._MAX_BATCH // mesh_steps)
     if len(omegas) < floquet._POLYNOMIAL_MIN_POINTS:
         for lo in range(0, len(omegas), chunk):
-            gen = floquet.magnus6_generators(a.evaluate(x[lo : lo + chunk]), h)
-            mats[lo : lo + chunk], vecs[lo : lo + chunk] = expm_affine(
-                np.ascontiguousarray(gen[..., :d, :d]), np.ascontiguousarray(gen[..., :d, d]))
+            am, av = a.mat.evaluate(x[lo : lo + chunk]), a.vec.evaluate(x[lo : lo + chunk])
+            gen = floquet._magnus6(*[_AffineArray(am[..., i, :, :], av[..., i, :])
+                                     for i in range(3)], h[:, None, None], _AffineArray.commutator)
+            mats[lo : lo + chunk], vecs[lo : lo + chunk] = expm_affine(gen.mat, gen.vec)
     else:
-        nodes3 = [floquet._MatrixPolynomial(a.coef[:, :, i]) for i in range(3)]
-        gen = floquet._magnus6(*nodes3, h[:, None, None], floquet._MatrixPolynomial.commutator)
-        mat = floquet._MatrixPolynomial(np.ascontiguousarray(gen.coef[..., :d, :d]))
-        vec = floquet._MatrixPolynomial(np.ascontiguousarray(gen.coef[..., :d, d]))
+        nodes3 = [_AffinePolynomial(floquet._MatrixPolynomial(a.mat.coef[:, :, i]),
+                                    floquet._MatrixPolynomial(a.vec.coef[:, :, i]))
+                  for i in range(3)]
+        gen = floquet._magnus6(*nodes3, h[:, None, None], _AffinePolynomial.commutator)
         for lo in range(0, len(omegas), chunk):
             mats[lo : lo + chunk], vecs[lo : lo + chunk] = expm_affine(
-                mat.evaluate(x[lo : lo + chunk]), vec.evaluate(x[lo : lo + chunk]))
+                gen.mat.evaluate(x[lo : lo + chunk]), gen.vec.evaluate(x[lo : lo + chunk]))
     return mats, vecs, tau
-
-
-def _matvec(a, v):
-    return np.einsum("...ij,...j->...i", a, v)
 
 
 def expm_affine(x, v):

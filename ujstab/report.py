@@ -140,6 +140,33 @@ class Zone:
     line: str
     line_omega: float
     label: str
+    twist1: float = float("nan")
+    twist2: float = float("nan")
+    torque1: float = float("nan")
+    response: str = ""
+
+
+RESPONSE_COLUMNS = ("twist1", "twist2", "torque1")
+"""Forced-response columns appended to the grid CSV (docs/theory.md §11): peak twists [rad]
+and peak torque of shaft 1 at the joint [k1·rad]; then ``torque1_Nm`` [N·m] for a physical
+model and ``response`` ("finite" / "resonant", "" where no orbit was found)."""
+ZONE_RESPONSE_COLUMNS = ("peak_twist1", "peak_twist2", "peak_torque1")
+"""Zones CSV: largest forced response over the zone's points (then ``peak_torque1_Nm`` for a
+physical model and ``response``: "resonant" if any point of the zone is, else "finite")."""
+
+
+def _zone_response(result, row, segment):
+    """Peak twist1, twist2, torque1 over a zone's points and its response word."""
+    if result.twist1 is None:
+        return float("nan"), float("nan"), float("nan"), ""
+    peaks = []
+    for values in (result.twist1, result.twist2, result.torque1):
+        part = values[row, segment]
+        peaks.append(float(np.nanmax(part)) if np.isfinite(part).any() else float("nan"))
+    words = result.response[row, segment]
+    word = "resonant" if np.any(words == "resonant") else ("finite" if np.any(
+        words == "finite") else "")
+    return (*peaks, word)
 
 
 def zone_label(kind, line, compatible):
@@ -190,19 +217,26 @@ def zones(result, lines_per_row):
                             float(w0), float(w1), float(result.omega[peak]),
                             float(result.rho_max[row, peak]), kind,
                             best.label if best else "", float(best.omega) if best else float("nan"),
-                            zone_label(kind, best, bool(compatible))))
+                            zone_label(kind, best, bool(compatible)),
+                            *_zone_response(result, row, segment)))
     return out
 
 
 def write_grid_csv(result, path):
     """One row per grid point: omega, alpha, length_ratio, rho_max, stable, zone; then
     speed_rpm [rpm] for a physical model, alpha_deg [°] where α is reported in degrees, and
-    orbit (converged / failed) for an analysis about the exact orbit. A failed point has empty
-    rho_max, stable and zone: it has no verdict."""
+    orbit (converged / failed / resonant) for an analysis about the exact orbit; then the
+    forced response (:data:`RESPONSE_COLUMNS`, torque1_Nm for a physical model, response).
+    A point without an orbit has empty rho_max, stable and zone: it has no verdict. Where the
+    response is "resonant" its numbers are empty."""
     rpm, degrees = result.speed_rpm, result.alpha_deg
     orbit = result.about == "orbit"
+    forced = result.twist1 is not None
+    newton = result.torque1_nm
     columns = GRID_COLUMNS + (() if rpm is None else ("speed_rpm",)) \
-        + (() if degrees is None else ("alpha_deg",)) + (("orbit",) if orbit else ())
+        + (() if degrees is None else ("alpha_deg",)) + (("orbit",) if orbit else ()) \
+        + ((RESPONSE_COLUMNS + (() if newton is None else ("torque1_Nm",)) + ("response",))
+           if forced else ())
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(columns)
@@ -217,7 +251,17 @@ def write_grid_csv(result, path):
                 else:
                     verdict = (f"{result.rho_max[row, col]:.10g}",
                                "true" if stable[row, col] else "false", result.zone[row, col])
-                status = (("failed" if failed[row, col] else "converged"),) if orbit else ()
+                if orbit:
+                    status = (str(result.orbit[row, col]) if result.orbit is not None else
+                              ("failed" if failed[row, col] else "converged"),)
+                else:
+                    status = ()
+                if forced:
+                    status += (_fmt(result.twist1[row, col]), _fmt(result.twist2[row, col]),
+                               _fmt(result.torque1[row, col]))
+                    if newton is not None:
+                        status += (_fmt(newton[row, col]),)
+                    status += (str(result.response[row, col]),)
                 writer.writerow((_fmt(w), a, r) + verdict + extra + extra_row + status)
 
 
@@ -250,11 +294,13 @@ def write_frequency_tables(frequencies, lines, directory, rpm_per_omega=None):
     return out.written
 
 
-def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False):
+def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False, torque_unit=None):
     """The zones table; with ``rpm_per_omega`` [rpm at Ω = 1] also the speeds in rpm, with
-    ``degrees`` also α in degrees."""
+    ``degrees`` also α in degrees; then each zone's peak forced response
+    (:data:`ZONE_RESPONSE_COLUMNS`, in N·m too with ``torque_unit`` = k1 [N·m/rad])."""
     columns = ZONE_COLUMNS + (() if rpm_per_omega is None else ZONE_RPM_COLUMNS) \
-        + (("alpha_deg",) if degrees else ())
+        + (("alpha_deg",) if degrees else ()) + ZONE_RESPONSE_COLUMNS \
+        + (() if torque_unit is None else ("peak_torque1_Nm",)) + ("response",)
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(columns)
@@ -267,7 +313,10 @@ def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False):
                              (z.omega_start, z.omega_end, z.omega_peak, z.line_omega))
             if degrees:
                 row += (_fmt(float(np.degrees(z.alpha))),)
-            writer.writerow(row)
+            row += (_fmt(z.twist1), _fmt(z.twist2), _fmt(z.torque1))
+            if torque_unit is not None:
+                row += (_fmt(z.torque1 * torque_unit),)
+            writer.writerow(row + (z.response,))
 
 
 def write_config_toml(config, path):
@@ -321,12 +370,50 @@ def _chart_axes(config, result):
     return _Axes(x_scale, y_scale, x_label, y_label, x_secondary, y_secondary)
 
 
+RESONANT_COLOUR = "#7a0177"  # forced response resonant: no number (shade = "torque")
+
+
+def _shade_torque(fig, ax, result, xs, ys):
+    """``shade = "torque"``: peak joint torque of shaft 1 on a log colour scale (N·m for a
+    physical model), resonant points in their own colour, unstable zones hatched and
+    outlined over it (docs/theory.md §11)."""
+    newton = result.torque1_nm
+    torque = result.torque1 if newton is None else newton
+    unit = "k1·rad" if newton is None else "N·m"
+    values = np.ma.masked_invalid(torque)
+    positive = values[values > 0]
+    top = float(positive.max()) if positive.count() else 1.0
+    low = max(top * 1e-4, float(positive.min())) if positive.count() else top / 10.0
+    if not low < top:
+        low = top / 10.0
+    cmap = colormaps["viridis"].with_extremes(bad="white", under="#f0f0f0")
+    mesh = ax.pcolormesh(_edges(xs), _edges(ys), values, cmap=cmap, rasterized=True,
+                         norm=LogNorm(vmin=low, vmax=top))
+    resonant = result.response == "resonant"
+    if resonant.any():
+        ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_where(~resonant, resonant),
+                      cmap=ListedColormap([RESONANT_COLOUR]), vmin=0, vmax=1, rasterized=True)
+    unstable = result.unstable.astype(float)
+    if unstable.any() and unstable.shape[0] > 1 and unstable.shape[1] > 1:
+        ax.contourf(xs, ys, unstable, levels=[0.5, 1.5], colors="none", hatches=["////"])
+        ax.contour(xs, ys, unstable, levels=[0.5], colors="white", linewidths=0.6)
+    bar = fig.colorbar(mesh, ax=ax, location="bottom", shrink=0.6, aspect=40, pad=0.02,
+                       extend="min")
+    bar.set_label(f"peak dynamic torque of shaft 1 at the joint [{unit}]  (periodic forced "
+                  "response, docs/theory.md §11)", fontsize=8)
+    bar.ax.tick_params(labelsize=7)
+
+
 def _shade(fig, ax, config, result, xs, ys):
-    """Unstable points in grey, or (``shade = "growth"``) by ln(max|ρ|)/π with a colour bar."""
+    """Unstable points in grey, or (``shade = "growth"``) by ln(max|ρ|)/π with a colour bar,
+    or (``shade = "torque"``) the forced response's torque with unstable zones hatched."""
     unstable = result.unstable
     if result.failed.any():  # no periodic orbit found: no verdict, drawn in its own colour
         ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_where(~result.failed, result.failed),
                       cmap=ListedColormap([FAILED_COLOUR]), vmin=0, vmax=1, rasterized=True)
+    if config.plot.shade == "torque" and result.torque1 is not None:
+        _shade_torque(fig, ax, result, xs, ys)
+        return True
     if config.plot.shade == "binary" or not unstable.any():
         ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_where(~unstable, unstable),
                       cmap=ListedColormap(["0.35"]), vmin=0, vmax=1, rasterized=True)
@@ -399,6 +486,12 @@ def _scaling(scale):
     return (lambda v: v * scale), (lambda v: v / scale)
 
 
+def _twist_bound():
+    from .forced import TWIST_BOUND
+
+    return TWIST_BOUND
+
+
 def chart(config, result, lines_per_row, title=None, zone_list=None):
     """The stability chart as a matplotlib Figure: speed on x; α or l2/l1 on y.
 
@@ -431,6 +524,13 @@ def chart(config, result, lines_per_row, title=None, zone_list=None):
     about = " about the exact orbit" if result.about == "orbit" else ""
     handles = [] if growth else \
         [Patch(facecolor="0.35", label=f"unstable{about} (max|ρ| > 1 + {result.tolerance:g})")]
+    if config.plot.shade == "torque" and result.torque1 is not None:
+        handles = [Patch(facecolor="white", edgecolor="0.2", hatch="////",
+                         label=f"unstable{about}\n(max|ρ| > 1 + {result.tolerance:g})")]
+        if (result.response == "resonant").any():
+            handles.append(Patch(facecolor=RESONANT_COLOUR,
+                                 label=f"forced response resonant\n(none, or twist > "
+                                       f"{_twist_bound():g} rad)"))
     if result.failed.any():
         handles.append(Patch(facecolor=FAILED_COLOUR,
                              label=f"no periodic orbit found ({result.failed.sum()} points)"))
@@ -468,7 +568,7 @@ def write_sweep_outputs(config, result, directory):
         write_grid_csv(result, out.path(f"{name}_grid.csv"))
         write_resonance_csv(table, out.path(f"{name}_resonances.csv"), result.rpm_per_omega)
         write_zones_csv(found, out.path(f"{name}_zones.csv"),
-                        result.rpm_per_omega, result.degrees)
+                        result.rpm_per_omega, result.degrees, result.torque_unit)
         write_config_toml(config, out.path(f"{name}.toml"))
     return out.written
 

@@ -51,7 +51,8 @@ resonances = ["harmonic", "subharmonic", "sum", "difference"]  # Eq. 26 line typ
 orders = [1, 2]           # orders k of the lines drawn
 lines = "alpha0"          # "alpha0": straight lines at α = 0; "averaged": curves that follow
                           # the time-averaged frequencies as α grows
-shade = "binary"          # "binary": unstable in grey; "growth": by ln(max|ρ|)/π, colour bar
+shade = "binary"          # "binary": unstable in grey; "growth": by ln(max|ρ|)/π, colour bar;
+                          # "torque": peak joint torque of the forced response, unstable hatched
 ''')
 
 PHYSICAL = string.Template('''\
@@ -102,7 +103,7 @@ tolerance = 1e-6          # unstable where max|ρ| > 1 + tolerance
 resonances = ["harmonic", "subharmonic", "sum", "difference"]  # Eq. 26 line types drawn
 orders = [1, 2]           # orders k of the lines drawn
 lines = "alpha0"          # or "averaged": curves following the time-averaged frequencies
-shade = "growth"          # or "binary": unstable points in one grey
+shade = "growth"          # or "binary": unstable points in one grey; or "torque": joint torque
 ''')
 
 
