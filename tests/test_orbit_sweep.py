@@ -72,14 +72,16 @@ def test_orbit_sweep_marks_failures_in_the_grid_csv(tmp_path):
     with open(tmp_path / "a" / "o_grid.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert list(rows[0])[6:] == ["orbit", "twist1", "twist2", "torque1", "response"]
-    # Ω = 1.2 ≈ ω2/2 (H21): at α = 0.25 continuation from Ω = 1.1 reaches a large orbit
-    # (twist2 ≈ 0.9 rad, the linear response is resonant there); at 0.35 none is found.
+    # Ω = 1.2 ≈ ω2/2 (H21), where the linear response is resonant: continuation from Ω = 1.1
+    # reaches large orbits (twist2 ≈ 0.9 rad at α = 0.25, beyond 1 rad at 0.35: no number).
     failed = [r for r in rows if r["orbit"] in ("failed", "resonant")]
-    assert [(r["omega"], r["alpha"]) for r in failed] == [("1.2", "0.35")]
     assert all(r["rho_max"] == r["stable"] == r["zone"] == r["twist1"] == "" for r in failed)
     assert all(r["rho_max"] != "" for r in rows if r["orbit"] == "converged")
-    big = next(r for r in rows if (r["omega"], r["alpha"]) == ("1.2", "0.25"))
-    assert big["orbit"] == "converged" and 0.5 < float(big["twist2"]) < 1.0
+    at = {(r["omega"], r["alpha"]): r for r in rows}
+    assert at["1.2", "0.25"]["orbit"] == "converged"
+    assert 0.5 < float(at["1.2", "0.25"]["twist2"]) < 1.0
+    assert at["1.2", "0.35"]["response"] == "resonant" and at["1.2", "0.35"]["twist1"] == ""
+    assert at["1.2", "0.35"]["rho_max"] != ""  # the orbit's verdict stands
     # the resolved config remembers the choice
     assert 'about = "orbit"' in (tmp_path / "a" / "o.toml").read_text()
     again = run("sweep", conf, "--about", "orbit", "--out", tmp_path / "b", "--jobs", 2)
