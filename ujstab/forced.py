@@ -218,7 +218,7 @@ def peak_brackets(tau, signals):
     (B, T + 1, K). Returns (nodes, times), each (B, K, 3): the indices of the step points
     k − 1, k, k + 1 (modulo the period) and their times unwrapped across the period's end.
     """
-    size, count = tau.shape
+    count = tau.shape[1]
     period = count - 1
     k = np.argmax(np.abs(signals[:, :-1]), axis=1)  # (B, K); node T repeats node 0
     nodes = np.stack([(k - 1) % period, k, (k + 1) % period], axis=-1)
