@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup demo test bench figures golden clean
+.PHONY: setup demo test bench figures golden reference mutants clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -18,7 +18,8 @@ demo: $(STAMP)            ## set up, then run the main job: the seed's Fig. 2 ch
 	$(BIN)/ujstab sweep configs/fig2.toml --out outputs
 	@echo "chart: outputs/fig2.png   tables: outputs/fig2_grid.csv, outputs/fig2_zones.csv"
 
-test: $(STAMP)            ## run the whole test suite
+test: $(STAMP)            ## lint (ruff), then run the whole test suite
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
 clean:
@@ -27,7 +28,7 @@ clean:
 bench: $(STAMP)           ## speed figures of the README (several minutes)
 	$(BIN)/python benchmarks/bench.py
 
-FIGURES := fig2 fig3a fig3b fig4a fig4b damped
+FIGURES := fig2 fig3a fig3b fig4a fig4b damped truck_two_joint truck_two_joint_phasing
 
 figures: $(STAMP)         ## reproduce the seed's Tables I-II and Figs. 2-4 into outputs/ (~10 min)
 	$(BIN)/ujstab frequencies --out outputs
@@ -36,3 +37,9 @@ figures: $(STAMP)         ## reproduce the seed's Tables I-II and Figs. 2-4 into
 
 golden: $(STAMP)          ## regenerate tests/data/ golden grids; review the diff before committing
 	$(BIN)/python tests/make_golden.py
+
+reference: $(STAMP)       ## regenerate tests/data/reference_*.csv from tests/reference.py alone (~30 s)
+	$(BIN)/python tests/make_reference.py
+
+mutants: $(STAMP)         ## plant each bug of tools/mutants.toml in a temporary copy; all must be caught (~15 min)
+	$(BIN)/python tools/mutants.py

@@ -32,12 +32,18 @@ def test_analyses_agree_at_small_angles_and_disagree_at_large(both):
     small, large = kinematic.alpha <= 0.2 + 1e-12, kinematic.alpha >= 0.7 - 1e-12
     assert np.all(np.isin(codes[small], (0, 1))), "verdicts differ at α ≤ 0.2"
     assert np.any(np.isin(codes[large], (2, 3))), "no disagreement at α ≥ 0.7"
-    assert 0 < disagree < 0.5
+    # Measured on this grid: 23 of the 250 points with an orbit disagree (share 0.092; 13
+    # unstable only per §5, 10 only about the orbit), 10 points have no orbit. Bounds: the
+    # measured counts ± 30% (a shift of the exact tongues by one Ω step moves a few points).
+    assert 0.065 <= disagree <= 0.12, disagree
+    assert 9 <= np.sum(codes == 2) <= 17 and 7 <= np.sum(codes == 3) <= 13
+    assert 7 <= np.sum(orbit.failed) <= 13
     # α = 0: both are the same constant-coefficient system (MODEL.md §6)
     np.testing.assert_allclose(orbit.rho_max[0], kinematic.rho_max[0], atol=1e-9, rtol=0)
-    # α ≤ 0.2: max|ρ| within 2e-3 wherever an orbit exists (observed 4e-5)
+    # α ≤ 0.2: max|ρ| within 1e-4 wherever an orbit exists (measured 3.9e-5; the gap grows
+    # like α⁴, test_exact_reference.py)
     judged = small[:, None] & ~orbit.failed
-    assert np.max(np.abs(orbit.rho_max - kinematic.rho_max)[judged]) <= 2e-3
+    assert np.max(np.abs(orbit.rho_max - kinematic.rho_max)[judged]) <= 1e-4
 
 
 def test_failed_orbits_have_no_verdict(both):
@@ -91,15 +97,15 @@ def test_orbit_sweep_marks_failures_in_the_grid_csv(tmp_path):
 
 
 def test_point_about_orbit_json_has_the_same_keys_plus_the_orbit(tmp_path):
-    base = json.loads(run("point", "--omega", 2.55, "--alpha", 0.8, "--json").output)
+    base = json.loads(run("point", "--omega", 2.55, "--alpha", 0.8, "--json").stdout)
     orbit = json.loads(run("point", "--omega", 2.55, "--alpha", 0.8, "--json",
-                           "--about", "orbit").output)
+                           "--about", "orbit").stdout)
     assert set(base) <= set(orbit)
     assert {"residual", "peak_twist"} <= set(orbit)
     assert orbit["residual"] <= 1e-10 and orbit["stable"] is False and base["stable"] is True
     assert orbit["rho_max"] == pytest.approx(1.181, abs=1e-3)  # MODEL.md §10
     failed = json.loads(run("point", "--omega", 1.2, "--alpha", 0.3, "--json",
-                            "--about", "orbit").output)
+                            "--about", "orbit").stdout)
     assert failed["stable"] is None and failed["rho_max"] is None
 
 
@@ -132,7 +138,7 @@ def strict_json(text):
 
 def test_failed_orbit_json_is_strict_json_with_nulls():
     out = strict_json(run("point", "--omega", 1.2, "--alpha", 0.3, "--json", "--about",
-                          "orbit").output)
+                          "orbit").stdout)
     assert out["converged"] is False and out["peak_twist"] == [None, None]
     verify = strict_json(run("verify", "--omega", 1.2, "--alpha", 0.3, "--json").output)
     assert verify["orbit"]["success"] is False and verify["agree"] is None

@@ -9,10 +9,12 @@ the matrices and the engine. Tolerances are stated at each assertion.
 import numpy as np
 import pytest
 import scipy.integrate
+import scipy.linalg
 
 import reference as ref
 from ujstab import floquet
 from ujstab.model import Model, first_order_matrix, output_angle, speed_ratio
+from ujstab.resonance import natural_frequencies
 
 SEED = Model()
 SEED_DAMPED = Model(zeta=0.02, nu1=0.1, nu2=0.1, lam=0.1, theta2=1.0)
@@ -23,7 +25,7 @@ FINE_DAMPED = Model(elements=(2, 3), gamma2=0.8, mu2=1.25, lam=0.1, zeta=0.02, n
 ODD = Model(elements=(3, 2), gamma2=1.3, mu2=0.6, lam=0.2, zeta=0.05, nu1=0.3, nu2=0.05,
             theta2=0.5)
 
-RHO_TOLERANCE = 1e-7  # |max|ρ| − reference|, the accuracy ujstab promises (floquet.py docstring)
+RHO_TOLERANCE = 1e-8  # |max|ρ| − reference|, the documented accuracy (floquet.py docstring)
 MONODROMY_TOLERANCE = 1e-6  # max|Φ − Φ_ref| / max|Φ_ref| (secondary check; observed ≤ 3e-8)
 
 # (model, Ω, α): spread over Ω ∈ [0.1, 8], α ∈ [0, 1.4], including the unstable tongues at
@@ -135,7 +137,7 @@ def test_first_order_matrix_matches_reference(model, omega, alpha):
 def test_rho_max_matches_dop853_reference(model, omega, alpha):
     phi_ref = ref.monodromy(model, omega, alpha)
     result = floquet.analyze_point(model, omega, alpha)
-    # The required accuracy: max|ρ| within 1e-7 of the independent DOP853 integration.
+    # The documented accuracy: max|ρ| within 1e-8 of the independent DOP853 integration.
     assert abs(result.rho_max - np.abs(ref.multipliers(phi_ref)[0])) < RHO_TOLERANCE
     # The whole monodromy (reported in z = [x; x']): 1e-6 relative to its largest entry. This
     # catches errors that leave max|ρ| alone, e.g. a wrong change of coordinates.
@@ -144,7 +146,7 @@ def test_rho_max_matches_dop853_reference(model, omega, alpha):
 
 
 # A coarse chart: 9 Ω (geometric, 0.12–8) × 5 α for the seed model, alternating damped and
-# undamped, and a smaller one for the refined model. max|ρ| only, same 1e-7.
+# undamped, and a smaller one for the refined model. max|ρ| only, same 1e-8.
 CHART_POINTS = [
     (SEED_DAMPED if (i + j) % 2 else SEED, float(w), a)
     for i, w in enumerate(np.round(np.geomspace(0.12, 8.0, 9), 4))
@@ -199,3 +201,22 @@ def test_quarter_turn_phase_in_reference(model, omega, alpha):
     shifted = np.abs(ref.multipliers(ref.monodromy(model, omega, alpha, shift=np.pi / 2)))
     base = np.abs(floquet.analyze_point(model, omega, alpha).multipliers)
     np.testing.assert_allclose(shifted, base, rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize("model", [SEED, FINE_DAMPED, ODD], ids=_id)
+@pytest.mark.parametrize("alpha", [0.4, 1.1])
+def test_averaged_frequencies_match_reference(model, alpha):
+    # MODEL.md §7: for α > 0, the frequencies of ⟨Gᵀ Mf G⟩ and ⟨Gᵀ K̂ G⟩ over a period. The
+    # reference averages its own matrices with the periodic trapezoid rule (spectrally
+    # accurate for smooth periodic integrands) and checks ⟨η²⟩ = (1 + cos²α) / (2 cos α).
+    par = ref.params_of(model)
+    mf, _, khat = ref.full_matrices(par, 1.0)
+    tau = np.linspace(0.0, np.pi, 512, endpoint=False)
+    eta = ref.eta_derivatives(tau, alpha)[0]
+    c = np.cos(alpha)
+    assert np.mean(eta**2) == pytest.approx((1 + c * c) / (2 * c), rel=1e-13)
+    g = [ref.selector(par, e) for e in eta]
+    mass = np.mean([gi.T @ mf @ gi for gi in g], axis=0)
+    stiffness = np.mean([gi.T @ khat @ gi for gi in g], axis=0)
+    expected = np.sqrt(scipy.linalg.eigh(stiffness, mass, eigvals_only=True))
+    np.testing.assert_allclose(natural_frequencies(model, alpha), expected, rtol=1e-11)

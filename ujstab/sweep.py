@@ -14,7 +14,6 @@ import numpy as np
 
 from . import floquet
 from .resonance import natural_frequencies
-from .physical import PhysicalSpec
 
 _ROWS_PER_TASK = 2  # small tasks keep both workers busy and the progress bar moving
 _ORBIT_TASKS = 4  # orbit sweeps: rows of one task are shot together, so few large tasks
@@ -25,7 +24,7 @@ class SweepResult:
     """A computed stability chart.
 
     omega : (nx,) dimensionless speeds Ω (x axis). [-]
-    y_name : "alpha" or "length_ratio" — what the rows vary.
+    y_name : "alpha", "length_ratio" or (chains) "phase" — what the rows vary.
     alpha, length_ratio : (ny,) value of each row. [rad], [-]
     multipliers : (ny, nx, 2n) complex, sorted by decreasing modulus. [-]
     rho_max : (ny, nx) largest multiplier modulus. [-]
@@ -47,6 +46,8 @@ class SweepResult:
         :data:`ujstab.forced.TWIST_BOUND`), or "" where no orbit was found (about = "orbit").
     orbit : (ny, nx) "converged", "failed" or "resonant" for about = "orbit", else None.
     torque_unit : k1 [N·m/rad] of a physical model (torque1 × torque_unit is in N·m), else None.
+    phase : (ny,) ψ of the swept joint in each row for a phase sweep of a chain
+        (docs/theory.md §13), else None. [rad]
     """
 
     omega: np.ndarray
@@ -63,6 +64,7 @@ class SweepResult:
     degrees: bool = False
     about: str = "kinematic"
     converged: np.ndarray | None = None
+    phase: np.ndarray | None = None
     twist1: np.ndarray | None = None
     twist2: np.ndarray | None = None
     torque1: np.ndarray | None = None
@@ -89,6 +91,8 @@ class SweepResult:
 
     @property
     def y(self):
+        if self.y_name == "phase":
+            return self.phase
         return self.alpha if self.y_name == "alpha" else self.length_ratio
 
     @property
@@ -117,11 +121,14 @@ class SweepResult:
 
 
 def grid_rows(config):
-    """(alpha, length_ratio) of every row of ``config.sweep``; length_ratio None = model's."""
+    """(alpha, length_ratio) of every row of ``config.sweep``; length_ratio None = model's.
+
+    For a chain the second entry is the row value its spec's ``model(value)`` applies: the
+    length ratio of the swept shaft or the phase of the swept joint (docs/theory.md §13)."""
     sweep = config.sweep
     if sweep.y_name == "alpha":
         return [(float(a), sweep.length_ratio) for a in sweep.alpha.values()]
-    return [(sweep.alpha, float(r)) for r in sweep.length_ratio.values()]
+    return [(sweep.alpha, float(r)) for r in sweep.y_axis.values()]
 
 
 def check_grid(config):
@@ -135,7 +142,9 @@ def check_grid(config):
 
             exact.step_count(omega_min, alpha, omega_max, config.solver.resolution)
         elif config.solver.method == "magnus6":
-            floquet.step_count(omega_min, alpha, omega_max, config.solver.resolution)
+            model = config.model.model(length_ratio)
+            floquet.step_count(omega_min, floquet.step_angle(model, alpha), omega_max,
+                               config.solver.resolution)
 
 
 def compute_row(model_spec, solver, omegas, alpha, length_ratio):
@@ -155,11 +164,16 @@ def compute_response_row(model_spec, solver, omegas, alpha, length_ratio):
     dop853 reference with ``method = "dop853"`` (the response is then still Magnus-6).
     Returns (multipliers, zones, steps, converged, response) with response a dict of
     (nx,) arrays: twist1, twist2, torque1 (NaN where resonant) and response ("finite" /
-    "resonant").
+    "resonant"); None for models other than the two-shaft nodal one (chains, reduced
+    models), whose charts have no response columns.
     """
     from . import forced  # only kinematic sweeps need it
+    from .model import Model
 
     model = model_spec.model(length_ratio)
+    if type(model) is not Model:  # chains, reduced models: no forced response (yet)
+        return compute_row(model_spec, solver, omegas, alpha, length_ratio) + (
+            np.ones(len(omegas), bool), None)
     found = forced.forced_responses(model, omegas, alpha, solver.resolution)
     phi, steps = found.monodromy, found.steps
     if solver.method != "magnus6":
@@ -319,24 +333,30 @@ def run_sweep(config, jobs=2, progress=None):
     seconds = time.perf_counter() - start
 
     rho = np.stack([c[0] for c in computed])
-    physical = config.model if isinstance(config.model, PhysicalSpec) else None
+    physical = config.model if config.model.table == "physical" else None
     default_ratio = config.model.effective_length_ratio
     alpha = np.array([a for a, _ in rows], dtype=float)
+    phase = None
+    if sweep.y_name == "phase":  # a chain's phase sweep: the rows carry ψ, not l2/l1
+        phase = np.array([r for _, r in rows], dtype=float)
+        rows = [(a, None) for a, _ in rows]
     # NaN where the model is given by γ2, μ2 that do not correspond to a known l2/l1
     ratio = np.array([(np.nan if default_ratio is None else default_ratio) if r is None else r
                       for _, r in rows], dtype=float)
-    response = {key: np.stack([c[4][key] for c in computed])
+    known = all(c[4] is not None for c in computed)
+    response = {key: np.stack([c[4][key] for c in computed]) if known else None
                 for key in ("twist1", "twist2", "torque1", "response")}
-    orbit = np.stack([c[4]["orbit"] for c in computed]) if config.solver.about == "orbit" \
-        else None
+    orbit = np.stack([c[4]["orbit"] for c in computed]) \
+        if known and config.solver.about == "orbit" else None
     return SweepResult(
         **response, orbit=orbit,
-        torque_unit=None if physical is None else physical.derived().stiffness1,
+        torque_unit=physical.derived().stiffness1 if known and physical is not None
+        and hasattr(physical, "derived") else None,
         omega=omegas, y_name=sweep.y_name, alpha=alpha, length_ratio=ratio,
         multipliers=rho, rho_max=np.abs(rho[..., 0]),
         zone=np.stack([c[1] for c in computed]), steps=np.stack([c[2] for c in computed]),
         tolerance=config.solver.tolerance, seconds=seconds,
         rpm_per_omega=None if physical is None else physical.rpm_from_omega(1.0),
         degrees=physical is not None or sweep.alpha_deg is not None,
-        about=config.solver.about, converged=np.stack([c[3] for c in computed]),
+        about=config.solver.about, converged=np.stack([c[3] for c in computed]), phase=phase,
     )
