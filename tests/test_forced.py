@@ -184,11 +184,11 @@ def run(*args):
 
 
 def test_point_json_has_the_response_keys():
-    out = json.loads(run("point", "--omega", 3, "--alpha", 0.2, "--json").output)
+    out = json.loads(run("point", "--omega", 3, "--alpha", 0.2, "--json").stdout)
     assert out["response"] == "finite" and 0 < out["twist1"] < 0.1
     assert {"twist2", "torque1"} <= set(out) and "torque1_Nm" not in out
     truck = json.loads(run("point", "configs/truck_driveshaft.toml", "--rpm", 12000,
-                           "--alpha-deg", 10, "--json").output)
+                           "--alpha-deg", 10, "--json").stdout)
     assert truck["torque1_Nm"] > 0
     k1 = truck["torque1_Nm"] / truck["torque1"]
     from ujstab.config import load_config
