@@ -28,7 +28,8 @@ clean:
 bench: $(STAMP)           ## speed figures of the README (several minutes)
 	$(BIN)/python benchmarks/bench.py
 
-FIGURES := fig2 fig3a fig3b fig4a fig4b damped truck_two_joint truck_two_joint_phasing
+FIGURES := fig2 fig3a fig3b fig4a fig4b damped truck_two_joint truck_two_joint_phasing \
+           fig2_torque truck_driveshaft_torque
 
 figures: $(STAMP)         ## reproduce the seed's Tables I-II and Figs. 2-4 into outputs/ (~10 min)
 	$(BIN)/ujstab frequencies --out outputs

@@ -95,6 +95,68 @@ def against_solve_ivp(model, omegas, alphas, every):
             np.max(np.abs(np.array(slow) - ref)), len(ref))
 
 
+def previous_orbit_sweep(config, jobs=2):
+    """The orbit chart the way issue 8 computed it (each point from the previous Ω's orbit of
+    its row, the kinematic motion where that fails, rows shot together column by column, four
+    tasks), for a side-by-side timing. Returns (wall s, points without an orbit, CPU s)."""
+    import joblib
+
+    from ujstab.sweep import grid_rows
+
+    rows = grid_rows(config)
+    omegas = config.sweep.omega.values()
+    size = -(-len(rows) // 4)
+    chunks = [rows[i : i + size] for i in range(0, len(rows), size)]
+    start, cpu = time.perf_counter(), time.process_time()
+    out = joblib.Parallel(n_jobs=jobs)(joblib.delayed(_previous_orbit_rows)(config, omegas, c)
+                                       for c in chunks)
+    wall = time.perf_counter() - start
+    return wall, int(sum(np.sum(~ok) for ok in out)), time.process_time() - cpu
+
+
+def _previous_orbit_rows(config, omegas, rows):
+    from ujstab import exact
+
+    model = config.model.model(rows[0][1])
+    system = exact.exact_system(model)
+    alphas = np.array([a for a, _ in rows])
+    d = 2 * model.n_free
+    converged = np.zeros((len(rows), len(omegas)), dtype=bool)
+    guesses = None
+    for col, omega in enumerate(omegas):
+        found = exact.periodic_orbits(model, omega, alphas, guesses, config.solver.tolerance,
+                                      system=system)
+        guesses = np.array([f.initial_state if f.success else np.full(d, np.nan)
+                            for f in found])
+        converged[:, col] = [f.success for f in found]
+    return converged
+
+
+def response_overhead(config, jobs=2):
+    """(wall s, CPU s of the workers) of a kinematic chart's rows without and with the forced
+    response, in one run: sweep.compute_row against sweep.compute_response_row."""
+    import joblib
+
+    from ujstab.sweep import compute_response_row, compute_row, grid_rows
+
+    rows = grid_rows(config)
+    omegas = config.sweep.omega.values()
+    out = []
+    for fn in (compute_row, compute_response_row):
+        def task(chunk, fn=fn):
+            cpu = time.process_time()
+            for a, r in chunk:
+                fn(config.model, config.solver, omegas, a, r)
+            return time.process_time() - cpu
+
+        chunks = [rows[i : i + 2] for i in range(0, len(rows), 2)]
+        joblib.Parallel(n_jobs=jobs)(joblib.delayed(task)(c) for c in chunks[:2])  # warm-up
+        start = time.perf_counter()
+        cpu = joblib.Parallel(n_jobs=jobs)(joblib.delayed(task)(c) for c in reversed(chunks))
+        out.append((time.perf_counter() - start, sum(cpu)))
+    return out
+
+
 def row_cost(model, alpha=0.5, count=200):
     """Seconds per point of one batched row of ``count`` Ω values in [0.05, 6] (one core)."""
     omegas = np.linspace(0.05, 6.0, count)
@@ -162,15 +224,38 @@ def main():
     print("    the chart and CSV output)")
     print()
 
-    print("4. about the exact periodic orbit (issue 8): fig2 at 200 x 100, 2 jobs")
+    print("4. about the exact periodic orbit: fig2 at 200 x 100, 2 jobs; issue 14's start from")
+    print("   the linear forced response (all points in one batch) against issue 8's continuation")
+    print("   from the previous Ω (kinematic fallback), same grid, same run")
     small = with_grid(conf, 50, 25) if quick else with_grid(conf, 200, 100)
     kin = run_sweep(small, jobs=2)
     orb = run_sweep(with_overrides(small, about="orbit"), jobs=2)
-    print(f"{'analysis':>10} {'wall s':>8} {'ms/point':>9} {'failed':>7}")
-    for name, r in (("kinematic", kin), ("orbit", orb)):
-        print(f"{name:>10} {r.seconds:>8.2f} {1e3 * r.seconds / r.rho_max.size:>9.3f} "
-              f"{int(r.failed.sum()):>7}")
-    print(f"   orbit / kinematic cost: {orb.seconds / kin.seconds:.0f}x")
+    old_wall, old_failed, old_cpu = previous_orbit_sweep(small)
+    print(f"{'analysis':>26} {'wall s':>8} {'ms/point':>9} {'no orbit':>9} {'share':>7}")
+    size = orb.rho_max.size
+    without = int(np.sum(orb.orbit != "converged"))
+    for name, wall, failed in (("kinematic", kin.seconds, 0),
+                               ("orbit, previous Ω start", old_wall, old_failed),
+                               ("orbit, forced-response", orb.seconds, without)):
+        print(f"{name:>26} {wall:>8.2f} {1e3 * wall / size:>9.3f} {failed:>9} "
+              f"{100 * failed / size:>6.2f}%")
+    print(f"   speed-up of the forced-response start: {old_wall / orb.seconds:.2f}x; "
+          f"orbit / kinematic cost {orb.seconds / kin.seconds:.0f}x")
+    print(f"   points without an orbit: {int(np.sum(orb.orbit == 'failed'))} failed, "
+          f"{int(np.sum(orb.orbit == 'resonant'))} resonant")
+    print()
+
+    print("6. cost of the forced response (issue 14): the same chart rows, multipliers only")
+    print("   (the previous kinematic chart) against multipliers + forced response, 2 jobs")
+    print(f"{'chart':>18} {'rows':>5} {'only ρ s':>9} {'with response s':>16} {'ratio':>6} "
+          f"{'CPU ratio':>9}")
+    truck = load_config(ROOT / "configs" / "truck_driveshaft.toml")
+    for name, c in (("fig2 400x200", conf), ("truck 400x60", truck)):
+        if quick:
+            c = with_grid(c, 100, 20)
+        base, forced_wall = response_overhead(c)
+        print(f"{name:>18} {c.sweep.y_axis.num:>5} {base[0]:>9.2f} {forced_wall[0]:>16.2f} "
+              f"{forced_wall[0] / base[0]:>6.2f} {forced_wall[1] / base[1]:>9.2f}")
     print()
 
     print("5. larger models: batched row of 200 Ω at α = 0.5, one core")
