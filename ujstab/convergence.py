@@ -86,9 +86,10 @@ def settled_from(meshes):
     return settled
 
 
-def write_convergence_outputs(config, meshes, directory):
-    """NAME_convergence.csv and NAME_convergence.png in ``directory``; returns the paths."""
-    from .report import AtomicOutputs, write_chart
+def write_convergence_outputs(config, meshes, directory, fmt="png", dpi=None):
+    """NAME_convergence.csv and NAME_convergence.png (.svg, .pdf: ``fmt``, at ``dpi``) in
+    ``directory``; returns the paths."""
+    from .report import DPI, AtomicOutputs, write_chart
 
     rows = table(meshes)
     with AtomicOutputs(directory) as out:
@@ -100,7 +101,7 @@ def write_convergence_outputs(config, meshes, directory):
                                  f"{row['disagreement']:.6f}", f"{row['rho_change']:.6g}",
                                  f"{row['seconds']:.2f}"))
         write_chart(convergence_chart(config, meshes, rows),
-                    out.path(f"{config.name}_convergence.png"))
+                    out.path(f"{config.name}_convergence.{fmt}"), fmt, DPI if dpi is None else dpi)
     return out.written
 
 
