@@ -34,3 +34,26 @@ def test_quickstart_runs_and_its_numbers_are_the_modules(tmp_path, capsys):
     assert result.shape == (12, 24) and result.unstable.any() and result.stable.any()
     printed = capsys.readouterr().out
     assert "max|ρ| = 1.0543" in printed and "unstable (subharmonic)" in printed
+
+
+def test_readme_python_api_gets_a_chart_into_your_figure_in_five_lines(monkeypatch):
+    """The first Python block of README's "Python API" section, run as written (only the
+    sweep's grid made coarse), puts the chart into the reader's own Axes in five lines."""
+    import re
+
+    import ujstab
+
+    text = (EXAMPLES.parent / "README.md").read_text(encoding="utf-8")
+    section = text.split("## Python API", 1)[1]
+    block = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    lines = [line for line in block.splitlines() if line.strip()]
+    assert len(lines) == 5, block
+    sweep = ujstab.sweep
+    monkeypatch.setattr(ujstab, "sweep", lambda config, jobs: sweep(
+        config, omega=(0.05, 6.0, 16), alpha=(0.0, 1.2, 8), jobs=1))
+    scope = {}
+    exec(compile(block, "README.md", "exec"), scope)
+    ax, fig = scope["ax"], scope["fig"]
+    assert ax.figure is fig and ax.collections and ax.get_legend() is not None
+    assert scope["result"].shape == (8, 16) and scope["result"].name == "fig2"
+    scope["plt"].close(fig)
