@@ -133,9 +133,12 @@ def test_help_listing_table_names_every_command():
     must name every registered command with the short help it declares."""
     from ujstab.cli_group import SHORT_HELP
 
-    assert sorted(SHORT_HELP) == sorted(main.commands)
+    missing = sorted(set(main.commands) - set(SHORT_HELP))
+    assert not missing, f"add {missing} with their short help to SHORT_HELP in ujstab/cli_group.py"
+    assert not set(SHORT_HELP) - set(main.commands), "SHORT_HELP names a command that is gone"
     for name, command in main.commands.items():
-        assert SHORT_HELP[name] == command.get_short_help_str(limit=200), name
+        assert SHORT_HELP[name] == command.get_short_help_str(limit=200), \
+            f"SHORT_HELP[{name!r}] in ujstab/cli_group.py must be the command's short help"
 
 
 def test_top_level_help_loads_no_numerics():

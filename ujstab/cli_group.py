@@ -19,7 +19,8 @@ SHORT_HELP = {
     "sweep": "Compute a stability chart over the grid of a config.",
     "verify": "Check one point against the exact nonlinear equations.",
 }
-"""Each command's one-line help, as ``ujstab --help`` lists it."""
+"""Each command's one-line help, as ``ujstab --help`` lists it. A new command in ujstab/cli.py
+gets its line here too (the same text as its ``short_help``)."""
 
 
 class LazyGroup(click.Group):
