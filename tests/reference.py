@@ -144,26 +144,39 @@ def derivative_selector(par, value):
     return g
 
 
-def mck(par, omega, alpha, tau, shift=0.0):
-    """M(τ), C(τ), K(τ) of MODEL.md §5, each (n, n). ``shift`` evaluates η at Θ = τ + shift."""
+def mck(par, omega, alpha, tau, shift=0.0, basis=None):
+    """M(τ), C(τ), K(τ) of MODEL.md §5, each (n, n). ``shift`` evaluates η at Θ = τ + shift.
+
+    ``basis = (P0, t)`` gives the Galerkin projection of a reduced model (docs/theory.md §12)
+    instead: full coordinates y = P(τ) ξ with P = P0 + η t e_0ᵀ (ξ_0 = θ_2p; t the full shape
+    of a unit φ_0), so G, G', G'' become P, η' t e_0ᵀ, η'' t e_0ᵀ and e_θ2p becomes e_0.
+    """
     mf, cf, kf = full_matrices(par, float(omega))
     _, phi0, shaft2 = indices(par)
     eta, eta1, eta2 = eta_derivatives(tau + shift, alpha)
-    g = selector(par, eta)
-    g1 = derivative_selector(par, eta1)
-    g2 = derivative_selector(par, eta2)
+    if basis is None:
+        g = selector(par, eta)
+        g1 = derivative_selector(par, eta1)
+        g2 = derivative_selector(par, eta2)
+        e = np.zeros(2 * par.p + 2 * par.q)
+        e[2 * par.p - 1] = 1.0  # θ_2p in free coordinates
+    else:
+        p0, t = (np.asarray(b, dtype=float) for b in basis)
+        e = np.zeros(p0.shape[1])
+        e[0] = 1.0  # ξ_0 = θ_2p
+        g = p0 + eta * np.outer(t, e)
+        g1 = eta1 * np.outer(t, e)
+        g2 = eta2 * np.outer(t, e)
     m = g.T @ mf @ g
     c = g.T @ (2.0 * mf @ g1 + cf @ g)
     torque = sum(mf[phi0, j] for j in shaft2) * eta1 + sum(cf[phi0, j] for j in shaft2) * eta
-    e = np.zeros(2 * par.p + 2 * par.q)
-    e[2 * par.p - 1] = 1.0  # θ_2p in free coordinates
     k = g.T @ (mf @ g2 + cf @ g1 + kf @ g) + eta1 * torque * np.outer(e, e)
     return m, c, k
 
 
-def state_matrix(par, omega, alpha, tau, shift=0.0):
+def state_matrix(par, omega, alpha, tau, shift=0.0, basis=None):
     """A(τ) = [[0, I], [−M⁻¹K, −M⁻¹C]] for z = [x; x'], shape (2n, 2n)."""
-    m, c, k = mck(par, omega, alpha, tau, shift)
+    m, c, k = mck(par, omega, alpha, tau, shift, basis)
     n = m.shape[0]
     a = np.zeros((2 * n, 2 * n))
     a[:n, n:] = np.eye(n)
@@ -176,13 +189,14 @@ def state_matrix(par, omega, alpha, tau, shift=0.0):
 # §6–7 Floquet and natural frequencies
 
 
-def monodromy(par, omega, alpha, shift=0.0):
-    """Φ = Z(π), Z' = A(τ) Z, Z(0) = I, by DOP853 at rtol = atol = 1e-12. Shape (d, d)."""
+def monodromy(par, omega, alpha, shift=0.0, basis=None):
+    """Φ = Z(π), Z' = A(τ) Z, Z(0) = I, by DOP853 at rtol = atol = 1e-12. Shape (d, d).
+    ``basis``: a reduced model's (P0, t), see :func:`mck`."""
     par = params_of(par)
-    d = 4 * (par.p + par.q)
+    d = 4 * (par.p + par.q) if basis is None else 2 * np.shape(basis[0])[1]
 
     def rhs(tau, y):
-        return (state_matrix(par, omega, alpha, tau, shift) @ y.reshape(d, d)).ravel()
+        return (state_matrix(par, omega, alpha, tau, shift, basis) @ y.reshape(d, d)).ravel()
 
     sol = scipy.integrate.solve_ivp(rhs, (0.0, PERIOD), np.eye(d).ravel(), method="DOP853",
                                     rtol=RTOL, atol=ATOL)

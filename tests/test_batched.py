@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import reference as ref
 from ujstab import floquet
 from ujstab.config import ModelSpec, SolverSpec
 from ujstab.sweep import compute_row
@@ -129,8 +130,53 @@ def test_verdicts_match_the_reference(errors):
     assert unstable >= 30  # the comparison covers growth rates, not only |ρ| = 1
 
 
-if __name__ == "__main__":  # print the measured table above
+# --- reduced models (docs/theory.md §12), reference live -------------------------------------
+# The reference integrates the Galerkin projection of MODEL.md §5 onto the reduced model's
+# basis (P0, t) with its own matrices (reference.mck with ``basis``), so this checks the
+# reduced equations and their batched integration; the basis itself is ujstab's (its
+# convergence to the full model is tested in test_reduction.py). Every 4th Ω of the row that
+# falls on a mesh shared by ≥ 8 points is compared (≈ 0.1 s each).
+REDUCED_ROWS = [  # (ModelSpec, α, Ω axis, measured worst (|Δ max|ρ||, |Δ tr Φ| rel))
+    (ModelSpec(elements=(4, 4), lam=0.1, zeta=0.01, nu1=0.1, nu2=0.3, theta2=0.7,
+               modes=(2, 3)), 0.8, (2.0, 5.0, 32), (1.19e-10, 1.40e-10)),
+    (ModelSpec(elements=(3, 4), gamma2=1.2, mu2=0.8, lam=0.1, modes=(2, 2)), 1.1,
+     (1.5, 4.5, 32), (1.18e-10, 8.36e-11)),
+]
+
+
+def compare_reduced(spec, alpha, axis):
+    omegas = np.linspace(*axis)
+    rho, _, steps = compute_row(spec, SolverSpec(), omegas, alpha, None)
+    model = spec.model()
+    counts = {s: c for s, c in zip(*np.unique(steps, return_counts=True))}
+    idx = [i for i in range(0, len(omegas), 4)
+           if counts[steps[i]] >= floquet._POLYNOMIAL_MIN_POINTS]
+    d_rho, d_trace = [], []
+    for i in idx:
+        phi = ref.monodromy(model, omegas[i], alpha, basis=(model.shapes, model.joint))
+        d_rho.append(abs(abs(ref.multipliers(phi)[0]) - abs(rho[i, 0])))
+        trace = np.trace(phi)
+        d_trace.append(abs(trace - rho[i].sum().real) / max(1.0, abs(trace)))
+    return np.array(d_rho), np.array(d_trace), model
+
+
+@pytest.mark.parametrize("spec, alpha, axis, measured", REDUCED_ROWS,
+                         ids=["damped-4x4-modes23", "undamped-3x4-modes22"])
+def test_reduced_model_rows_against_the_reference(spec, alpha, axis, measured):
+    d_rho, d_trace, model = compare_reduced(spec, alpha, axis)
+    assert model.n_free < 2 * sum(spec.elements), "not a reduced model"
+    assert len(d_rho) >= 5
+    assert d_rho.max() <= CLAIM
+    assert d_rho.max() <= MARGIN * measured[0] + FLOOR_RHO, f"{d_rho.max():.2e}"
+    assert d_trace.max() <= MARGIN * measured[1] + FLOOR_TRACE, f"{d_trace.max():.2e}"
+
+
+if __name__ == "__main__":  # print the measured tables above
     measured = {row: compare_row(points) for row, points in ROWS.items()}
     for row, (d_rho, d_trace, _, _, _) in measured.items():
         print(f"    {row}: ({d_rho.max():.2e}, {d_trace.max():.2e}),")
     print(f"worst |Δ max|ρ|| = {max(e[0].max() for e in measured.values()):.2e}")
+    for spec, alpha, axis, _ in REDUCED_ROWS:
+        d_rho, d_trace, _ = compare_reduced(spec, alpha, axis)
+        print(f"reduced {spec.elements} {spec.modes}: ({d_rho.max():.2e}, {d_trace.max():.2e})"
+              f" at {len(d_rho)} points")
