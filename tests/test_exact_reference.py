@@ -15,7 +15,7 @@ import pytest
 import reference_exact as rx
 from scipy.optimize import linear_sum_assignment
 
-from ujstab import exact, floquet
+from ujstab import chain, chain_exact, exact, floquet
 from ujstab.model import Model
 
 ORBITS_CSV = Path(__file__).parent / "data" / "reference_orbits.csv"
@@ -113,6 +113,31 @@ def test_orbit_matches_the_independent_reference(r):
     assert matched_distance(fast.multipliers, expected) <= MULTIPLIER_BOUND
     assert abs(fast.rho_max - abs(expected[0])) <= MULTIPLIER_BOUND
     assert np.max(np.abs(fast.initial_state - floats(r["z0"]))) <= STATE_BOUND
+
+
+# --- the exact chain equations (docs/theory.md §13.5) on a two-shaft chain ----------------------
+
+# A chain of two shafts and one joint is the model of §9: its exact orbit (chain_exact.py, its own
+# constrained equations in absolute angles) must have the reference's multipliers. At α = 0.8,
+# so every η-dependent term of the joint rows is exercised (test_chain.py checks α = 0 and
+# α = 0.1 only). Measured 4.5e-15 on the multipliers (both integrate at rtol 1e-12); bounds as
+# for ujstab's orbits.
+CHAIN_ROW = "damped-2.55-0.8"
+
+
+def test_two_shaft_chain_orbit_matches_the_independent_reference():
+    r = next(r for r in ORBITS if f"{r['model']}-{r['omega']}-{r['alpha']}" == CHAIN_ROW)
+    omega, alpha = float(r["omega"]), float(r["alpha"])
+    orbit = chain_exact.periodic_orbit(chain.Chain.from_model(model_of(r)), omega, alpha)
+    assert orbit.success, orbit.message
+    expected = floats(r["rho_re"]) + 1j * floats(r["rho_im"])
+    assert matched_distance(orbit.multipliers, expected) <= MULTIPLIER_BOUND
+    assert abs(orbit.rho_max - abs(expected[0])) <= MULTIPLIER_BOUND
+    # The same orbit: the reference's speeds of shaft 2 are absolute (≈ 1), chain_exact's are
+    # measured from the input's (X′ − 1); angles are the same in both.
+    state = floats(r["z0"])
+    state[-2 * int(r["q"]):] -= 1.0
+    assert np.max(np.abs(orbit.initial_state - state)) <= STATE_BOUND
 
 
 # --- the small-angle law ----------------------------------------------------------------------
