@@ -268,6 +268,22 @@ def test_z_arrangement_with_a_light_rigid_intermediate_shaft_has_no_excitation_l
     assert cost[rows, cols].max() <= 0.3
 
 
+@pytest.mark.parametrize("omega, near", [(1.05, (1, 2)), (1.6, (1, 3))])
+def test_z_arrangement_with_a_flexible_intermediate_shaft_keeps_combination_zones(omega, near):
+    # What phasing leaves: the same in-phase Z arrangement with shaft 2 as flexible as the
+    # others (γ2 = μ2 = 1). Shaft 2 still fluctuates and its deformation couples to the
+    # modes, so sum-type zones (ω_i + ω_j)/2 ≈ Ω remain (measured max|ρ| 1.124 and 1.078),
+    # where the light rigid shaft above leaves nothing.
+    chain = ch.Chain(elements=(1, 1, 1), gamma=(1.0, 1.0), mu=(1.0, 1.0), lam=(0.0, 0.0),
+                     alpha=(0.5, 0.5), phase=(0.0, HALF_PI), axis="none")
+    from ujstab.resonance import natural_frequencies
+
+    w = natural_frequencies(chain)
+    assert abs(0.5 * (w[near[0] - 1] + w[near[1] - 1]) - omega) <= 0.05 * omega
+    result = floquet.analyze_point(chain, omega, 0.0)
+    assert result.rho_max >= 1.05 and result.zone == "combination"
+
+
 # --- exact chain equations (docs/theory.md §13.5) --------------------------------------------
 
 EXACT = ch.Chain(elements=(1, 1, 1), gamma=(0.8, 1.1), mu=(1.25, 0.9), lam=(0.05, 0.05),
