@@ -52,8 +52,8 @@ DEFAULTS = {
     # [physical.shaft1], [physical.shaft2]; None = required
     "shaft": {"length": None, "outer_diameter": None, "inner_diameter": 0.0,
               "shear_modulus": None, "density": None, "elements": 1},
-    "plot": {"resonances": list(RESONANCE_TYPES), "orders": [1, 2], "lines": "alpha0",
-             "shade": "binary"},
+    "plot": {"resonances": list(RESONANCE_TYPES), "orders": "auto", "lines": "alpha0",
+             "shade": "binary", "resolved_only": True},
 }
 """Every default of a config file, by table. The seed's model is the default model."""
 
@@ -172,9 +172,10 @@ class SolverSpec:
 @dataclass(frozen=True)
 class PlotSpec:
     resonances: tuple = tuple(RESONANCE_TYPES)
-    orders: tuple = (1, 2)
+    orders: tuple | str = "auto"  # "auto": (1, 2), or (1,) beyond a handful of modes
     lines: str = "alpha0"
     shade: str = "binary"
+    resolved_only: bool = True  # Eq. 26 lines only of modes the mesh resolves (ujstab/mesh.py)
 
 
 @dataclass(frozen=True)
@@ -212,8 +213,11 @@ class Config:
                     sweep[key] = value
             out["sweep"] = sweep
         out["solver"] = asdict(self.solver)
-        out["plot"] = {"resonances": list(self.plot.resonances), "orders": list(self.plot.orders),
-                       "lines": self.plot.lines, "shade": self.plot.shade}
+        orders = self.plot.orders
+        out["plot"] = {"resonances": list(self.plot.resonances),
+                       "orders": orders if isinstance(orders, str) else list(orders),
+                       "lines": self.plot.lines, "shade": self.plot.shade,
+                       "resolved_only": self.plot.resolved_only}
         return out
 
 
@@ -465,10 +469,12 @@ def _read_plot(reader, data):
             reader.fail("plot.resonances",
                         f"must be among {', '.join(RESONANCE_TYPES)}, got {kind!r}")
     orders = table.get("orders", d["orders"])
-    if not (isinstance(orders, list) and all(isinstance(k, int) and not isinstance(k, bool)
-                                             and k >= 1 for k in orders)):
-        reader.fail("plot.orders", f"must be a list of whole numbers ≥ 1, got {orders!r}")
-    if len(set(orders)) != len(orders) or not orders:
+    whole = isinstance(orders, list) and all(
+        isinstance(k, int) and not isinstance(k, bool) and k >= 1 for k in orders)
+    if orders != "auto" and not whole:
+        reader.fail("plot.orders", f"must be \"auto\" or a list of whole numbers ≥ 1, got "
+                    f"{orders!r}")
+    if orders != "auto" and (len(set(orders)) != len(orders) or not orders):
         reader.fail("plot.orders", f"must list each order once (at least one), got {orders!r}")
     if len(set(kinds)) != len(kinds):
         reader.fail("plot.resonances", f"must list each type once, got {kinds!r}")
@@ -479,7 +485,11 @@ def _read_plot(reader, data):
             reader.fail(f"plot.{key}", f"must be one of {', '.join(map(repr, allowed))}, "
                         f"got {value!r}")
         choices[key] = value
-    return PlotSpec(tuple(kinds), tuple(orders), **choices)
+    resolved_only = table.get("resolved_only", d["resolved_only"])
+    if not isinstance(resolved_only, bool):
+        reader.fail("plot.resolved_only", f"must be true or false, got {resolved_only!r}")
+    return PlotSpec(tuple(kinds), orders if orders == "auto" else tuple(orders),
+                    resolved_only=resolved_only, **choices)
 
 
 def parse_config(data, path=None):

@@ -32,6 +32,11 @@ ZONE_RPM_COLUMNS = ("speed_rpm_start", "speed_rpm_end", "speed_rpm_peak", "line_
 DPI = 150
 FAILED_COLOUR = "#f2a541"  # points without a periodic orbit (about = "orbit"): no verdict
 _LABEL_MIN_ROWS = 3  # a zone label needs this many consecutive unstable rows
+HANDFUL = 6
+"""With [plot] orders = "auto", beyond this many modes with lines in range only order 1 is
+drawn."""
+_LABEL_GAP = 8.5  # [pt] between top-axis labels of one tier (6.5 pt text rotated by 90°)
+_TIER_RISE = 26.0  # [pt] a second tier of top-axis labels sits this much higher
 _AVERAGED_SAMPLES = 41  # rows at which time-averaged frequencies are computed, then interpolated
 
 # Which Eq. 26 line types can explain a zone of each multiplier type (MODEL.md §6–7).
@@ -102,6 +107,55 @@ def _sampled(frequencies_at, ys):
     return np.column_stack([np.interp(ys, grid, table[:, m]) for m in range(table.shape[1])])
 
 
+def label_orders(config):
+    """Orders of the Eq. 26 lines zones are matched with: [plot] orders, or (1, 2) for
+    "auto" (which draws only order 1 beyond a handful of modes, :func:`drawn_lines`)."""
+    orders = config.plot.orders
+    return (1, 2) if orders == "auto" else tuple(orders)
+
+
+def ascii_label(label):
+    """A resonance label for CSV files: the typographic minus as an ASCII hyphen (C14-2)."""
+    return label.replace("−", "-")
+
+
+def _row_models(config, result):
+    """The nodal models of a few rows (first, middle, last) of a chart, for mesh checks."""
+    if result.y_name == "alpha":
+        return [config.model.model(config.sweep.length_ratio)]
+    picks = sorted({0, len(result.y) // 2, len(result.y) - 1})
+    return [config.model.model(float(result.length_ratio[i])) for i in picks]
+
+
+def drawn_lines(config, result, lines_per_row):
+    """Indices into each row's line list of the Eq. 26 lines a chart draws.
+
+    Only lines of resolved modes (estimated frequency error ≤ 1 %, :mod:`ujstab.mesh`, in
+    every sampled row; any mode with ``[plot] resolved_only = false``) that fall inside the
+    Ω range in some row; with ``[plot] orders = "auto"`` and more than :data:`HANDFUL` modes
+    with such lines, order 1 only.
+    """
+    from .mesh import RESOLVED, frequency_errors
+
+    errors = np.max([np.abs(frequency_errors(m)) for m in _row_models(config, result)], axis=0)
+    x0, x1 = result.omega[0], result.omega[-1]
+    keep = []
+    for index, line in enumerate(lines_per_row[0]):
+        modes = [m for m in (line.i, line.j) if m]
+        if config.plot.resolved_only and any(m > len(errors) or errors[m - 1] > RESOLVED
+                                             for m in modes):
+            continue
+        omega = np.array([row[index].omega for row in lines_per_row])
+        if np.any((omega >= x0) & (omega <= x1)):
+            keep.append(index)
+    if config.plot.orders == "auto":
+        lines = lines_per_row[0]
+        modes = {m for i in keep for m in (lines[i].i, lines[i].j) if m}
+        if len(modes) > HANDFUL:
+            keep = [i for i in keep if lines[i].k == 1]
+    return keep
+
+
 def row_lines(config, result):
     """Eq. 26 lines of each row: a list (one per row) of ResonanceLine lists.
 
@@ -109,7 +163,7 @@ def row_lines(config, result):
     sweep has the same lines, those of an l2/l1 sweep move with the row. With ``"averaged"``
     they come from the time-averaged frequencies at each row's α (and l2/l1), so they bend.
     """
-    kinds, orders = config.plot.resonances, config.plot.orders
+    kinds, orders = config.plot.resonances, label_orders(config)
     sweep = config.sweep
     averaged = config.plot.lines == "averaged"
     if result.y_name == "alpha":
@@ -229,7 +283,7 @@ def write_resonance_csv(lines, path, rpm_per_omega=None):
         writer.writerow(RESONANCE_COLUMNS + (() if rpm_per_omega is None else ("speed_rpm",)))
         for l in lines:
             extra = () if rpm_per_omega is None else (_fmt(l.omega * rpm_per_omega),)
-            writer.writerow((l.type, l.i, l.j, l.k, _fmt(l.omega), l.label) + extra)
+            writer.writerow((l.type, l.i, l.j, l.k, _fmt(l.omega), ascii_label(l.label)) + extra)
 
 
 def write_frequency_tables(frequencies, lines, directory, rpm_per_omega=None):
@@ -261,7 +315,7 @@ def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False):
         for z in zone_list:
             row = (_fmt(z.alpha), _fmt(z.length_ratio), _fmt(z.omega_start),
                    _fmt(z.omega_end), _fmt(z.omega_peak), f"{z.rho_peak:.10g}",
-                   z.zone, z.line, _fmt(z.line_omega), z.label)
+                   z.zone, ascii_label(z.line), _fmt(z.line_omega), ascii_label(z.label))
             if rpm_per_omega is not None:
                 row += tuple(_fmt(w * rpm_per_omega) for w in
                              (z.omega_start, z.omega_end, z.omega_peak, z.line_omega))
@@ -346,13 +400,20 @@ def _shade(fig, ax, config, result, xs, ys):
     return True
 
 
-def _draw_lines(ax, config, result, lines_per_row, axes, ys):
-    """Eq. 26 lines: vertical at α = 0 positions for an α sweep with ``lines = "alpha0"``,
-    else curves through each row's line positions."""
+_TYPE_PRIORITY = {"subharmonic": 0, "sum": 1, "harmonic": 2, "difference": 3}
+
+
+def _draw_lines(ax, config, result, lines_per_row, axes, ys, drawn=None):
+    """Eq. 26 lines (those of :func:`drawn_lines`, or the indices ``drawn``): vertical at α = 0
+    positions for an α sweep with ``lines = "alpha0"``, else curves through each row's line
+    positions. Returns the number of top-axis label tiers used (0–2)."""
     x0, x1 = result.omega[0], result.omega[-1]
     top = blended_transform_factory(ax.transData, ax.transAxes)
     straight = result.y_name == "alpha" and config.plot.lines == "alpha0"
-    for index, line in enumerate(lines_per_row[0]):
+    drawn = drawn_lines(config, result, lines_per_row) if drawn is None else drawn
+    labels = []
+    for index in drawn:
+        line = lines_per_row[0][index]
         style = _LINE_STYLE[line.type]
         width = 1.3 if line.k == 1 else 0.8
         if straight:
@@ -364,14 +425,45 @@ def _draw_lines(ax, config, result, lines_per_row, axes, ys):
             ax.plot(omega * axes.x_scale, ys, lw=width, alpha=0.85, **style)
             last = omega[-1]
         if line.k == 1 and x0 <= last <= x1:
-            ax.text(last * axes.x_scale, 1.005, line.label, transform=top, rotation=90,
-                    fontsize=6.5, ha="center", va="bottom", color=style["color"])
+            labels.append((last, line, style["color"]))
+    return _top_labels(ax, labels, x0, x1, axes, top)
+
+
+def _top_labels(ax, labels, x0, x1, axes, transform):
+    """Top-axis labels that never overlap: in priority order (subharmonic, sum, harmonic,
+    difference) each goes into the lower tier, else a second tier above it, else is left out
+    (its line is still drawn and listed in NAME_resonances.csv)."""
+    fig = ax.figure
+    width = fig.get_figwidth() * 72.0 * 0.72  # the axes' share of the figure width [pt]
+    per_omega = width / (x1 - x0)
+    tiers = [[], []]
+    for omega, line, colour in sorted(labels, key=lambda t: (_TYPE_PRIORITY[t[1].type], t[0])):
+        x = omega * per_omega
+        for tier, taken in enumerate(tiers):
+            if all(abs(x - other) >= _LABEL_GAP for other in taken):
+                taken.append(x)
+                text = ax.text(omega * axes.x_scale, 1.005, line.label, transform=transform,
+                               rotation=90, fontsize=6.5, ha="center", va="bottom",
+                               color=colour)
+                if tier:
+                    text.set_transform(transform + _points_up(fig, _TIER_RISE))
+                break
+    return 2 if tiers[1] else (1 if tiers[0] else 0)
+
+
+def _points_up(fig, points):
+    from matplotlib.transforms import ScaledTranslation
+
+    return ScaledTranslation(0.0, points / 72.0, fig.dpi_scale_trans)
 
 
 def _label_zones(ax, zone_list, axes, result):
-    """Each resonance's label once, beside its zone a third of the way up the longest run of
-    consecutive rows in which it appears: near a tongue's tip, where tongues have not merged.
-    Runs shorter than :data:`_LABEL_MIN_ROWS` (or 4% of the rows) are fragments, not labeled."""
+    """Each resonance's label once, beside its zone near the tip of the longest run of
+    consecutive rows in which it appears (a third of the way up, where tongues have not
+    merged). Runs shorter than :data:`_LABEL_MIN_ROWS` (or 4% of the rows) are fragments, not
+    labeled. A placement pass (call after the layout is final) keeps labels inside the axes and
+    apart: larger zones first, each tries the right and the left end of its zone on several
+    rows of its run, and a label with no free place is left out (NAME_zones.csv lists it)."""
     index = {float(y): i for i, y in enumerate(result.y)}
     by_label = {}
     for z in zone_list:
@@ -379,19 +471,40 @@ def _label_zones(ax, zone_list, axes, result):
             y = z.alpha if result.y_name == "alpha" else z.length_ratio
             by_label.setdefault(z.label, {}).setdefault(index[y], []).append(z)
     shortest = max(_LABEL_MIN_ROWS, len(result.y) // 25)
+    wanted = []
     for label, rows in by_label.items():
         ordered = sorted(rows)
         runs = np.split(ordered, np.flatnonzero(np.diff(ordered) > 1) + 1)
         run = max(runs, key=len)  # the first of the longest runs: the lowest
-        if len(run) < shortest:
-            continue
-        row = int(run[len(run) // 3])
-        z = max(rows[row], key=lambda z: z.rho_peak)
-        ax.annotate(label, (z.omega_end * axes.x_scale, result.y[row] * axes.y_scale),
-                    xytext=(3, 0), textcoords="offset points", fontsize=7, fontweight="bold",
-                    ha="left", va="center", color="black",
-                    bbox={"boxstyle": "round,pad=0.12", "facecolor": "white", "alpha": 0.7,
-                          "linewidth": 0})
+        if len(run) >= shortest:
+            wanted.append((len(run), label, [int(r) for r in run], rows))
+    fig = ax.figure
+    fig.draw_without_rendering()  # final layout, so that extents are those of the PNG
+    renderer = fig.canvas.get_renderer()
+    inside = ax.get_window_extent(renderer)
+    placed = []
+    for _, label, run, rows in sorted(wanted, key=lambda w: -w[0]):
+        tries = [run[int(f * (len(run) - 1))] for f in (1 / 3, 1 / 2, 2 / 3, 1 / 6, 5 / 6, 0, 1)]
+        for row in dict.fromkeys(tries):
+            z = max(rows[row], key=lambda z: z.rho_peak)
+            y = result.y[row] * axes.y_scale
+            for x, dx, ha in ((z.omega_end, 3, "left"), (z.omega_start, -3, "right")):
+                text = ax.annotate(label, (x * axes.x_scale, y), xytext=(dx, 0),
+                                   textcoords="offset points", fontsize=7, fontweight="bold",
+                                   ha=ha, va="center", color="black", annotation_clip=False,
+                                   bbox={"boxstyle": "round,pad=0.12", "facecolor": "white",
+                                         "alpha": 0.7, "linewidth": 0})
+                text.set_in_layout(False)
+                box = text.get_window_extent(renderer).expanded(1.06, 1.1)
+                fits = (box.x0 >= inside.x0 and box.x1 <= inside.x1 and box.y0 >= inside.y0
+                        and box.y1 <= inside.y1)
+                if fits and not any(box.overlaps(other) for other in placed):
+                    placed.append(box)
+                    break
+                text.remove()
+            else:
+                continue
+            break
 
 
 def _scaling(scale):
@@ -412,10 +525,10 @@ def chart(config, result, lines_per_row, title=None, zone_list=None):
     axes = _chart_axes(config, result)
     xs, ys = result.omega * axes.x_scale, result.y * axes.y_scale
     growth = _shade(fig, ax, config, result, xs, ys)
-    _draw_lines(ax, config, result, lines_per_row, axes, ys)
-    found = zones(result, lines_per_row) if zone_list is None else zone_list
-    _label_zones(ax, found, axes, result)
     ax.set_xlim(xs[0], xs[-1])
+    drawn = drawn_lines(config, result, lines_per_row)
+    tiers = _draw_lines(ax, config, result, lines_per_row, axes, ys, drawn)
+    found = zones(result, lines_per_row) if zone_list is None else zone_list
     ax.set_ylim(ys[0], ys[-1])
     ax.set_xlabel(axes.x_label)
     ax.set_ylabel(axes.y_label)
@@ -434,7 +547,7 @@ def chart(config, result, lines_per_row, title=None, zone_list=None):
     if result.failed.any():
         handles.append(Patch(facecolor=FAILED_COLOUR,
                              label=f"no periodic orbit found ({result.failed.sum()} points)"))
-    used = {l.type for l in lines_per_row[0]}
+    used = {lines_per_row[0][i].type for i in drawn}
     names = {"harmonic": "harmonic ω_i/2k", "subharmonic": "subharmonic ω_i/(2k−1)",
              "sum": "sum (ω_i+ω_j)/2k", "difference": "difference (ω_j−ω_i)/2k"}
     handles += [Line2D([], [], lw=1.3, label=names[t], **_LINE_STYLE[t])
@@ -442,12 +555,17 @@ def chart(config, result, lines_per_row, title=None, zone_list=None):
     kind = "time-averaged, following α" if config.plot.lines == "averaged" else "at α = 0"
     if result.y_name != "alpha" and config.plot.lines == "averaged":
         kind = f"time-averaged at α = {result.alpha[0]:.4g} rad"
+    orders = sorted({lines_per_row[0][i].k for i in drawn})
+    resolved = "; resolved\nmodes only, mesh error ≤ 1 %" if config.plot.resolved_only else ""
+    which = "thick k = 1, thin k ≥ 2" if len(orders) > 1 else \
+        ("order k = 1 only" if orders == [1] else "orders " + ", ".join(map(str, orders)))
     fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False,
-               title=f"Eq. 26 lines, {kind}\n(thick k = 1, thin k ≥ 2)\n"
+               title=f"Eq. 26 lines, {kind}\n({which}{resolved})\n"
                      "zone labels: H/S = harmonic/\nsubharmonic of mode i, order k;\n"
                      "Cij±k = sum/difference type", title_fontsize=8, alignment="left")
     if title:
-        ax.set_title(title, pad=28, parse_math=False)
+        ax.set_title(title, pad=28 if tiers < 2 else 28 + _TIER_RISE, parse_math=False)
+    _label_zones(ax, found, axes, result)
     return fig
 
 
@@ -461,7 +579,7 @@ def write_sweep_outputs(config, result, directory):
     lines = row_lines(config, result)
     ratio = config.sweep.length_ratio if result.y_name == "alpha" else None
     table = resonance_lines(natural_frequencies(config.model.model(ratio)), RESONANCE_TYPES,
-                            config.plot.orders)
+                            label_orders(config))
     found = zones(result, lines)
     with AtomicOutputs(directory) as out:
         write_chart(chart(config, result, lines, config.title, found), out.path(f"{name}.png"))
@@ -501,8 +619,8 @@ def compare_chart(config, kinematic, orbit, codes, disagree):
     xs, ys = kinematic.omega * axes.x_scale, kinematic.y * axes.y_scale
     ax.pcolormesh(_edges(xs), _edges(ys), codes, cmap=ListedColormap(_COMPARE_COLOURS),
                   vmin=-0.5, vmax=len(COMPARE_CLASSES) - 0.5, rasterized=True)
-    _draw_lines(ax, config, kinematic, row_lines(config, kinematic), axes, ys)
     ax.set_xlim(xs[0], xs[-1])
+    tiers = _draw_lines(ax, config, kinematic, row_lines(config, kinematic), axes, ys)
     ax.set_ylim(ys[0], ys[-1])
     ax.set_xlabel(axes.x_label)
     ax.set_ylabel(axes.y_label)
@@ -513,7 +631,7 @@ def compare_chart(config, kinematic, orbit, codes, disagree):
                      f"{100 * disagree:.1f}% of points\nwith an orbit; tolerance "
                      f"{kinematic.tolerance:g}", title_fontsize=8, alignment="left")
     ax.set_title(f"{config.name}: stability about the kinematic motion vs the exact orbit",
-                 pad=28, parse_math=False)
+                 pad=28 if tiers < 2 else 28 + _TIER_RISE, parse_math=False)
     return fig
 
 
