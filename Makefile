@@ -25,15 +25,17 @@ test: $(STAMP)            ## lint (ruff), then run the whole test suite
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache
 
-bench: $(STAMP)           ## speed figures of the README (several minutes)
+bench: $(STAMP)           ## speed figures of the README (several minutes; includes the converged damped chart)
 	$(BIN)/python benchmarks/bench.py
 
-FIGURES := fig2 fig3a fig3b fig4a fig4b damped
+FIGURES := fig2 fig3a fig3b fig4a fig4b damped fig2_converged damped_converged
 
-figures: $(STAMP)         ## reproduce the seed's Tables I-II and Figs. 2-4 into outputs/ (~10 min)
+figures: $(STAMP)         ## reproduce the seed's Tables I-II and Figs. 2-4 into outputs/ (~30 min, mostly the converged charts)
 	$(BIN)/ujstab frequencies --out outputs
 	for f in $(FIGURES); do $(BIN)/ujstab sweep configs/$$f.toml --out outputs || exit 1; done
 	$(BIN)/ujstab compare configs/fig2.toml --grid 200x100 --out outputs
+	for f in fig2_converged damped_converged; do $(BIN)/ujstab converge configs/$$f.toml \
+	    --elements 1,2,4,10 --grid 40x20 --out outputs || exit 1; done
 
 golden: $(STAMP)          ## regenerate tests/data/ golden grids; review the diff before committing
 	$(BIN)/python tests/make_golden.py

@@ -106,7 +106,12 @@ def row_cost(model, alpha=0.5, count=200):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--converged-only", action="store_true",
+                        help="run only section 6 (the converged damped chart, issue 12)")
     args = parser.parse_args()
+    if args.converged_only:
+        converged(args.quick)
+        return
     quick = args.quick
 
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, "
@@ -178,6 +183,48 @@ def main():
     for n in (1, 2, 4):
         m = Model(elements=(n, n))
         print(f"{n:>6} {2 * m.n_free:>7} {1e3 * row_cost(m):>9.3f}")
+    print()
+    converged(quick)
+
+
+def converged(quick):
+    """Section 6 (issue 12): configs/damped_converged.toml (p = q = 10, modes = "auto") at
+    200 x 100 on 2 jobs; the full p = q = 10 model on a few of the same rows, scaled to the
+    grid, and the reduced chart's accuracy against it on those rows."""
+    conf = load_config(ROOT / "configs" / "damped_converged.toml")
+    nx, ny = (50, 20) if quick else (200, 100)
+    grid = with_grid(conf, nx, ny)
+    reduced_model = grid.model.model()
+    print(f"6. converged damped fig2 (p = q = 10, modes = \"auto\" → {reduced_model.modes}, "
+          f"{reduced_model.n_free} coordinates instead of {reduced_model.full.n_free}) "
+          f"at {nx} x {ny}, 2 jobs")
+    run_sweep(with_grid(conf, 8, 4), jobs=2)  # warm-up
+    reduced = run_sweep(grid, jobs=2)
+    per_point = 1e3 * reduced.seconds / (nx * ny)
+    print(f"   reduced, whole chart: {reduced.seconds:.1f} s ({per_point:.2f} ms per point), "
+          f"{100 * reduced.unstable_fraction:.1f} % unstable")
+    rows = [ny // 6, ny // 2, (5 * ny) // 6]
+    alphas = reduced.alpha[rows]
+    nodal = reduced_model.full
+    omegas = reduced.omega
+    start = time.perf_counter()
+    full_rho = [np.abs(floquet.sorted_multipliers(floquet.monodromies(nodal, omegas, a)[0])[:, 0])
+                for a in alphas]
+    t_full = time.perf_counter() - start  # one core
+    start = time.perf_counter()
+    for a in alphas:
+        floquet.monodromies(reduced_model, omegas, a)
+    t_red = time.perf_counter() - start  # one core, same rows
+    scaled = t_full * ny / len(rows) / 2  # whole grid on 2 jobs
+    print(f"   rows α = {', '.join(f'{a:.3f}' for a in alphas)} rad, {nx} Ω each, one core: "
+          f"full {t_full:.1f} s, reduced {t_red:.2f} s: {t_full / t_red:.1f}x")
+    print(f"   full model, whole chart scaled from those rows to 2 jobs: {scaled:.0f} s "
+          f"({scaled / reduced.seconds:.1f}x the reduced chart)")
+    for a, row, rho in zip(alphas, rows, full_rho):
+        error = np.max(np.abs(reduced.rho_max[row] - rho))
+        differ = int(np.sum(reduced.unstable[row] != (rho > 1 + reduced.tolerance)))
+        print(f"   α = {a:.3f}: max|Δ max|ρ|| reduced vs full {error:.2e}, verdicts differ at "
+              f"{differ} of {nx} points")
 
 
 if __name__ == "__main__":
