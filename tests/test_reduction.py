@@ -68,11 +68,15 @@ def test_auto_meets_the_accuracy_of_the_issue_on_a_fine_mesh(zeta):
     assert reduced.modes == (5, 6)
     for omega, alpha in ((5.8, 0.8), (6.0, 0.8), (2.9, 0.8), (4.4, 0.6)):
         assert abs(rho(reduced, omega, alpha) - rho(model, omega, alpha)) < 5e-4
+    # a point's own low Ω (C12+1 at α = 0.6) gets the floor of 3 modes per shaft
+    point = reduction.reduced_model(model, "auto", (1.6, 1.6))
+    assert abs(rho(point, 1.6, 0.6) - rho(model, 1.6, 0.6)) < 5e-4
 
 
 def test_frequencies_of_a_reduced_model_are_the_full_ones_below_the_cutoff():
     model = Model((8, 8))
     reduced = reduction.reduced_model(model, "auto", (0.05, 3.0))
+    assert reduced.modes == (3, 3)
     w, w_full = natural_frequencies(reduced), natural_frequencies(model)
     below = w_full <= 6.0  # 2 Ω_max
     assert np.max(np.abs(w[: below.sum()] / w_full[below] - 1)) < 2e-4
@@ -89,7 +93,7 @@ def test_config_modes_key(tmp_path):
     assert 'modes = "auto"' in resolved
     out = json.loads(run("point", config, "--omega", 1.6, "--alpha", 0.3, "--json").stdout)
     m1, m2 = reduction.auto_modes(Model((4, 4)), 1.6)  # chosen for the point's Ω
-    assert (m1, m2) == (1, 2)  # clamped shaft 1: π; shaft 2: π/2, 3π/2 ≤ 2 · 1.5 · 1.6
+    assert (m1, m2) == (3, 3)  # 2 · 1.5 · 1.6 keeps 1 + 2 modes, the floor makes it 3 + 3
     assert len(out["multipliers"]) == 2 * (1 + m1 + 1 + m2 + 1)  # θ_2p, modes, corrections
     for bad in ("[1]", "[-1, 2]", '"all"', "[1.5, 2]"):
         config.write_text(f"[model]\nmodes = {bad}\n")

@@ -41,6 +41,10 @@ from .errors import ConfigError
 AUTO = "auto"
 AUTO_MARGIN = 1.5
 """``modes = "auto"`` keeps each shaft's modes up to AUTO_MARGIN × 2 Ω_max (order-1 lines)."""
+AUTO_MIN_MODES = 3
+"""... and at least this many per shaft (a low Ω range still needs the shape of the first
+system modes: at Ω = 1.6, α = 0.6, ζ = 0.01, p = q = 10, 1 + 2 modes miss max|ρ| by 7.9e-4,
+3 + 3 by 3e-6)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -209,10 +213,10 @@ def auto_modes(model, omega_max, margin=AUTO_MARGIN):
 
     Every system mode that an order-1 Eq. 26 line in the range involves has ω ≤ 2 Ω_max
     (harmonic ω_i/2, subharmonic ω_i, sum (ω_i + ω_j)/2). Each shaft keeps its fixed-interface
-    modes up to ``margin`` × 2 Ω_max, plus its static-correction shape, which carries the
-    quasi-static response of the rest: measured on the damped fig2 range at p = q = 8, this
-    keeps max|ρ| within 1.1e-4 of the full model for α ≤ 0.8 (tests/test_reduction.py,
-    benchmarks/bench.py).
+    modes up to ``margin`` × 2 Ω_max, at least :data:`AUTO_MIN_MODES` (or all it has), plus its
+    static-correction shape, which carries the quasi-static response of the rest. Measured
+    on the damped fig2 range at p = q = 8, this keeps max|ρ| within 1.1e-4 of the full model
+    for α ≤ 0.8 (tests/test_reduction.py, benchmarks/bench.py).
     """
     if not (np.isfinite(omega_max) and omega_max > 0):
         raise ValueError(f"omega_max must be > 0, got {omega_max!r}")
@@ -226,7 +230,7 @@ def auto_modes(model, omega_max, margin=AUTO_MARGIN):
             continue
         w, _ = _clamped_modes(full.mass[np.ix_(nodes, nodes)],
                               full.stiffness[np.ix_(nodes, nodes)])
-        counts.append(int(np.sum(w <= cutoff)))
+        counts.append(min(len(w), max(AUTO_MIN_MODES, int(np.sum(w <= cutoff)))))
     return tuple(counts)
 
 
