@@ -284,3 +284,21 @@ def test_simulate_a_chain_writes_the_history_of_every_shaft(tmp_path):
         header = next(csv.reader(fh))
     assert header[2:5] == ["twist_shaft1", "twist_shaft2", "twist_shaft3"]
     assert (tmp_path / "sim" / "chain_sim_omega1.05_alpha0.3.png").stat().st_size > 10000
+
+
+@pytest.mark.parametrize("where, key", [("[model]\nmodes = \"auto\"\n", "model.modes"),
+                                        ("[[model.shaft]]\nelements = 1\nmodes = [2, 2]\n",
+                                         "model.shaft[1].modes")])
+def test_chain_refuses_modes_in_one_line_that_says_why(tmp_path, where, key):
+    text = write_chain(tmp_path).read_text()
+    if where.startswith("[model]"):
+        text = text.replace("[model]\n", where, 1)
+    else:
+        text = text.replace("[[model.shaft]]\nelements = 1\n", where, 1)
+    path = tmp_path / "modes.toml"
+    path.write_text(text)
+    result = run("point", path, "--omega", 1.0)
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and f"key '{key}'" in lines[0]
+    assert "not available for chains" in lines[0] and "Traceback" not in result.output

@@ -263,6 +263,17 @@ def is_chain_table(table):
     return isinstance(table, dict) and ("shaft" in table or "joint" in table)
 
 
+CHAIN_MODES_REFUSAL = ("reduced models (docs/theory.md §12) are not available for chains yet: "
+                       "the reduction is written for two shafts; remove modes to use the full "
+                       "mesh")
+
+
+def _refuse_modes(reader, table, prefix):
+    """A chain's ``modes`` key gets its own one-line refusal, not "unknown key"."""
+    if isinstance(table, dict) and "modes" in table:
+        reader.fail(f"{prefix}modes", CHAIN_MODES_REFUSAL)
+
+
 def _tables(reader, table, key, prefix):
     value = table.get(key)
     if value is None:
@@ -310,6 +321,7 @@ def _joint(reader, table, prefix, yoke_key):
 
 def read_chain_model(reader, table):
     """[model] with [[model.shaft]] and [[model.joint]] → :class:`ChainSpec`."""
+    _refuse_modes(reader, table, "model.")
     reader.check_keys(table, list(MODEL_KEYS), "model.")
     shafts_in = _tables(reader, table, "shaft", "model")
     joints_in = _tables(reader, table, "joint", "model")
@@ -317,6 +329,7 @@ def read_chain_model(reader, table):
     shafts = []
     for i, t in enumerate(shafts_in):
         prefix = f"model.shaft[{i + 1}]."
+        _refuse_modes(reader, t, prefix)
         if i == 0:
             reader.check_keys(t, ["elements", "nu"], prefix)
         else:
@@ -348,6 +361,7 @@ def read_chain_model(reader, table):
 
 def read_chain_physical(reader, table):
     """[physical] with [[physical.shaft]] and [[physical.joint]] → :class:`PhysicalChainSpec`."""
+    _refuse_modes(reader, table, "physical.")
     reader.check_keys(table, list(PHYSICAL_KEYS), "physical.")
     shafts_in = _tables(reader, table, "shaft", "physical")
     joints_in = _tables(reader, table, "joint", "physical")
@@ -355,6 +369,7 @@ def read_chain_physical(reader, table):
     shafts = []
     for i, t in enumerate(shafts_in):
         prefix = f"physical.shaft[{i + 1}]."
+        _refuse_modes(reader, t, prefix)
         reader.check_keys(t, list(PHYSICAL_SHAFT_KEYS), prefix)
         values = {}
         for key in ("length", "outer_diameter", "shear_modulus", "density"):
