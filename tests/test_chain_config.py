@@ -297,10 +297,11 @@ def test_simulate_a_chain_writes_the_history_of_every_shaft(tmp_path):
     assert (tmp_path / "sim" / "chain_sim_omega1.05_alpha0.3.png").stat().st_size > 10000
 
 
-@pytest.mark.parametrize("where, key", [("[model]\nmodes = \"auto\"\n", "model.modes"),
-                                        ("[[model.shaft]]\nelements = 1\nmodes = [2, 2]\n",
-                                         "model.shaft[1].modes")])
-def test_chain_refuses_modes_in_one_line_that_says_why(tmp_path, where, key):
+@pytest.mark.parametrize("where, key, says", [
+    ("[model]\nmodes = [1, 1]\n", "model.modes", "[m1, …, m3]"),
+    ("[[model.shaft]]\nelements = 1\nmodes = [2, 2]\n", "model.shaft[1].modes",
+     "not in a shaft's table")])
+def test_chain_refuses_bad_modes_in_one_line_that_says_why(tmp_path, where, key, says):
     text = write_chain(tmp_path).read_text()
     if where.startswith("[model]"):
         text = text.replace("[model]\n", where, 1)
@@ -312,4 +313,4 @@ def test_chain_refuses_modes_in_one_line_that_says_why(tmp_path, where, key):
     assert result.exit_code == 2
     lines = result.output.strip().splitlines()
     assert len(lines) == 1 and f"key '{key}'" in lines[0]
-    assert "not available for chains" in lines[0] and "Traceback" not in result.output
+    assert says in lines[0] and "Traceback" not in result.output

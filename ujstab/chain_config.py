@@ -281,15 +281,15 @@ def is_chain_table(table):
     return isinstance(table, dict) and ("shaft" in table or "joint" in table)
 
 
-CHAIN_MODES_REFUSAL = ("reduced models (docs/theory.md §12) are not available for chains yet: "
-                       "the reduction is written for two shafts; remove modes to use the full "
-                       "mesh")
+CHAIN_MODES_PLACE = ("a chain is reduced shaft by shaft from one key: give modes = [m1, …, mS] "
+                     "(one count per shaft) or \"auto\" in the [model] or [physical] table, "
+                     "not in a shaft's table (docs/theory.md §13.6)")
 
 
 def _refuse_modes(reader, table, prefix):
-    """A chain's ``modes`` key gets its own one-line refusal, not "unknown key"."""
+    """``modes`` in a shaft's table gets its own one-line error, not "unknown key"."""
     if isinstance(table, dict) and "modes" in table:
-        reader.fail(f"{prefix}modes", CHAIN_MODES_REFUSAL)
+        reader.fail(f"{prefix}modes", CHAIN_MODES_PLACE)
 
 
 def _tables(reader, table, key, prefix):
@@ -351,7 +351,6 @@ def _joint(reader, table, prefix, yoke_key):
 
 def read_chain_model(reader, table):
     """[model] with [[model.shaft]] and [[model.joint]] → :class:`ChainSpec`."""
-    _refuse_modes(reader, table, "model.")
     reader.check_keys(table, list(MODEL_KEYS), "model.")
     shafts_in = _tables(reader, table, "shaft", "model")
     joints_in = _tables(reader, table, "joint", "model")
@@ -392,7 +391,6 @@ def read_chain_model(reader, table):
 
 def read_chain_physical(reader, table):
     """[physical] with [[physical.shaft]] and [[physical.joint]] → :class:`PhysicalChainSpec`."""
-    _refuse_modes(reader, table, "physical.")
     reader.check_keys(table, list(PHYSICAL_KEYS), "physical.")
     shafts_in = _tables(reader, table, "shaft", "physical")
     joints_in = _tables(reader, table, "joint", "physical")
