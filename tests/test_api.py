@@ -294,3 +294,38 @@ def test_bad_chain_arguments_name_the_argument(case):
     with pytest.raises(ujstab.ArgumentError) as caught:
         call()
     assert str(caught.value).startswith(f"argument '{argument}': "), str(caught.value)
+
+
+# --- forced response (docs/theory.md §11) -----------------------------------------------------
+
+def test_forced_response_of_a_point_and_of_a_chart_agree():
+    from ujstab import forced
+
+    truck = ujstab.load_config("configs/truck_driveshaft.toml")
+    model = ujstab.api._as_model(truck)
+    rpm = [6000.0, 9000.0, 12000.0]
+    by_rpm = ujstab.forced_response(truck, rpm=rpm, alpha_deg=10)
+    direct = forced.forced_responses(model.dimensionless(), model.omega_from_rpm(np.array(rpm)),
+                                     math.radians(10))
+    np.testing.assert_array_equal(by_rpm.torque1, direct.torque1)
+    assert list(by_rpm.response) == ["finite"] * 3 and np.all(by_rpm.twist1 > 0)
+    chart = ujstab.sweep(truck, rpm=(6000, 12000, 3), alpha_deg=(10, 20, 2), jobs=1)
+    np.testing.assert_allclose(chart.torque1[0], by_rpm.torque1, rtol=1e-12)
+    np.testing.assert_allclose(chart.torque1_nm[0], by_rpm.torque1 * model.torque_unit,
+                               rtol=1e-12)
+    assert chart.response.shape == (2, 3) and chart.orbit is None
+    one = ujstab.forced_response(ujstab.Model(), 1.0, 0.3)
+    assert one.twist1.shape == (1,) and ujstab.Model().torque_unit is None
+
+
+@pytest.mark.parametrize("call, argument", [
+    (lambda: ujstab.forced_response(CHAIN, 1.0, 0.3), "model"),
+    (lambda: ujstab.forced_response(ujstab.Model(modes=(1, 1)), 1.0, 0.3), "model"),
+    (lambda: ujstab.forced_response(ujstab.Model(), [1.0, math.nan], 0.3), "omega"),
+    (lambda: ujstab.forced_response(ujstab.Model(), [], 0.3), "omega"),
+    (lambda: ujstab.forced_response(ujstab.Model(), 1.0, 2.0), "alpha"),
+])
+def test_bad_forced_response_arguments_name_the_argument(call, argument):
+    with pytest.raises(ujstab.ArgumentError) as caught:
+        call()
+    assert str(caught.value).startswith(f"argument '{argument}': "), str(caught.value)

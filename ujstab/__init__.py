@@ -11,7 +11,8 @@ The Python API in a few lines (a chart of a config file into your own matplotlib
 
 Also: :class:`Model` (plain keywords, :meth:`Model.from_physical` in SI units,
 :meth:`Model.chain` for several joints), :func:`natural_frequencies`, :func:`resonance_lines`
-(the seed's Eq. 26) and :func:`analyze_point` (one operating point). Every function checks its
+(the seed's Eq. 26), :func:`analyze_point` (one operating point) and :func:`forced_response`
+(the periodic response the joint drives). Every function checks its
 arguments and raises :class:`UjstabError` subclasses that are also ``ValueError``, naming the
 argument. The functions live in :mod:`ujstab.api`.
 
@@ -25,13 +26,15 @@ import types
 # name → the submodule that defines it
 _PUBLIC = {
     "Model": "api", "load_config": "api", "natural_frequencies": "api",
-    "resonance_lines": "api", "analyze_point": "api", "sweep": "api", "SweepResult": "api",
+    "resonance_lines": "api", "analyze_point": "api", "forced_response": "api", "sweep": "api",
+    "SweepResult": "api", "ForcedResponse": "forced",
     "FloquetResult": "floquet", "SolverRangeError": "floquet", "ResonanceLine": "resonance",
     "UjstabError": "errors", "ArgumentError": "errors", "ConfigError": "errors",
 }
 
 __all__ = ["__version__", "Model", "load_config", "natural_frequencies", "resonance_lines",
-           "analyze_point", "sweep", "SweepResult", "FloquetResult", "ResonanceLine",
+           "analyze_point", "forced_response", "sweep", "SweepResult", "FloquetResult",
+           "ForcedResponse", "ResonanceLine",
            "UjstabError", "ArgumentError", "ConfigError", "SolverRangeError"]
 
 

@@ -41,6 +41,7 @@ if TYPE_CHECKING:  # only for type hints: importing them at run time would be sl
 
     from .exact import OrbitResult
     from .floquet import FloquetResult
+    from .forced import ForcedResponse
     from .report import Zone
     from .sweep import SweepResult as _GridResult
 
@@ -329,6 +330,16 @@ class Model:
         return self._spec.effective_length_ratio
 
     @property
+    def torque_unit(self) -> float | None:
+        """k1, the torsional stiffness of shaft 1, for a physical model (a torque in units of
+        k1·rad times this is in N·m), else None. [N·m/rad]"""
+        if not self.is_physical:
+            return None
+        if self.is_chain:
+            return self._spec.shafts[0].shaft.stiffness
+        return self._spec.derived().stiffness1
+
+    @property
     def rpm_per_omega(self) -> float | None:
         """The input speed Ω0 at Ω = 1 for a physical model, else None. [rpm]"""
         return self._spec.rpm_from_omega(1.0) if self.is_physical else None
@@ -575,6 +586,45 @@ def _chain_point(model, spec, solver, omega, alpha, rpm, alpha_deg):
         raise ArgumentError("omega", str(exc)) from None
 
 
+def forced_response(model: Model | _cfg.Config, omega: float | Sequence[float] | None = None,
+                    alpha: float | None = None, *, rpm: float | Sequence[float] | None = None,
+                    alpha_deg: float | None = None,
+                    resolution: float | None = None) -> ForcedResponse:
+    """The periodic forced response of the linearized equations (docs/theory.md §11) at one
+    joint angle and one or several speeds: what the kinematic motion's non-uniform output
+    speed drives where the driveline is stable or not.
+
+    omega : dimensionless speed Ω [-], or a sequence of them (or ``rpm`` [rpm] for a
+        physical model); alpha : joint angle [rad] (or ``alpha_deg`` [°]).
+    resolution : multiplies the step count, as for :func:`analyze_point`.
+
+    Returns a :class:`ujstab.forced.ForcedResponse` with (B,) arrays, one entry per speed:
+    ``twist1``, ``twist2`` (peak twist of shaft 1 and 2 [rad]), ``torque1`` (peak torque of
+    shaft 1 at the joint [k1·rad]; × ``model.torque_unit`` gives N·m for a physical model)
+    and ``response`` ("finite", or "resonant" where there is none or it exceeds
+    ujstab.forced.TWIST_BOUND, with NaN numbers). Two-shaft nodal models only.
+    """
+    from . import forced
+
+    spec = _model_spec(model)
+    if getattr(spec, "joints", None) is not None or spec.modes is not None:
+        raise ArgumentError("model", "the forced response is computed for two-shaft nodal "
+                            "models only (not for chains or reduced models)")
+    solver = solver_settings(model, resolution=resolution)
+    speeds = rpm if rpm is not None else omega
+    many = isinstance(speeds, (Sequence, np.ndarray)) and not isinstance(speeds, str)
+    values = list(np.ravel(speeds)) if many else [speeds]
+    if many and not values:
+        raise ArgumentError("rpm" if rpm is not None else "omega", "must not be empty")
+    points = [_point(spec, None if rpm is not None else v, alpha,
+                     v if rpm is not None else None, alpha_deg) for v in values]
+    omegas, alpha = np.array([w for w, _ in points]), points[0][1]
+    try:  # (the step limit of ujstab.floquet.MAX_STEPS, as for analyze_point)
+        return forced.forced_responses(_built(spec), omegas, alpha, solver.resolution)
+    except floquet.SolverRangeError as exc:
+        raise ArgumentError("omega", str(exc)) from None
+
+
 # ---------------------------------------------------------------------------------------------
 # Stability charts.
 
@@ -732,6 +782,15 @@ class SweepResult:
     zone : (ny, nx) "harmonic", "subharmonic", "combination", or "" where stable.
     failed : (ny, nx) True where no periodic orbit was found (``about="orbit"`` only).
     steps : (ny, nx) integration steps per period at each point.
+    twist1, twist2 : (ny, nx) peak twist of shaft 1 and shaft 2 in the periodic forced
+        response (docs/theory.md §11); NaN where there is no number. [rad]
+    torque1 : (ny, nx) peak torque of shaft 1 at the joint; NaN where there is no number.
+        [k1·rad] (``torque1_nm`` [N·m] for a physical model, else None).
+    response : (ny, nx) "finite", "resonant" (no forced response, or one beyond
+        ujstab.forced.TWIST_BOUND), or "" where no orbit was found.
+    orbit : (ny, nx) "converged", "failed" or "resonant" with about="orbit", else None.
+    The forced response is computed for two-shaft nodal models (not for chains or reduced
+    models: there these arrays are None).
     tolerance, seconds, about, name, title, model, config : how it was computed.
     """
 
@@ -762,6 +821,20 @@ class SweepResult:
     stable = property(lambda self: self.grid.stable, doc="(ny, nx) max|ρ| ≤ 1 + tolerance.")
     unstable = property(lambda self: self.grid.unstable, doc="(ny, nx) max|ρ| > 1 + tolerance.")
     failed = property(lambda self: self.grid.failed, doc="(ny, nx) no periodic orbit found.")
+    twist1 = property(lambda self: self.grid.twist1,
+                      doc="(ny, nx) peak forced twist of shaft 1; NaN: no number. [rad]")
+    twist2 = property(lambda self: self.grid.twist2,
+                      doc="(ny, nx) peak forced twist of shaft 2; NaN: no number. [rad]")
+    torque1 = property(lambda self: self.grid.torque1,
+                       doc="(ny, nx) peak torque of shaft 1 at the joint; NaN: no number. "
+                           "[k1·rad]")
+    torque1_nm = property(lambda self: self.grid.torque1_nm,
+                          doc="(ny, nx) torque1 in N·m for a physical model, else None. [N·m]")
+    response = property(lambda self: self.grid.response,
+                        doc='(ny, nx) "finite", "resonant", or "" where no orbit was found.')
+    orbit = property(lambda self: self.grid.orbit,
+                     doc='(ny, nx) "converged", "failed" or "resonant" (about="orbit"), '
+                         'else None.')
     speed_rpm = property(lambda self: self.grid.speed_rpm, doc="(nx,) [rpm], or None.")
     alpha_deg = property(lambda self: self.grid.alpha_deg, doc="(ny,) [°], or None.")
     tolerance = property(lambda self: self.grid.tolerance, doc="The verdict's tolerance. [-]")
