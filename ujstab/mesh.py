@@ -17,7 +17,7 @@ A chart is affected by a mode when its Ω range reaches an order-1 subharmonic (
 sum-type ((ω_i + ω_j)/2) Eq. 26 line of that mode: those are the wide tongues.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -35,7 +35,10 @@ _MAX_SCALE = 64  # search limit for the element counts that resolve a mode
 
 
 def refined(model, factor=REFINEMENT):
-    """The nodal model behind ``model`` with ``factor`` times the elements per shaft."""
+    """The nodal model behind ``model`` (or chain, docs/theory.md §13) with ``factor`` times
+    the elements per shaft."""
+    if hasattr(model, "joints"):  # a chain: same shafts and joints, finer meshes
+        return replace(model, elements=tuple(factor * n for n in model.elements))
     base = nodal(model)
     p, q = base.elements
     return Model((factor * p, factor * q), base.gamma2, base.mu2, base.lam, base.zeta,
