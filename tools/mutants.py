@@ -13,7 +13,8 @@ does not match the current code), the tests run with ``pytest -x`` (stop at the 
 failure), the file is restored. A mutation with ``regenerate = true`` also rewrites the
 golden files with the mutated code first (`make golden` after a bug), then restores them;
 a mutation's own ``tests`` list replaces the common one (to show what a given test catches).
-A table of caught/survived is printed; the exit code is 1 if any mutation survived.
+A table of caught/survived is printed; the exit code is 1 if any mutation survived (or its
+run hit TIMEOUT, which is reported as such and proves nothing either way).
 """
 
 import argparse
@@ -79,13 +80,13 @@ def environment(copy):
     return env
 
 
-def run_tests(copy, env, tests):
-    """(returncode, first failing test or '', seconds)."""
+def run_tests(copy, env, tests, timeout=TIMEOUT):
+    """(returncode, first failing test or '', seconds); returncode -1 if cut off."""
     start = time.perf_counter()
     try:
         out = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p",
                               "no:cacheprovider", "-m", "not slow", *tests], cwd=copy, env=env,
-                             capture_output=True, text=True, timeout=TIMEOUT)
+                             capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return -1, "timeout", time.perf_counter() - start
     failed = next((line.split()[1] for line in out.stdout.splitlines()
@@ -98,6 +99,8 @@ def main(argv=None):
     parser.add_argument("--only", nargs="+", metavar="NAME", help="run these mutations only")
     parser.add_argument("--no-baseline", action="store_true", help="skip the unmutated run")
     parser.add_argument("--list", action="store_true", help="check and list, run nothing")
+    parser.add_argument("--timeout", type=float, default=TIMEOUT, metavar="SECONDS",
+                        help=f"limit per test run (default {TIMEOUT}; a busy machine needs more)")
     args = parser.parse_args(argv)
     tests, mutations = load()
     check(mutations)
@@ -117,7 +120,7 @@ def main(argv=None):
         copy_repository(copy)
         env = environment(copy)
         if not args.no_baseline:
-            code, failed, seconds = run_tests(copy, env, tests)
+            code, failed, seconds = run_tests(copy, env, tests, args.timeout)
             print(f"baseline: exit {code} in {seconds:.0f} s", file=sys.stderr)
             if code != 0:
                 raise SystemExit(f"the unmutated tests fail ({failed}); fix that first")
@@ -131,12 +134,13 @@ def main(argv=None):
                 if m.get("regenerate"):  # a wrong engine followed by `make golden`
                     subprocess.run([sys.executable, "tests/make_golden.py"], cwd=copy, env=env,
                                    check=True, capture_output=True, timeout=TIMEOUT)
-                code, failed, seconds = run_tests(copy, env, m.get("tests", tests))
+                code, failed, seconds = run_tests(copy, env, m.get("tests", tests), args.timeout)
             finally:
                 path.write_text(original)
                 for f, content in saved.items():
                     f.write_bytes(content)
-            verdict = "survived" if code == 0 else "caught"
+            # A run cut off by TIMEOUT proves nothing: it is neither caught nor survived.
+            verdict = "survived" if code == 0 else "timeout" if code == -1 else "caught"
             results.append((m, verdict, failed or f"exit {code}", seconds))
             print(f"{m['name']}: {verdict} ({seconds:.0f} s) {failed}", file=sys.stderr)
 
@@ -146,9 +150,12 @@ def main(argv=None):
     for m, verdict, failed, seconds in results:
         print(f"| {m['name']:{width}} | {m['section']} | {verdict} | {failed} | {seconds:.0f} |")
     survived = [m["name"] for m, verdict, *_ in results if verdict == "survived"]
-    print(f"\n{len(results) - len(survived)} of {len(results)} caught"
-          + (f"; SURVIVED: {', '.join(survived)}" if survived else ""))
-    return 1 if survived else 0
+    timeout = [m["name"] for m, verdict, *_ in results if verdict == "timeout"]
+    caught = len(results) - len(survived) - len(timeout)
+    print(f"\n{caught} of {len(results)} caught"
+          + (f"; SURVIVED: {', '.join(survived)}" if survived else "")
+          + (f"; TIMED OUT (unknown): {', '.join(timeout)}" if timeout else ""))
+    return 1 if survived or timeout else 0
 
 
 if __name__ == "__main__":
