@@ -3,9 +3,10 @@
 All ratios are measured side by side in this one run. Timings are wall-clock on whatever
 machine runs this; the README quotes one run with the machine description.
 
-    python benchmarks/bench.py [--quick]
+    python benchmarks/bench.py [--quick] [--forced]
 
---quick uses smaller grids and fewer reference points (for a smoke run).
+--quick uses smaller grids and fewer reference points (for a smoke run); --forced runs
+only section 6, the cost of the forced response.
 """
 
 import argparse
@@ -132,29 +133,45 @@ def _previous_orbit_rows(config, omegas, rows):
     return converged
 
 
-def response_overhead(config, jobs=2):
-    """(wall s, CPU s of the workers) of a kinematic chart's rows without and with the forced
-    response, in one run: sweep.compute_row against sweep.compute_response_row."""
-    import joblib
-
+def response_overhead(config, rows=16, repeats=3):
+    """CPU seconds of a kinematic chart's rows without and with the forced response, measured
+    side by side: ``rows`` rows spread over the chart, each computed alternately by
+    sweep.compute_row (multipliers only, the chart before issue 14) and
+    sweep.compute_response_row (multipliers + forced response), ``repeats`` times; the
+    fastest of each is kept, so that load from other processes on a shared machine
+    inflates neither side. One process (the chart's workers run rows the same way).
+    Returns (CPU s only ρ, CPU s with the response, rows measured)."""
     from ujstab.sweep import compute_response_row, compute_row, grid_rows
 
-    rows = grid_rows(config)
+    all_rows = grid_rows(config)
+    picked = all_rows[:: max(1, len(all_rows) // rows)]
     omegas = config.sweep.omega.values()
-    out = []
-    for fn in (compute_row, compute_response_row):
-        def task(chunk, fn=fn):
-            cpu = time.process_time()
-            for a, r in chunk:
-                fn(config.model, config.solver, omegas, a, r)
-            return time.process_time() - cpu
+    compute_response_row(config.model, config.solver, omegas, *picked[0])  # warm-up
+    totals = np.zeros(2)
+    for alpha, ratio in picked:
+        best = np.full(2, np.inf)
+        for _ in range(repeats):
+            for i, fn in enumerate((compute_row, compute_response_row)):
+                cpu = time.process_time()
+                fn(config.model, config.solver, omegas, alpha, ratio)
+                best[i] = min(best[i], time.process_time() - cpu)
+        totals += best
+    return totals[0], totals[1], len(picked)
 
-        chunks = [rows[i : i + 2] for i in range(0, len(rows), 2)]
-        joblib.Parallel(n_jobs=jobs)(joblib.delayed(task)(c) for c in chunks[:2])  # warm-up
-        start = time.perf_counter()
-        cpu = joblib.Parallel(n_jobs=jobs)(joblib.delayed(task)(c) for c in reversed(chunks))
-        out.append((time.perf_counter() - start, sum(cpu)))
-    return out
+
+def forced_cost(quick):
+    """Section 6: the cost of the forced response (issue 14's target: at most 30 % more)."""
+    print("6. cost of the forced response (issue 14): the same chart rows, multipliers only")
+    print("   (the kinematic chart before issue 14) against multipliers + forced response;")
+    print("   rows interleaved, fastest of 3 each, CPU s in one process")
+    print(f"{'chart':>18} {'rows':>5} {'only ρ s':>9} {'with response s':>16} {'ratio':>6}")
+    truck = load_config(ROOT / "configs" / "truck_driveshaft.toml")
+    damped = load_config(ROOT / "configs" / "damped.toml")
+    for name, c in (("fig2 400 Ω", load_config(FIG2)), ("damped 400 Ω", damped),
+                    ("truck 400 rpm", truck)):
+        base, forced, rows = response_overhead(c, rows=4 if quick else 16)
+        print(f"{name:>18} {rows:>5} {base:>9.2f} {forced:>16.2f} {forced / base:>6.2f}")
+    print()
 
 
 def row_cost(model, alpha=0.5, count=200):
@@ -168,8 +185,13 @@ def row_cost(model, alpha=0.5, count=200):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--forced", action="store_true",
+                        help="only section 6, the cost of the forced response")
     args = parser.parse_args()
     quick = args.quick
+    if args.forced:
+        forced_cost(quick)
+        return
 
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, "
           f"{platform.python_implementation()} {platform.python_version()}, "
@@ -245,18 +267,7 @@ def main():
           f"{int(np.sum(orb.orbit == 'resonant'))} resonant")
     print()
 
-    print("6. cost of the forced response (issue 14): the same chart rows, multipliers only")
-    print("   (the previous kinematic chart) against multipliers + forced response, 2 jobs")
-    print(f"{'chart':>18} {'rows':>5} {'only ρ s':>9} {'with response s':>16} {'ratio':>6} "
-          f"{'CPU ratio':>9}")
-    truck = load_config(ROOT / "configs" / "truck_driveshaft.toml")
-    for name, c in (("fig2 400x200", conf), ("truck 400x60", truck)):
-        if quick:
-            c = with_grid(c, 100, 20)
-        base, forced_wall = response_overhead(c)
-        print(f"{name:>18} {c.sweep.y_axis.num:>5} {base[0]:>9.2f} {forced_wall[0]:>16.2f} "
-              f"{forced_wall[0] / base[0]:>6.2f} {forced_wall[1] / base[1]:>9.2f}")
-    print()
+    forced_cost(quick)
 
     print("5. larger models: batched row of 200 Ω at α = 0.5, one core")
     print(f"{'p = q':>6} {'states':>7} {'ms/point':>9}")

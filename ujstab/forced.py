@@ -67,12 +67,22 @@ def residual_forcing(model, alpha, tau, full=None):
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
     full = mdl.full_matrices(model) if full is None else full
     eta, eta1, _ = mdl.speed_ratio(tau, alpha)
-    gt = np.swapaxes(mdl.constraint_matrices(model, eta), 1, 2)  # (T, n, N)
     shaft2 = np.zeros(full.mass.shape[0])
     shaft2[full.shaft2] = 1.0
-    shaft1 = 1.0 - shaft2
-    inertial = -(gt @ (full.mass @ shaft2)) * eta1[:, None]
-    drag = -(gt @ (full.damping @ shaft1) + (gt @ (full.damping @ shaft2)) * eta[:, None])
+    # Gᵀ(η) v = G₀ᵀ v + η v[φ_0] e_θ2p (η is G's only τ-dependent entry), and each bracket
+    # is a constant vector times a scalar of τ: no (T, n, N) arrays.
+    base = mdl.constraint_matrices(model, [0.0])[0].T  # G₀ᵀ, (n, N)
+    k = full.theta_end - 1  # θ_2p among the free coordinates
+
+    def projected(vector, scale):  # −Gᵀ(η) (scale ⊗ vector), (T, n)
+        out = -np.outer(scale, base @ vector)
+        out[:, k] -= eta * scale * vector[full.phi0]
+        return out
+
+    mass2, drag1, drag2 = (full.mass @ shaft2, full.damping @ (1.0 - shaft2),
+                           full.damping @ shaft2)
+    inertial = projected(mass2, eta1)
+    drag = projected(drag1, np.ones_like(eta)) + projected(drag2, eta)
     return inertial, drag
 
 
@@ -195,10 +205,14 @@ def response_signals(model, alpha, tau, x):
     alpha broadcasts against the leading axes (shape (...,) or scalar). [rad, rad, k1·rad]
     """
     p, _ = model.elements
-    k = 2 * p - 1
+    n = model.n_free
     eta, _, _ = mdl.speed_ratio(tau, np.asarray(alpha, dtype=float)[..., None])
-    return np.stack([x[..., k], x[..., -1] - eta * x[..., k], x @ torque_vector(model)],
-                    axis=-1)
+    functionals = np.zeros((n, 3))  # θ_2p, φ_2q and T1/k1 as rows of x; then φ_2q − η θ_2p
+    functionals[2 * p - 1, 0] = functionals[n - 1, 1] = 1.0
+    functionals[:, 2] = torque_vector(model)
+    out = x @ functionals
+    out[..., 1] -= eta * out[..., 0]
+    return out
 
 
 def _hermite_basis(t):
@@ -264,49 +278,76 @@ def refined_peaks(signals_at, times, x, dx, ddx, alpha):
 # ---------------------------------------------------------------------------------------------
 # The periodic solution
 
-def _affine_steps(model, omegas, alpha, steps):
-    """Step propagators w ← E_k w + c_k over the stability engine's mesh, for all ``omegas``
-    sharing one step count: E (B, S, d, d), c (B, S, d) and the mesh (S + 1,).
+def _step_pieces(model, alpha, counts):
+    """The stability engine's meshes for the step counts ``counts`` and the augmented state
+    matrix at their Gauss nodes, for all meshes at once.
 
-    The augmented state matrix [[A_w, f], [0, 0]] is, like A_w, a polynomial in 1/Ω (in 1/Ω²
-    when undamped), so the stability engine's Magnus-6 generator polynomial applies to it:
-    its matrix part is the engine's (same operations), its vector part is formed alongside
-    (:class:`_AffinePolynomial`); the exponential is taken by :func:`expm_affine`.
+    Everything here is pointwise in the steps, so the meshes are concatenated along the step
+    axis: one evaluation of the model per row instead of one per mesh (a row meets 10–20
+    step counts). Returns (meshes, bounds, mat, vec, h): the meshes (list of (S_g + 1,)),
+    the step offsets of each mesh in the concatenation (G + 1,), the state matrix pieces
+    (k, S, 3, d, d) and the forcing pieces (k, S, 3, d) split by powers of x = 1/Ω (1/Ω²
+    undamped: k = 2, else 3), and the step lengths (S,).
     """
-    n = model.n_free
-    d = 2 * n
+    d = 2 * model.n_free
     reversible = not model.damped
     stop = mdl.PERIOD / 2 if reversible else mdl.PERIOD
-    mesh_steps = steps // 2 if reversible else steps
-    tau = floquet.step_mesh(alpha, mesh_steps, stop)
-    h = np.diff(tau)
-    nodes = (tau[:-1, None] + floquet._GAUSS3[None] * h[:, None]).ravel()
-    pieces = mdl.canonical_pieces(model, alpha, nodes).reshape(3, mesh_steps, 3, d, d)
-    forcing = _canonical_forcing(model, alpha, nodes).reshape(3, mesh_steps, 3, d)
+    meshes = [floquet.step_mesh(alpha, int(c) // 2 if reversible else int(c), stop)
+              for c in counts]
+    bounds = np.cumsum([0] + [len(t) - 1 for t in meshes])
+    h = np.concatenate([np.diff(t) for t in meshes])
+    starts = np.concatenate([t[:-1] for t in meshes])
+    nodes = (starts[:, None] + floquet._GAUSS3[None] * h[:, None]).ravel()
+    mat = mdl.canonical_pieces(model, alpha, nodes).reshape(3, len(h), 3, d, d)
+    vec = _canonical_forcing(model, alpha, nodes).reshape(3, len(h), 3, d)
+    if reversible:  # A = P0 + P2/Ω²: a polynomial in 1/Ω² (P1 = 0)
+        mat, vec = mat[[0, 2]], vec[[0, 2]]
+    return meshes, bounds, mat, vec, h
+
+
+def _speed_variable(model, omegas):
+    """x = 1/Ω, or 1/Ω² undamped: the variable of the state matrix's polynomial."""
     omegas = np.asarray(omegas, dtype=float)
-    if model.damped:
-        x = 1.0 / omegas
-    else:
-        pieces, forcing, x = pieces[[0, 2]], forcing[[0, 2]], 1.0 / omegas**2
-    a = _AffinePolynomial(floquet._MatrixPolynomial(pieces), floquet._MatrixPolynomial(forcing))
-    mats = np.empty((len(omegas), mesh_steps, d, d))
-    vecs = np.empty((len(omegas), mesh_steps, d))
-    chunk = max(1, floquet._MAX_BATCH // mesh_steps)
-    if len(omegas) < floquet._POLYNOMIAL_MIN_POINTS:
-        for lo in range(0, len(omegas), chunk):
-            am, av = a.mat.evaluate(x[lo : lo + chunk]), a.vec.evaluate(x[lo : lo + chunk])
+    return 1.0 / omegas if model.damped else 1.0 / omegas**2
+
+
+def _generator_polynomial(mat, vec, h):
+    """Augmented Magnus-6 generators [[Ω_k, v_k], [0, 0]] of all steps as polynomials in x,
+    from the pieces of :func:`_step_pieces` (coefficients (k', S, d, d) and (k', S, d))."""
+    nodes3 = [_AffinePolynomial(floquet._MatrixPolynomial(mat[:, :, i]),
+                                floquet._MatrixPolynomial(vec[:, :, i])) for i in range(3)]
+    return floquet._magnus6(*nodes3, h[:, None, None], _AffinePolynomial.commutator)
+
+
+def _affine_steps(x, mat, vec, h, generator=None):
+    """Step propagators w ← E_k w + c_k over one mesh for the points of speed variable x
+    (B,): E (B, S, d, d), c (B, S, d).
+
+    The augmented state matrix [[A_w, f], [0, 0]] is, like A_w, a polynomial in x, so the
+    stability engine's Magnus-6 generator polynomial applies to it: its matrix part is the
+    engine's (same operations), its vector part is formed alongside
+    (:class:`_AffinePolynomial`); the exponential is taken by :func:`expm_affine`. With
+    ``generator`` (this mesh's slice of :func:`_generator_polynomial`) the generators are
+    evaluated from it; without, they are formed per point from the evaluated state matrix
+    (cheaper for a few points, as the stability engine does).
+    """
+    steps, d = mat.shape[1], mat.shape[-1]
+    mats = np.empty((len(x), steps, d, d))
+    vecs = np.empty((len(x), steps, d))
+    chunk = max(1, floquet._MAX_BATCH // steps)
+    for lo in range(0, len(x), chunk):
+        part = x[lo : lo + chunk]
+        if generator is None:
+            am = floquet._MatrixPolynomial(mat).evaluate(part)
+            av = floquet._MatrixPolynomial(vec).evaluate(part)
             gen = floquet._magnus6(*[_AffineArray(am[..., i, :, :], av[..., i, :])
-                                     for i in range(3)], h[:, None, None], _AffineArray.commutator)
+                                     for i in range(3)], h[:, None, None],
+                                   _AffineArray.commutator)
             mats[lo : lo + chunk], vecs[lo : lo + chunk] = expm_affine(gen.mat, gen.vec)
-    else:
-        nodes3 = [_AffinePolynomial(floquet._MatrixPolynomial(a.mat.coef[:, :, i]),
-                                    floquet._MatrixPolynomial(a.vec.coef[:, :, i]))
-                  for i in range(3)]
-        gen = floquet._magnus6(*nodes3, h[:, None, None], _AffinePolynomial.commutator)
-        for lo in range(0, len(omegas), chunk):
+        else:
             mats[lo : lo + chunk], vecs[lo : lo + chunk] = expm_affine(
-                gen.mat.evaluate(x[lo : lo + chunk]), gen.vec.evaluate(x[lo : lo + chunk]))
-    return mats, vecs, tau
+                generator.mat.evaluate(part), generator.vec.evaluate(part))
+    return mats, vecs
 
 
 def expm_affine(x, v):
@@ -395,13 +436,13 @@ def _safe_inverse(matrix):
         return np.full(matrix.shape, np.inf)
 
 
-def _group_response(model, omegas, alpha, steps):
-    """Forced response of the points ``omegas`` sharing one step count: canonical Φ,
-    cond(I − Φ), solvable mask, the period's step points (T + 1,) and the canonical states
+def _group_response(model, mats, vecs, mesh):
+    """Periodic forced response from the step propagators of one mesh (B points): canonical
+    Φ, cond(I − Φ), solvable mask, the period's step points (T + 1,) and the canonical states
     there (B, T + 1, 2n)."""
     n = model.n_free
     d = 2 * n
-    mats, vecs, tau = _affine_steps(model, omegas, alpha, steps)
+    size = len(mats)
     (phi, c), levels = product_tree(mats, vecs)
     half = (phi, c)
     if not model.damped:
@@ -413,7 +454,7 @@ def _group_response(model, omegas, alpha, steps):
         c = np.einsum("ij,bjk,bk->bi", r, inverse, jump)
         phi = r @ inverse @ r @ phi
     system = np.eye(d) - phi
-    w0 = np.zeros((len(omegas), d))
+    w0 = np.zeros((size, d))
     try:
         inverse = np.linalg.inv(system)
     except np.linalg.LinAlgError:  # an exactly singular one among them: one at a time
@@ -423,35 +464,39 @@ def _group_response(model, omegas, alpha, steps):
     solvable = np.isfinite(condition) & (condition < CONDITION_LIMIT)
     w0[solvable] = _matvec(inverse[solvable], c[solvable])
     states = prefix_states(levels, half, w0, mats.shape[1])
+    tau = mesh
     if not model.damped:  # w(π − τ) = −R w(τ): x odd, p even about the half period
         mirrored = states[:, -2::-1].copy()
         mirrored[:, :, :n] *= -1.0
         states = np.concatenate([states, mirrored], axis=1)
-        tau = np.concatenate([tau, mdl.PERIOD - tau[-2::-1]])
+        tau = np.concatenate([mesh, mdl.PERIOD - mesh[-2::-1]])
     return phi, condition, solvable, tau, states
 
 
-def _state_derivatives(model, omegas, alpha, tau, states):
-    """x, x', x'' from canonical states w = [x; p] (..., 2n) at times tau (...), for points of
-    speed ``omegas`` broadcast against tau's leading axis (MODEL.md §5 with the forcing)."""
+def _mesh_derivatives(model, alpha, tau):
+    """The τ-dependent pieces of x' = M⁻¹(p − B x) and x'' = M⁻¹(N − C x' − K x) at the
+    step points ``tau`` (T,) of all meshes: they do not depend on Ω, so they are evaluated
+    once per row and gathered at each point's peak brackets (:func:`_bracket_derivatives`)."""
+    co = mdl.coefficients(model, tau, alpha)
+    inertial, drag = residual_forcing(model, alpha, tau)
+    return (np.linalg.inv(co.mass), co.gyro, co.damping_free, co.damping, co.stiffness0,
+            co.stiffness1, co.stiffness2, inertial, drag)
+
+
+def _bracket_derivatives(model, omegas, pieces, nodes, around):
+    """x, x', x'' from the canonical states ``around`` (B, K, 3, 2n) at the step points
+    ``nodes`` (B, K, 3) (indices into the times of the pieces of :func:`_mesh_derivatives`),
+    for points of speed ``omegas`` (B,) (MODEL.md §5 with the forcing). Each (B, K, 3, n)."""
     n = model.n_free
-    shape = tau.shape
-    flat = tau.ravel()
-    co = mdl.coefficients(model, flat, alpha)
-    inertial, drag = residual_forcing(model, alpha, flat)
-    inv_w = np.broadcast_to((1.0 / np.asarray(omegas, dtype=float)).reshape(
-        (-1,) + (1,) * (len(shape) - 1)), shape).ravel()
-    w = inv_w[:, None, None]
-    x = states.reshape(-1, 2 * n)[:, :n]
-    p = states.reshape(-1, 2 * n)[:, n:]
-    minv = np.linalg.inv(co.mass)
-    dx = np.einsum("bij,bj->bi", minv, p - np.einsum("bij,bj->bi", co.gyro, x))
-    damping = co.damping_free + co.damping * w
-    stiffness = co.stiffness0 + co.stiffness1 * w + co.stiffness2 * w * w
-    rhs = (inertial + drag * inv_w[:, None] - np.einsum("bij,bj->bi", damping, dx)
-           - np.einsum("bij,bj->bi", stiffness, x))
-    ddx = np.einsum("bij,bj->bi", minv, rhs)
-    return tuple(v.reshape(shape + (n,)) for v in (x, dx, ddx))
+    minv, gyro, damping_free, damping, k0, k1, k2, inertial, drag = (
+        piece[nodes] for piece in pieces)
+    w = (1.0 / np.asarray(omegas, dtype=float))[:, None, None, None]  # against (B, K, 3, n)
+    wm = w[..., None]  # against (B, K, 3, n, n)
+    x, p = around[..., :n], around[..., n:]
+    dx = _matvec(minv, p - _matvec(gyro, x))
+    rhs = (inertial + drag * w - _matvec(damping_free + damping * wm, dx)
+           - _matvec(k0 + (k1 + k2 * wm) * wm, x))
+    return x, dx, _matvec(minv, rhs)
 
 
 def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION):
@@ -471,28 +516,60 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
     canonical = np.empty((size, d, d))
     condition = np.empty(size)
     w0 = np.full((size, d), np.nan)
-    times = np.zeros((size, 3, 3))
-    around = np.zeros((size, 3, 3, d))
-    alphas = np.full(size, float(alpha))
-    for count in np.unique(steps):
+    counts = np.unique(steps)
+    meshes, bounds, mat, vec, h = _step_pieces(model, alpha, counts)
+    x = _speed_variable(model, omegas)
+    # Meshes with enough points get their generators from one polynomial over all their
+    # steps (as the stability engine does per mesh); the others per point.
+    group_size = np.array([np.sum(steps == count) for count in counts])
+    big = np.flatnonzero(group_size >= floquet._POLYNOMIAL_MIN_POINTS)
+    step_index = np.concatenate([np.arange(bounds[g], bounds[g + 1]) for g in big] or
+                                [np.zeros(0, int)])
+    generator = _generator_polynomial(mat[:, step_index], vec[:, step_index], h[step_index])
+    start_of = dict(zip(big, np.cumsum([0] + [bounds[g + 1] - bounds[g] for g in big])))
+    # Per mesh: the periodic solution and the brackets of its peaks; the peaks are then
+    # refined for all points at once, from pieces evaluated once on all step points.
+    index, brackets, around, times, periods = [], [], [], [], []
+    offset = 0
+    for g, count in enumerate(counts):
         where = np.flatnonzero(steps == count)
-        phi, cond, solvable, tau, states = _group_response(model, omegas[where], alpha,
-                                                           int(count))
+        lo, hi = bounds[g], bounds[g + 1]
+        part = None
+        if g in start_of:
+            first = start_of[g]
+            last = first + hi - lo
+            part = _AffinePolynomial(floquet._MatrixPolynomial(generator.mat.coef[:, first:last]),
+                                     floquet._MatrixPolynomial(generator.vec.coef[:, first:last]))
+        mats, vecs = _affine_steps(x[where], mat[:, lo:hi], vec[:, lo:hi], h[lo:hi], part)
+        phi, cond, solvable, tau, states = _group_response(model, mats, vecs, meshes[g])
         canonical[where], condition[where] = phi, cond
-        signals = response_signals(model, alpha, tau, states[..., :n])
-        nodes, times[where] = peak_brackets(np.broadcast_to(tau, states.shape[:2]), signals)
-        around[where] = np.take_along_axis(states[:, None], nodes[..., None], axis=2)
         w0[where[solvable]] = states[solvable, 0]
-    known = np.all(np.isfinite(w0), axis=1)
+        if not solvable.any():
+            continue
+        states = states[solvable]
+        signals = response_signals(model, alpha, tau, states[..., :n])
+        nodes, bracket_times = peak_brackets(np.broadcast_to(tau, states.shape[:2]), signals)
+        index.append(where[solvable])
+        around.append(np.take_along_axis(states[:, None], nodes[..., None], axis=2))
+        brackets.append(nodes + offset)
+        times.append(bracket_times)
+        periods.append(tau)
+        offset += len(tau)
     peaks = np.full((size, 3), np.nan)
-    if known.any():
-        x, dx, ddx = _state_derivatives(model, omegas[known], alpha, times[known],
-                                        around[known])
-        peaks[known] = refined_peaks(lambda t, x, a: response_signals(model, a[:, None], t, x),
-                                     times[known], x, dx, ddx, alphas[known])
+    if index:
+        index = np.concatenate(index)
+        # The pieces only at the step points that bracket a peak (9 per point at most).
+        used, nodes = np.unique(np.concatenate(brackets), return_inverse=True)
+        pieces = _mesh_derivatives(model, alpha, np.concatenate(periods)[used])
+        x, dx, ddx = _bracket_derivatives(model, omegas[index], pieces,
+                                          nodes.reshape(-1, 3, 3), np.concatenate(around))
+        peaks[index] = refined_peaks(
+            lambda t, x, a: response_signals(model, a[:, None], t, x), np.concatenate(times),
+            x, dx, ddx, np.full(len(index), float(alpha)))
     s = mdl.canonical_transform(model, alpha, 0.0)
     monodromy = np.linalg.solve(s, canonical @ s)
     z0 = np.full((size, d), np.nan)
+    known = np.all(np.isfinite(w0), axis=1)
     if known.any():
         z0[known] = np.linalg.solve(s, w0[known].T).T
     with np.errstate(invalid="ignore"):
