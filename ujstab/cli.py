@@ -78,17 +78,6 @@ def _is_chain(config):
     return getattr(config.model, "joints", None) is not None
 
 
-def _chain_frequency_errors(chain):
-    """mesh.frequency_errors for a chain: against the chain with REFINEMENT× the elements."""
-    from dataclasses import replace
-
-    from .resonance import natural_frequencies
-
-    fine = replace(chain, elements=tuple(mesh.REFINEMENT * n for n in chain.elements))
-    coarse = natural_frequencies(chain)
-    return coarse / natural_frequencies(fine)[: len(coarse)] - 1.0
-
-
 def _refuse_chain_orbit(config, where):
     if _is_chain(config) and config.solver.about == "orbit":
         raise InputError(f"{where}: the exact-orbit analysis (about = orbit) is not available "
@@ -125,7 +114,7 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
         lines = api.resonance_lines(conf, alpha=alpha, orders=(1, 2))
     except ArgumentError as exc:
         raise _option_error(exc) from None
-    errors = _chain_frequency_errors(model) if _is_chain(conf) else mesh.frequency_errors(model)
+    errors = mesh.frequency_errors(model)
     physical = _physical(conf)
     rpm = None if physical is None else physical.rpm_from_omega(1.0)
     if out_dir is not None:
