@@ -279,13 +279,30 @@ BAD_CHAIN_CALLS = {
     "negative gamma": (lambda: ujstab.Model.chain([{}, {"gamma": -1}], [{}]),
                        'shafts[1]["gamma"]'),
     "joint angle": (lambda: ujstab.Model.chain([{}, {}], [{"alpha": 2.0}]), 'joints[0]["alpha"]'),
-    "orbit": (lambda: ujstab.analyze_point(CHAIN, omega=1.0, about="orbit"), "about"),
+    "modes of two shafts": (lambda: ujstab.Model.chain([{}, {}, {}], [{}, {}], modes=[1, 1]),
+                            "modes"),
     "NaN speed": (lambda: ujstab.analyze_point(CHAIN, omega=float("nan")), "omega"),
     "joint number": (lambda: ujstab.sweep(CHAIN, omega=(1, 2, 3), alpha=(0, 1, 3), joint=3),
                      "joint"),
     "phase of two shafts": (lambda: ujstab.sweep(ujstab.Model(), omega=(1, 2, 3),
                                                  phase=(0, 1, 3)), "phase"),
 }
+
+
+def test_chain_orbit_and_reduced_chain_through_the_api():
+    # at α = 0 the exact orbit is the kinematic motion: both analyses agree (theory §13.5)
+    orbit = ujstab.analyze_point(CHAIN, omega=1.0, alpha=0.0, about="orbit")
+    kinematic = ujstab.analyze_point(CHAIN, omega=1.0, alpha=0.0)
+    assert orbit.success and abs(orbit.rho_max - kinematic.rho_max) <= 1e-9
+    # every mode kept: the reduced chain has the nodal multipliers (theory §13.6)
+    shafts = [{"elements": 1}, {"gamma": 1.0}, {"gamma": 1.0}]
+    joints = [{"alpha": 0.3}, {"alpha": 0.3, "phase": math.pi / 2}]
+    reduced = ujstab.Model.chain(shafts, joints, modes=[9, 9, 9])
+    assert reduced.dimensionless().n_free == 6
+    assert ujstab.analyze_point(reduced, omega=1.7).rho_max == pytest.approx(
+        ujstab.analyze_point(CHAIN, omega=1.7).rho_max, abs=1e-9)
+    with pytest.raises(ujstab.ArgumentError, match="nodal mesh"):
+        ujstab.analyze_point(reduced, omega=1.0, about="orbit")
 
 
 @pytest.mark.parametrize("case", BAD_CHAIN_CALLS)

@@ -242,17 +242,20 @@ def test_phase_sweep_writes_phase_columns_and_a_labeled_chart(tmp_path):
     assert (tmp_path / "out" / "chain.png").stat().st_size > 10000
 
 
-@pytest.mark.parametrize("args", [
-    ("point", "--omega", 1.0, "--about", "orbit"),
-    ("sweep", "--about", "orbit"),
-    ("compare",),
-])
-def test_exact_analyses_refuse_chains_in_one_line(tmp_path, args):
-    sweep = '[sweep]\nomega = [0.5, 3.0, 4]\nalpha = [0.0, 0.3, 2]\n' if args[0] != "point" else ""
-    path = write_chain(tmp_path, sweep)
-    result = run(args[0], path, *args[1:], *(("--out", tmp_path) if args[0] != "point" else ()))
-    assert result.exit_code == 2
-    assert "chains of shafts" in result.output and len(result.output.strip().splitlines()) == 1
+def test_orbit_analyses_take_chains(tmp_path):
+    # point/sweep --about orbit and compare use the reference shooting of ujstab/chain_exact.py
+    path = write_chain(tmp_path, '[sweep]\nomega = [1.0, 1.2, 2]\nalpha = [0.0, 0.1, 2]\n')
+    out = json.loads(run("point", path, "--omega", 1.05, "--alpha", 0.0, "--about", "orbit",
+                         "--json").output)
+    assert out["converged"] and len(out["peak_twist"]) == 3
+    result = run("compare", path, "--out", tmp_path / "cmp", "--jobs", 1)
+    assert result.exit_code == 0, result.output
+    with open(tmp_path / "cmp" / "chain_compare.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4 and all(r["rho_orbit"] for r in rows)
+    # at α = 0 the orbit is the kinematic motion: both analyses give the same max|ρ|
+    for r in rows[:2]:
+        assert float(r["rho_orbit"]) == pytest.approx(float(r["rho_kinematic"]), abs=1e-9)
 
 
 def test_bundled_truck_configs_load():
@@ -265,13 +268,21 @@ def test_bundled_truck_configs_load():
 
 
 def test_verify_checks_a_chain_against_its_exact_equations(tmp_path):
+    # without --alpha the joints keep the config's angles (here 0.1 and 0.1 rad)
     path = write_chain(tmp_path)
-    result = run("verify", path, "--omega", 1.3, "--alpha", 0.1, "--json")
+    path.write_text(path.read_text().replace("alpha = 0.4", "alpha = 0.1"))
+    result = run("verify", path, "--omega", 1.3, "--json")
     assert result.exit_code == 0, result.output
     out = json.loads(result.output)
     assert out["joint_alpha"] == [0.1, 0.1] and out["orbit"]["success"]
     assert out["agree"] is True
     assert abs(out["orbit"]["rho_max"] - out["linearized"]["rho_max"]) <= 1e-3
+
+
+def test_verify_and_simulate_of_two_shafts_need_alpha():
+    for command in ("verify", "simulate"):
+        result = run(command, "--omega", 1.0)
+        assert result.exit_code == 2 and "option '--alpha': missing" in result.output
 
 
 def test_simulate_a_chain_writes_the_history_of_every_shaft(tmp_path):
@@ -286,10 +297,11 @@ def test_simulate_a_chain_writes_the_history_of_every_shaft(tmp_path):
     assert (tmp_path / "sim" / "chain_sim_omega1.05_alpha0.3.png").stat().st_size > 10000
 
 
-@pytest.mark.parametrize("where, key", [("[model]\nmodes = \"auto\"\n", "model.modes"),
-                                        ("[[model.shaft]]\nelements = 1\nmodes = [2, 2]\n",
-                                         "model.shaft[1].modes")])
-def test_chain_refuses_modes_in_one_line_that_says_why(tmp_path, where, key):
+@pytest.mark.parametrize("where, key, says", [
+    ("[model]\nmodes = [1, 1]\n", "model.modes", "[m1, …, m3]"),
+    ("[[model.shaft]]\nelements = 1\nmodes = [2, 2]\n", "model.shaft[1].modes",
+     "not in a shaft's table")])
+def test_chain_refuses_bad_modes_in_one_line_that_says_why(tmp_path, where, key, says):
     text = write_chain(tmp_path).read_text()
     if where.startswith("[model]"):
         text = text.replace("[model]\n", where, 1)
@@ -301,4 +313,4 @@ def test_chain_refuses_modes_in_one_line_that_says_why(tmp_path, where, key):
     assert result.exit_code == 2
     lines = result.output.strip().splitlines()
     assert len(lines) == 1 and f"key '{key}'" in lines[0]
-    assert "not available for chains" in lines[0] and "Traceback" not in result.output
+    assert says in lines[0] and "Traceback" not in result.output

@@ -47,9 +47,6 @@ if TYPE_CHECKING:  # only for type hints: importing them at run time would be sl
 Range = tuple[float, float, int]
 """An axis of a sweep: (start, stop, num), num points from start to stop inclusive."""
 
-CHAIN_ORBIT_REFUSAL = ("the exact-orbit analysis (about = orbit) is not available for chains "
-                       "of shafts yet; use about = kinematic")
-"""Why a chain refuses ``about="orbit"`` (its exact equations are only simulated in time)."""
 
 DEFAULT_NAME = "sweep"
 """The basename of the files :meth:`SweepResult.write` writes when no name was given."""
@@ -217,7 +214,7 @@ class Model:
 
     @classmethod
     def chain(cls, shafts: Sequence[Mapping[str, Any]], joints: Sequence[Mapping[str, Any]], *,
-              zeta: float = 0.0) -> Model:
+              zeta: float = 0.0, modes: Sequence[int] | str | None = None) -> Model:
         """A chain of S ≥ 2 shafts and S − 1 U-joints, dimensionless (docs/theory.md §13).
 
         shafts : S mappings, in order from the driven end. Shaft 1 sets the units and takes
@@ -228,17 +225,22 @@ class Model:
             (or ``phase_deg`` [°]), the input yoke's angle relative to joint 1's, and ``lambda``
             (J_d/J_1 of each yoke). [-]
         zeta : ζ of shaft 1. [-]
+        modes : None (the nodal chain), S counts of fixed-interface modes kept per shaft, or
+            "auto": reduced shaft by shaft (docs/theory.md §13.6).
 
         An ``alpha`` given to :func:`analyze_point` or :func:`sweep` sets every joint's angle;
         without it the joints keep their own.
         """
         table = {"shaft": _tables(shafts, "shafts"), "joint": _tables(joints, "joints"),
                  "zeta": _plain(zeta)}
+        if modes is not None:
+            table["modes"] = _plain(modes)
         return cls._from_spec(_parse({"model": table}).model)
 
     @classmethod
     def chain_from_physical(cls, shafts: Sequence[Mapping[str, Any]],
-                            joints: Sequence[Mapping[str, Any]]) -> Model:
+                            joints: Sequence[Mapping[str, Any]], *,
+                            modes: Sequence[int] | str | None = None) -> Model:
         """A chain of S ≥ 2 shafts and S − 1 U-joints in SI units (docs/theory.md §13).
 
         shafts : S mappings, from the driven end, each with the keys of a shaft of
@@ -246,8 +248,11 @@ class Model:
             (C_s = a M_s + b K_s; b of shaft 1 must be > 0 when any coefficient is).
         joints : S − 1 mappings with ``alpha_deg`` [°] (or ``alpha`` [rad]), ``phase_deg`` [°]
             (or ``phase`` [rad]) and ``yoke_inertia`` [kg·m²].
+        modes : a reduced chain, as for :meth:`chain`.
         """
         table = {"shaft": _tables(shafts, "shafts"), "joint": _tables(joints, "joints")}
+        if modes is not None:
+            table["modes"] = _plain(modes)
         return cls._from_spec(_parse({"physical": table}).model)
 
     @classmethod
@@ -522,7 +527,8 @@ def analyze_point(model: Model | _cfg.Config, omega: float | None = None,
         docs/theory.md §5) or "orbit" (about the exact periodic orbit, found by shooting, §10).
 
     Returns a :class:`ujstab.floquet.FloquetResult` (``about="kinematic"``) or a
-    :class:`ujstab.exact.OrbitResult` (``about="orbit"``; ``success`` False and ``stable``
+    :class:`ujstab.exact.OrbitResult` (``about="orbit"``; a
+    :class:`ujstab.chain_exact.ChainOrbit` for a chain; ``success`` False and ``stable``
     None where no orbit is found). Both have ``multipliers`` (sorted by decreasing modulus),
     ``rho_max``, ``stable``, ``zone`` and ``steps``.
     """
@@ -558,16 +564,24 @@ def _chain_point(model, spec, solver, omega, alpha, rpm, alpha_deg):
     """:func:`analyze_point` of a chain: α (if given) sets every joint's angle, or the joint a
     config's [sweep] varies; without α the joints keep their own angles and the result's
     ``alpha`` is the angle of the joint a sweep would vary (default the last)."""
-    if solver.about == "orbit":
-        raise ArgumentError("about", CHAIN_ORBIT_REFUSAL)
     keep = alpha is None and alpha_deg is None
     omega, alpha = _point(spec, omega, 0.0 if keep else alpha, rpm, alpha_deg)
     joint = model.sweep.joint if isinstance(model, _cfg.Config) and model.sweep else None
+    if spec.modes is not None:  # a reduced chain: "auto" chooses its modes for this Ω
+        if solver.about == "orbit":
+            from .reduction import EXACT_REFUSAL
+
+            raise ArgumentError("about", EXACT_REFUSAL)
+        spec = replace(spec, omega_range=(omega, omega))
     chain = _built(spec)
     if keep:
         chain, alpha = chain.with_axis("none"), float(chain.alpha[(joint or chain.joints) - 1])
     else:
         chain = chain.with_axis(joint or "all")
+    if solver.about == "orbit":  # the reference shooting of docs/theory.md §13.5
+        from . import chain_exact
+
+        return chain_exact.periodic_orbit(chain, omega, alpha, tolerance=solver.tolerance)
     try:
         return floquet.analyze_point(chain, omega, alpha, solver.tolerance, solver.resolution,
                                      solver.method)
@@ -706,8 +720,6 @@ def run_config(conf: _cfg.Config, jobs: int = 2,
     if conf.sweep is None:
         raise ArgumentError("model_or_config", "has no [sweep] table; give omega= and alpha= "
                             "(or length_ratio=)")
-    if getattr(conf.model, "joints", None) is not None and conf.solver.about == "orbit":
-        raise ArgumentError("about", CHAIN_ORBIT_REFUSAL)
     try:
         check_grid(conf)
     except floquet.SolverRangeError as exc:

@@ -78,12 +78,6 @@ def _is_chain(config):
     return getattr(config.model, "joints", None) is not None
 
 
-def _refuse_chain_orbit(config, where):
-    if _is_chain(config) and config.solver.about == "orbit":
-        raise InputError(f"{where}: the exact-orbit analysis (about = orbit) is not available "
-                         "for chains of shafts yet; use about = kinematic")
-
-
 config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
 
 
@@ -342,7 +336,6 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
                             about=about)
     except ArgumentError as exc:
         raise _option_error(exc) from None
-    _refuse_chain_orbit(cfg.with_overrides(conf, about=about), config or "point")
     conf = cfg.with_omega_range(conf, omega, omega)
     model = _model(conf)
     if (about or conf.solver.about) == "orbit":
@@ -353,9 +346,15 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     try:
         if chain:  # a chain's model is bound to the point above; the engine takes it as it is
             solver = cfg.with_overrides(conf, tolerance=tolerance, method=method,
-                                        resolution=resolution).solver
-            result = floquet.analyze_point(model, omega, alpha, solver.tolerance,
-                                           solver.resolution, solver.method)
+                                        resolution=resolution, about=about).solver
+            if solver.about == "orbit":
+                from . import chain_exact  # the reference shooting for chains (theory §13.5)
+
+                result = chain_exact.periodic_orbit(model, omega, alpha,
+                                                    tolerance=solver.tolerance)
+            else:
+                result = floquet.analyze_point(model, omega, alpha, solver.tolerance,
+                                               solver.resolution, solver.method)
         else:
             result = api.analyze_point(conf, omega, alpha, tolerance=tolerance,
                                        resolution=resolution, method=method, about=about)
@@ -403,14 +402,14 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     click.echo(f"{_where(omega, alpha, conf, model if chain else None)}   "
                f"max|ρ| = {result.rho_max:.10f}   {verdict}")
     if orbit is not None:
-        click.echo(f"about the exact periodic orbit: {orbit.message}; peak twist "
-                   f"{orbit.peak_twist[0]:.4g} rad (shaft 1), {orbit.peak_twist[1]:.4g} rad "
-                   "(shaft 2)")
+        twists = ", ".join(f"{t:.4g} rad (shaft {s + 1})" for s, t in enumerate(orbit.peak_twist))
+        click.echo(f"about the exact periodic orbit: {orbit.message}; peak twist {twists}")
     click.echo(forced_line)
     method = conf.solver.method if orbit is None else \
-        ("dop853" if conf.solver.method == "dop853" else "rk8") + " shooting"
-    click.echo(f"tolerance {result.tolerance:g}, method {method}, "
-               f"{result.steps} steps per period")
+        ("dop853" if conf.solver.method == "dop853" or chain else "rk8") + " shooting"
+    steps = "adaptive steps (rtol 1e-12)" if chain and orbit is not None else \
+        f"{result.steps} steps per period"
+    click.echo(f"tolerance {result.tolerance:g}, method {method}, {steps}")
     click.echo(f"{'multiplier ρ':>34}  {'|ρ|':>12}  {'arg ρ / π':>10}")
     for rho in result.multipliers:
         click.echo(f"{rho.real:>16.10f} {rho.imag:+16.10f}i  {abs(rho):>12.10f}  "
@@ -490,8 +489,6 @@ def _refuse_reduced(conf, config):
 
 def _mesh_warning(models, omega_min, omega_max, point=False):
     """One ``warning:`` line on stderr when the range reaches unresolved modes (mesh.py)."""
-    if any(hasattr(m, "joints") for m in models):
-        return  # chains: the mesh check is written for two shafts (docs/theory.md §13)
     found = mesh.check(models, omega_min, omega_max, point=point)
     if found is not None:
         click.echo(found.message(), err=True)
@@ -662,7 +659,6 @@ def compare(config, out_dir, jobs, grid, fmt, dpi):
 
     fmt, dpi = _chart_format(fmt, dpi)
     conf, jobs = _sweep_config(config, jobs, grid, out_dir, exact=True)
-    _refuse_chain_orbit(cfg.with_overrides(conf, about="orbit"), config)
     kinematic = api.run_config(cfg.with_overrides(conf, about="kinematic"), jobs=jobs).grid
     orbit = api.run_config(cfg.with_overrides(conf, about="orbit"), jobs=jobs,
                            progress=_Progress("points about the exact orbit")).grid
@@ -698,7 +694,6 @@ def _sweep_config(config, jobs, grid, out_dir, exact=False, warn=True, **solver)
         nx, ny = _parse_grid(grid)
         conf = cfg.with_grid(conf, nx, ny)
     conf = cfg.with_overrides(conf, **solver)
-    _refuse_chain_orbit(conf, config)
     _model(conf)
     if conf.solver.about == "orbit" or exact:
         _refuse_reduced(conf, config)
@@ -729,7 +724,8 @@ def _summary(name, result, jobs, path):
 def converge(config, out_dir, jobs, grid, elements_text, fmt, dpi):
     """Compute CONFIG's chart on several meshes and say where the verdicts change.
 
-    Each mesh has the given number of quadratic elements in both shafts, and is reduced
+    Each mesh has the given number of quadratic elements in every shaft (both shafts, or
+    each shaft of a chain), and is reduced
     where CONFIG asks for it ([model] modes, chosen again for each mesh if "auto"). Writes
     NAME_convergence.csv (elements, modes, unstable_share, disagreement, rho_change, seconds:
     disagreement is the share of points whose verdict differs from the finest mesh, rho_change
@@ -752,9 +748,6 @@ def converge(config, out_dir, jobs, grid, elements_text, fmt, dpi):
 
     fmt, dpi = _chart_format(fmt, dpi)
     conf, jobs = _sweep_config(config, jobs, grid, out_dir, warn=False)
-    if _is_chain(conf):
-        raise InputError(f"{config}: converge is not available for chains of shafts yet "
-                         "(its meshes are refined for two shafts)")
     if conf.solver.about == "orbit":
         _refuse_reduced(conf, config)
     for count in counts:  # every mesh checked before the first is computed
@@ -764,7 +757,7 @@ def converge(config, out_dir, jobs, grid, elements_text, fmt, dpi):
             raise InputError(f"option '--elements': {count} elements: {exc}") from None
 
     def progress(index, total, mesh):
-        modes = "" if mesh.modes is None else f", modes {mesh.modes[0]} {mesh.modes[1]}"
+        modes = "" if mesh.modes is None else ", modes " + " ".join(map(str, mesh.modes))
         click.echo(f"mesh {index + 1}/{total}: {mesh.elements} elements per shaft{modes}, "
                    f"{100 * mesh.result.unstable_fraction:.1f} % unstable, "
                    f"{mesh.result.seconds:.1f} s", err=True)

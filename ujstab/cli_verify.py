@@ -20,9 +20,19 @@ config_argument = click.argument("config", required=False, type=click.Path(dir_o
 
 def _point_inputs(config, omega, rpm, alpha, alpha_deg, tolerance):
     """Config, model, the checked point (Ω, α) and the tolerance; bad input raises the CLI's
-    one-line error."""
+    one-line error. A chain without --alpha/--alpha-deg keeps its config's joint angles (α
+    reports the angle of the joint a sweep would vary); with one, α sets the joints the
+    sweep's α axis would set (docs/theory.md §13)."""
     from . import api, exact
-    from .cli import InputError, _load, _model, _operating_point, _option_error
+    from .cli import (
+        InputError,
+        _chain_point,
+        _is_chain,
+        _load,
+        _model,
+        _operating_point,
+        _option_error,
+    )
     from .errors import ArgumentError, UjstabError
     from .resonance import natural_frequencies
 
@@ -32,7 +42,14 @@ def _point_inputs(config, omega, rpm, alpha, alpha_deg, tolerance):
 
         raise InputError(f"{config}: key '{conf.model.table}.modes': {EXACT_REFUSAL}")
     model = _model(conf)
-    omega, alpha = _operating_point(conf, omega, rpm, alpha, alpha_deg)
+    chain = _is_chain(conf)
+    if chain and alpha is None and alpha_deg is None:  # the config's joint angles
+        omega, _ = _operating_point(conf, omega, rpm, 0.0, None)
+        alpha = None
+    else:
+        omega, alpha = _operating_point(conf, omega, rpm, alpha, alpha_deg)
+    if chain:
+        model, alpha = _chain_point(conf, model, alpha)
     try:
         tol = api.solver_settings(conf, tolerance=tolerance).tolerance
     except ArgumentError as exc:
@@ -158,8 +175,6 @@ def _verify_chain(conf, chain, omega, alpha, tol, as_json):
     from . import chain_exact
     from .cli import json_text
 
-    sweep = conf.sweep
-    chain = chain.with_axis((sweep.joint if sweep is not None else None) or "all")
     linear = floquet.analyze_point(chain, omega, alpha, tol, conf.solver.resolution,
                                    conf.solver.method)
     orbit = chain_exact.periodic_orbit(chain, omega, alpha, tolerance=tol)
@@ -369,8 +384,6 @@ def _simulate_chain(conf, chain, omega, alpha, tol, periods, perturbation, start
     from . import chain_exact
     from .report import AtomicOutputs
 
-    sweep = conf.sweep
-    chain = chain.with_axis((sweep.joint if sweep is not None else None) or "all")
     orbit = chain_exact.periodic_orbit(chain, omega, alpha, tolerance=tol)
     if start == "orbit" and not orbit.success:
         raise click.ClickException(f"--start orbit: no periodic orbit at this point "
