@@ -12,11 +12,12 @@ import numpy as np
 
 from . import config as cfg
 from . import floquet
+from .cli_study import backend_for, compute_options, execute, study
 from .errors import OutputExistsError, UjstabError
 from .physical import PhysicalSpec
 from .report import write_compare_outputs, write_frequency_tables, write_sweep_outputs
 from .resonance import natural_frequencies, resonance_lines
-from .sweep import check_grid, run_sweep
+from .sweep import check_grid, plan_sweep
 from .templates import write_template
 
 
@@ -412,8 +413,8 @@ def _grid_options(out_help):
         fn = click.option("--grid", default=None, metavar="NXxNY",
                           help="Override the number of Ω and y points, e.g. 100x50 for a "
                                "quick preview.")(fn)
-        fn = click.option("--jobs", type=int, default=2, show_default=True,
-                          help="Parallel workers.")(fn)
+        fn = click.option("--jobs", type=int, default=None,
+                          help="Parallel worker processes on this machine [default: 2].")(fn)
         fn = click.option("--out", "out_dir", type=click.Path(file_okay=False),
                           default="outputs", show_default=True, help=out_help)(fn)
         return click.argument("config", type=click.Path(dir_okay=False))(fn)
@@ -423,10 +424,11 @@ def _grid_options(out_help):
 
 @main.command()
 @_grid_options("Directory for the chart, tables and resolved config.")
+@compute_options
 @click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
               help="Linearize about the kinematic motion (the seed's method) or the exact "
                    "periodic orbit (MODEL.md §10) [default: config, kinematic].")
-def sweep(config, out_dir, jobs, grid, about):
+def sweep(config, out_dir, jobs, grid, scheduler, resume, about):
     """Compute a stability chart over the grid of CONFIG's [sweep] table.
 
     Writes into --out: NAME.png (the chart with Eq. 26 lines and zone labels), NAME_grid.csv
@@ -439,20 +441,25 @@ def sweep(config, out_dir, jobs, grid, about):
     periodic orbit, continued along Ω; points where no orbit is found are marked in the grid
     CSV (orbit = failed), drawn in their own colour, and counted in the summary.
 
+    The tasks run on --jobs local processes, or on a Dask cluster (--scheduler, or
+    $UJSTAB_SCHEDULER, or [compute] scheduler). Finished tasks are kept in OUT/.NAME.partial/
+    until the outputs are written: after Ctrl-C, SIGTERM, a crash or a lost cluster, the same
+    command with --resume computes only what is missing.
+
     Example: ujstab sweep configs/fig2.toml --grid 200x100
     """
     conf = _sweep_config(config, jobs, grid, out_dir, about=about)
-    result = run_sweep(conf, jobs=jobs, progress=_Progress())
-    try:
-        written = write_sweep_outputs(conf, result, out_dir)
-    except OSError as exc:
-        raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
-    click.echo(_summary(conf.name, result, jobs, written[0]))
+    backend = backend_for(scheduler, jobs, conf.compute, config)
+    (result,), written, where = execute(
+        [plan_sweep(conf)], backend, out_dir, conf.name, resume, _Progress(),
+        lambda results: write_sweep_outputs(conf, results[0], out_dir))
+    click.echo(_summary(conf.name, result, where, written[0]))
 
 
 @main.command()
 @_grid_options("Directory for NAME_compare.png and NAME_compare.csv.")
-def compare(config, out_dir, jobs, grid):
+@compute_options
+def compare(config, out_dir, jobs, grid, scheduler, resume):
     """Compare the seed's linearization with the exact-orbit analysis on one grid.
 
     Runs CONFIG's sweep twice, about the kinematic motion (MODEL.md §5) and about the exact
@@ -464,19 +471,17 @@ def compare(config, out_dir, jobs, grid):
     Example: ujstab compare configs/fig2.toml --grid 100x50
     """
     conf = _sweep_config(config, jobs, grid, out_dir)
-    progress = _Progress()
-    kinematic = run_sweep(cfg.with_overrides(conf, about="kinematic"), jobs=jobs)
-    orbit = run_sweep(cfg.with_overrides(conf, about="orbit"), jobs=jobs, progress=progress)
-    try:
-        written, disagree = write_compare_outputs(conf, kinematic, orbit, out_dir)
-    except OSError as exc:
-        raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
+    backend = backend_for(scheduler, jobs, conf.compute, config)
+    plans = [plan_sweep(cfg.with_overrides(conf, about=about)) for about in cfg.ABOUT]
+    (kinematic, orbit), (written, disagree), _ = execute(
+        plans, backend, out_dir, f"{conf.name}_compare", resume, _Progress(),
+        lambda results: write_compare_outputs(conf, *results, out_dir))
     ny, nx = kinematic.shape
     click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}); verdicts disagree at "
                f"{100 * disagree:.1f}% of the points with an orbit "
                f"({int(orbit.failed.sum())} without one); unstable {100 * kinematic.unstable_fraction:.1f}% "
                f"kinematic, {100 * orbit.unstable_fraction:.1f}% orbit; "
-               f"{kinematic.seconds + orbit.seconds:.1f} s → {written[0]}")
+               f"{orbit.seconds:.1f} s → {written[0]}")
 
 
 def _sweep_config(config, jobs, grid, out_dir, **solver):
@@ -486,7 +491,7 @@ def _sweep_config(config, jobs, grid, out_dir, **solver):
         raise InputError(f"{config}: key 'sweep': missing; a sweep needs a [sweep] table")
     if conf.name is None:
         raise InputError(f"{config}: key 'name': missing; it names every output file")
-    if jobs < 1:
+    if jobs is not None and jobs < 1:
         raise InputError(f"option '--jobs': must be ≥ 1, got {jobs}")
     if grid is not None:
         nx, ny = _parse_grid(grid)
@@ -501,13 +506,12 @@ def _sweep_config(config, jobs, grid, out_dir, **solver):
     return conf
 
 
-def _summary(name, result, jobs, path):
+def _summary(name, result, where, path):
     ny, nx = result.shape
     failed = int(result.failed.sum())
     orbit = f", {failed} without a periodic orbit" if result.about == "orbit" else ""
     return (f"{name}: {nx * ny} points ({nx} × {ny}), {100 * result.unstable_fraction:.1f}% "
-            f"unstable{orbit}, {result.seconds:.1f} s with {jobs} "
-            f"job{'s' if jobs > 1 else ''} → {path}")
+            f"unstable{orbit}, {result.seconds:.1f} s on {where} → {path}")
 
 
 @main.command()
@@ -541,6 +545,7 @@ from .cli_verify import simulate, verify  # noqa: E402  (they import helpers def
 
 main.add_command(verify)
 main.add_command(simulate)
+main.add_command(study)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -19,6 +19,7 @@ import tomllib
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
+from .backends import check_scheduler_address
 from .errors import ConfigError
 from .floquet import DEFAULT_RESOLUTION, DEFAULT_TOLERANCE, METHODS
 from .model import Model
@@ -45,6 +46,8 @@ DEFAULTS = {
               "shear_modulus": None, "density": None, "elements": 1},
     "plot": {"resonances": list(RESONANCE_TYPES), "orders": [1, 2], "lines": "alpha0",
              "shade": "binary"},
+    # [compute]: where the tasks run; None = on this machine (--jobs processes)
+    "compute": {"scheduler": None},
 }
 """Every default of a config file, by table. The seed's model is the default model."""
 
@@ -55,7 +58,7 @@ PLOT_SHADES = ("binary", "growth")
 
 ABOUT = ("kinematic", "orbit")
 """[solver] about: linearize about the kinematic motion (MODEL.md §5) or the exact orbit (§10)."""
-_TOP_KEYS = ("name", "title", "model", "physical", "sweep", "solver", "plot")
+_TOP_KEYS = ("name", "title", "model", "physical", "sweep", "solver", "plot", "compute")
 _SWEEP_KEYS = ("omega", "speed_rpm", "alpha", "alpha_deg", "length_ratio")
 HALF_PI = math.pi / 2
 
@@ -164,6 +167,15 @@ class PlotSpec:
 
 
 @dataclass(frozen=True)
+class ComputeSpec:
+    """[compute]: ``scheduler`` is the address (tcp://host:port) of a Dask scheduler to run the
+    tasks on, or None to run them on this machine. Where the tasks run never changes a result,
+    so this table is not part of the resolved config written beside the outputs."""
+
+    scheduler: str | None = None
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole validated config file. ``sweep`` is None where the file has no [sweep]."""
 
@@ -174,6 +186,7 @@ class Config:
     solver: SolverSpec = field(default_factory=SolverSpec)
     plot: PlotSpec = field(default_factory=PlotSpec)
     source: str | None = None
+    compute: ComputeSpec = field(default_factory=ComputeSpec)
 
     def to_toml(self):
         """The fully resolved config as a TOML-ready dict (every default written out)."""
@@ -452,6 +465,17 @@ def _read_plot(reader, data):
     return PlotSpec(tuple(kinds), tuple(orders), **choices)
 
 
+def _read_compute(reader, data):
+    table = reader.table(data, "compute")
+    reader.check_keys(table, list(DEFAULTS["compute"]), "compute.")
+    scheduler = table.get("scheduler", DEFAULTS["compute"]["scheduler"])
+    if scheduler is not None:
+        problem = check_scheduler_address(scheduler)
+        if problem:
+            reader.fail("compute.scheduler", problem)
+    return ComputeSpec(scheduler)
+
+
 def parse_config(data, path=None):
     """Validate a TOML-decoded dict; ``path`` only labels the error messages."""
     reader = _Reader(path)
@@ -469,7 +493,8 @@ def parse_config(data, path=None):
         _read_model(reader, data)
     sweep = _read_sweep(reader, data, model_spec)
     return Config(name, title, model_spec, sweep, _read_solver(reader, data),
-                  _read_plot(reader, data), None if path is None else str(path))
+                  _read_plot(reader, data), None if path is None else str(path),
+                  _read_compute(reader, data))
 
 
 def load_config(path):

@@ -1,20 +1,18 @@
 """Stability charts over a grid: rows of constant α (or l2/l1), Ω along each row.
 
-The only module that imports joblib. The parallel layer is one ``joblib.Parallel`` call over
-chunks of rows, so another joblib backend (e.g. dask.distributed) can be plugged in through
-``joblib.parallel_config`` without touching anything here. Each row is computed the same way
-whatever the chunking, so results do not depend on the number of jobs.
+A chart is planned as a list of tasks (chunks of rows, :func:`plan_sweep`), run by a backend
+of ujstab/backends.py (local processes through joblib, or a Dask cluster), and assembled from
+the tasks' outputs (:func:`assemble`). Each row is computed the same way whatever the chunking
+or the machine, so results do not depend on the number of jobs or on where they ran.
 """
 
-import time
 from dataclasses import dataclass
 
-import joblib
 import numpy as np
 
 from . import floquet
-from .resonance import natural_frequencies
 from .physical import PhysicalSpec
+from .resonance import natural_frequencies
 
 _ROWS_PER_TASK = 2  # small tasks keep both workers busy and the progress bar moving
 _ORBIT_TASKS = 4  # orbit sweeps: rows of one task are shot together, so few large tasks
@@ -173,38 +171,63 @@ def _compute_rows(model_spec, solver, omegas, rows):
             for a, r in rows]
 
 
-def run_sweep(config, jobs=2, progress=None):
-    """Compute the chart of ``config`` (which must have a [sweep]) with ``jobs`` workers.
+@dataclass(frozen=True)
+class SweepPlan:
+    """The tasks of one chart: ``chunks[i]`` is a list of (alpha, length_ratio) rows, computed
+    by ``compute_task(plan, i)``. Task sizes depend on the grid only, never on the number of
+    workers or on where they run, so the results do not either."""
 
-    progress : optional callable ``progress(points_done, points_total)`` called as rows finish.
-    Returns a :class:`SweepResult`.
-    """
-    sweep = config.sweep
-    omegas = sweep.omega.values()
+    config: object
+    omegas: np.ndarray
+    rows: list
+    chunks: list
+
+    def args(self, index):
+        """The arguments of :func:`_compute_rows` for task ``index``."""
+        return (self.config.model, self.config.solver, self.omegas, self.chunks[index])
+
+    def points(self, index):
+        return len(self.chunks[index]) * len(self.omegas)
+
+    @property
+    def dispatch_order(self):
+        """Rows get costlier with α, so the last chunks go out first: no worker is left with
+        a long task at the end."""
+        return list(reversed(range(len(self.chunks))))
+
+
+def plan_sweep(config):
+    """The :class:`SweepPlan` of ``config`` (which must have a [sweep])."""
+    omegas = config.sweep.omega.values()
     rows = grid_rows(config)
-    total = len(rows) * len(omegas)
-    # Task sizes depend on the grid only, never on ``jobs``, so results do not either.
     size = -(-len(rows) // _ORBIT_TASKS) if config.solver.about == "orbit" else _ROWS_PER_TASK
     chunks = [rows[i : i + size] for i in range(0, len(rows), size)]
-    start = time.perf_counter()
-    if jobs == 1:
-        outputs = (_compute_rows(config.model, config.solver, omegas, chunk) for chunk in chunks)
-    else:
-        # Rows get costlier with α, so hand out the last chunks first: no worker is left with
-        # a long task at the end. Results come back in dispatch order; undo it below.
-        outputs = joblib.Parallel(n_jobs=jobs, return_as="generator")(
-            joblib.delayed(_compute_rows)(config.model, config.solver, omegas, chunk)
-            for chunk in reversed(chunks))
-    computed, done = [], 0
-    for out in outputs:
-        computed.append(out)
-        done += len(out) * len(omegas)
-        if progress is not None:
-            progress(done, total)
-    if jobs != 1:
-        computed.reverse()
-    computed = [row for chunk in computed for row in chunk]
-    seconds = time.perf_counter() - start
+    return SweepPlan(config, omegas, rows, chunks)
+
+
+compute_task = _compute_rows
+"""compute_task(*plan.args(i)) → one list entry per row of the chunk: (multipliers, zones,
+steps, converged). The function every backend runs (local processes or a Dask cluster)."""
+
+
+def run_sweep(config, jobs=2, progress=None, backend=None):
+    """Compute the chart of ``config`` (which must have a [sweep]) with ``jobs`` local
+    workers, or on ``backend`` (a :mod:`ujstab.backends` backend, e.g. a Dask cluster).
+
+    progress : optional callable ``progress(points_done, points_total)`` called as tasks finish.
+    Returns a :class:`SweepResult`.
+    """
+    from .backends import LocalBackend, run_plans
+
+    backend = LocalBackend(jobs) if backend is None else backend
+    return run_plans([plan_sweep(config)], backend, progress)[0]
+
+
+def assemble(plan, outputs, seconds):
+    """The :class:`SweepResult` of ``plan`` from the outputs of its tasks (in task order)."""
+    config, omegas, rows = plan.config, plan.omegas, plan.rows
+    sweep = config.sweep
+    computed = [row for chunk in outputs for row in chunk]
 
     rho = np.stack([c[0] for c in computed])
     physical = config.model if isinstance(config.model, PhysicalSpec) else None

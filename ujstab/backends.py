@@ -1,0 +1,275 @@
+"""Where the tasks of a chart run: local processes (joblib/loky) or a Dask cluster.
+
+A chart is a list of tasks (:func:`ujstab.sweep.plan_sweep`); :func:`run_plans` sends the
+tasks of one or more charts through one backend (one pool or one cluster), optionally skipping
+and filling a :class:`ujstab.cache.TaskCache`, and assembles the results. Both backends run
+the very same task function on the very same arguments, so the results are bit-identical
+wherever they ran.
+
+The Dask backend connects a ``distributed.Client`` to an existing scheduler and submits one
+future per task; the scheduler reruns the tasks of a worker that dies (up to
+``distributed.scheduler.allowed-failures`` times). dask is an optional dependency:
+``pip install 'ujstab[dask]'``.
+"""
+
+import contextlib
+import functools
+import importlib.metadata
+import re
+import time
+import uuid
+
+from .errors import UjstabError
+
+DASK_EXTRA = "pip install 'ujstab[dask]'"
+SCHEDULER_PATTERN = re.compile(r"^(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.\-]+):(\d{1,5})$")
+"""A scheduler address: tcp://host:port or tls://host:port (IPv6 hosts in brackets)."""
+
+
+class BackendError(UjstabError):
+    """The tasks could not be run (no cluster, a lost scheduler, dead workers)."""
+
+
+class DaskMissingError(BackendError):
+    """--scheduler was asked for, but dask.distributed is not installed."""
+
+
+class SchedulerError(BackendError):
+    """The Dask scheduler cannot be reached, or went away during the run."""
+
+
+class WorkerLostError(BackendError):
+    """A worker process died and its task could not be completed."""
+
+
+class EnvironmentMismatchError(BackendError):
+    """A worker runs other versions of ujstab, numpy or scipy than the client."""
+
+
+def check_scheduler_address(address):
+    """None if ``address`` looks like tcp://host:port, else what is wrong (one phrase)."""
+    if not isinstance(address, str):
+        return f"must be a string like tcp://host:8786, got {address!r}"
+    match = SCHEDULER_PATTERN.match(address)
+    if match is None or not 0 < int(match.group(3)) < 65536:
+        return f"must look like tcp://host:port (e.g. tcp://10.0.0.5:8786), got {address!r}"
+    return None
+
+
+def dask_available():
+    """True when dask.distributed can be imported."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+@functools.lru_cache(maxsize=1)
+def environment():
+    """Versions that decide the bits of a result: ujstab, numpy, scipy (and Python)."""
+    import platform
+
+    import numpy
+    import scipy
+
+    try:
+        ujstab = importlib.metadata.version("ujstab")
+    except importlib.metadata.PackageNotFoundError:  # pragma: no cover - source checkout
+        ujstab = "unknown"
+    return {"ujstab": ujstab, "numpy": numpy.__version__, "scipy": scipy.__version__,
+            "python": platform.python_version()}
+
+
+def _call_checked(expected, fn, args):
+    """Run on a Dask worker: refuse to compute in another environment than the client's."""
+    found = environment()
+    if found != expected:
+        differ = ", ".join(f"{k} {found.get(k)} (client: {v})" for k, v in expected.items()
+                           if found.get(k) != v)
+        raise EnvironmentMismatchError(f"a worker runs {differ}; results would not be "
+                                       "bit-identical: install the same versions on the workers")
+    return fn(*args)
+
+
+def _indexed(index, fn, args):
+    return index, fn(*args)
+
+
+class LocalBackend:
+    """``jobs`` local worker processes (joblib's loky), or this process when ``jobs == 1``."""
+
+    def __init__(self, jobs=2):
+        self.jobs = jobs
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def describe(self):
+        return f"{self.jobs} job{'s' if self.jobs > 1 else ''}"
+
+    def run(self, fn, arglists):
+        """Yield (index, fn(*arglists[index])) as the tasks finish, in any order; tasks are
+        handed out in the order given."""
+        if self.jobs == 1:
+            for index, args in enumerate(arglists):
+                yield index, fn(*args)
+            return
+        import joblib
+        from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+        outputs = joblib.Parallel(n_jobs=self.jobs, return_as="generator_unordered")(
+            joblib.delayed(_indexed)(index, fn, args) for index, args in enumerate(arglists))
+        try:
+            yield from outputs
+        except TerminatedWorkerError as exc:
+            raise WorkerLostError(f"a local worker process died ({_signal_text(exc)})") \
+                from None
+        finally:
+            outputs.close()  # on an interrupt: cancel what is left and stop the workers
+
+
+def _signal_text(exc):
+    match = re.search(r"(SIGKILL|SIGTERM|SIGSEGV|SIGBUS|SIGABRT|exit code -?\d+|"
+                      r"\(memory leak\)|Out of memory)", str(exc))
+    return f"killed: {match.group(1)}" if match else "killed or crashed"
+
+
+class DaskBackend:
+    """Tasks as futures on the dask.distributed scheduler at ``address`` (tcp://host:port).
+
+    ``timeout`` [s] bounds the connection attempt (default: dask's
+    ``distributed.comm.timeouts.connect``). The client connects on ``__enter__`` and closes on
+    ``__exit__``; the cluster itself is left running.
+    """
+
+    def __init__(self, address, timeout=None):
+        if not dask_available():
+            raise DaskMissingError("running on a Dask cluster needs dask.distributed, which "
+                                   f"is not installed: {DASK_EXTRA}")
+        self.address = address
+        self.timeout = timeout
+        self.client = None
+
+    def __enter__(self):
+        import distributed
+
+        try:
+            extra = {} if self.timeout is None else {"timeout": self.timeout}
+            self.client = distributed.Client(self.address, set_as_default=False, **extra)
+        except (OSError, TimeoutError) as exc:
+            raise SchedulerError(f"cannot reach the Dask scheduler at {self.address} "
+                                 f"({_first_line(exc)})") from None
+        return self
+
+    def __exit__(self, *exc):
+        client, self.client = self.client, None
+        if client is not None:
+            # a lost scheduler must not hide the error that ended the run
+            with contextlib.suppress(Exception):
+                client.close(timeout=2)
+        return False
+
+    def workers(self):
+        """(number of workers, total threads) of the cluster now."""
+        threads = self.client.nthreads()
+        return len(threads), sum(threads.values())
+
+    def describe(self):
+        try:
+            workers, threads = self.workers()
+        except Exception:  # noqa: BLE001 - the summary must not fail on a vanished cluster
+            return f"the Dask cluster at {self.address}"
+        return (f"the Dask cluster at {self.address} ({workers} worker"
+                f"{'s' if workers != 1 else ''}, {threads} thread{'s' if threads != 1 else ''})")
+
+    def run(self, fn, arglists):
+        """Yield (index, fn(*arglists[index])) as the futures finish, in any order; earlier
+        tasks get a higher priority."""
+        import distributed
+        from distributed.client import FutureCancelledError
+        from distributed.scheduler import KilledWorker
+
+        expected = environment()
+        run_id = uuid.uuid4().hex[:12]
+        index_of, pending = {}, set()
+        try:
+            futures = []
+            for index, args in enumerate(arglists):
+                future = self.client.submit(_call_checked, expected, fn, args, pure=False,
+                                            key=f"ujstab-{run_id}-{index}",
+                                            priority=len(arglists) - index)
+                index_of[future.key] = index
+                pending.add(future)
+                futures.append(future)
+            for future in distributed.as_completed(futures, loop=self.client.loop):
+                try:
+                    result = future.result()
+                except KilledWorker as exc:
+                    raise WorkerLostError("a task killed every Dask worker that ran it "
+                                          f"({_first_line(exc)})") from None
+                except (FutureCancelledError, OSError, TimeoutError) as exc:
+                    raise self._lost(exc) from None
+                pending.discard(future)
+                yield index_of[future.key], result
+        except (OSError, TimeoutError) as exc:
+            raise self._lost(exc) from None
+        finally:
+            if pending and self.client is not None:
+                with contextlib.suppress(Exception):  # best effort on the way out
+                    self.client.cancel(list(pending))
+
+    def _lost(self, exc):
+        return SchedulerError(f"lost the Dask scheduler at {self.address} ({_first_line(exc)})")
+
+
+def _first_line(exc):
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+
+
+def make_backend(scheduler=None, jobs=2, timeout=None):
+    """A :class:`DaskBackend` on ``scheduler`` if given, else a :class:`LocalBackend`."""
+    return LocalBackend(jobs) if scheduler is None else DaskBackend(scheduler, timeout)
+
+
+def run_plans(plans, backend, progress=None, cache=None, started=None):
+    """Run the tasks of every :class:`ujstab.sweep.SweepPlan` of ``plans`` through ``backend``
+    (all through one pool or cluster) and return their :class:`ujstab.sweep.SweepResult` s.
+
+    progress : optional ``progress(points_done, points_total)``, called as tasks finish.
+    cache : optional :class:`ujstab.cache.TaskCache`; tasks found in it are not recomputed,
+        every task computed is written to it as soon as it is back.
+    started : optional ``started(tasks_from_cache, tasks_total)``, called before computing.
+    """
+    from .sweep import assemble, compute_task
+
+    start = time.perf_counter()
+    outputs = [[None] * len(plan.chunks) for plan in plans]
+    total = sum(plan.points(i) for plan in plans for i in range(len(plan.chunks)))
+    todo, done = [], 0
+    for p, plan in enumerate(plans):
+        for i in plan.dispatch_order:
+            found = None if cache is None else cache.lookup(plan, i)
+            if found is None:
+                todo.append((p, i))
+            else:
+                outputs[p][i] = found
+                done += plan.points(i)
+    if started is not None:
+        started(sum(len(p.chunks) for p in plans) - len(todo), sum(len(p.chunks) for p in plans))
+    if progress is not None and done:
+        progress(done, total)
+    for k, output in backend.run(compute_task, [plans[p].args(i) for p, i in todo]):
+        p, i = todo[k]
+        outputs[p][i] = output
+        if cache is not None:
+            cache.store(plans[p], i, output)
+        done += plans[p].points(i)
+        if progress is not None:
+            progress(done, total)
+    seconds = time.perf_counter() - start
+    return [assemble(plan, out, seconds) for plan, out in zip(plans, outputs)]

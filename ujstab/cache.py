@@ -1,0 +1,142 @@
+"""Resumable runs: every finished task of a chart kept on disk until the outputs are written.
+
+A run's cache is the hidden directory ``OUT/.NAME.partial/`` beside its outputs. It holds one
+file per finished task, named by the task's key: a SHA-256 over the environment that decides
+the bits (ujstab, numpy, scipy and Python versions, :func:`ujstab.backends.environment`), the
+computational part of the resolved config ([model] or [physical], [sweep], [solver]: name,
+title and [plot] do not change a task's numbers) and the task's rows. The file is the task's
+arrays as ``.npz`` (no pickles), followed by the SHA-256 of those bytes. An entry is used only
+when its name, its recorded key, its checksum and its array shapes all check out; anything
+else is deleted and recomputed, never trusted.
+
+Entries are written under a temporary name and renamed, so a run killed at any instant
+(SIGKILL included) leaves only whole entries. Without ``resume`` an existing cache is thrown
+away first; with it, the entries that check out are kept. After the outputs are written the
+cache is removed.
+"""
+
+import hashlib
+import io
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from .backends import environment
+
+_DIGEST = hashlib.sha256().digest_size
+_ARRAYS = ("rho", "zone", "steps", "converged")
+_RUN_FILE = "run.json"
+
+
+def cache_dir(out_dir, name):
+    """Where the cache of the outputs named ``name`` in ``out_dir`` lives."""
+    return Path(out_dir) / f".{name}.partial"
+
+
+def _computation(config):
+    """The parts of a resolved config that decide a task's numbers."""
+    table = config.to_toml()
+    return {k: v for k, v in table.items() if k not in ("name", "title", "plot")}
+
+
+def task_key(plan, index):
+    """The SHA-256 hex key of task ``index`` of ``plan`` (see the module docstring)."""
+    text = json.dumps({"environment": environment(), "config": _computation(plan.config),
+                       "omega": [float(w) for w in plan.omegas],
+                       "rows": [list(r) for r in plan.chunks[index]]},
+                      sort_keys=True, allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def encode(key, output):
+    """The bytes of a cache entry: the task's arrays as .npz, then their SHA-256."""
+    arrays = {name: np.stack([row[k] for row in output]) for k, name in enumerate(_ARRAYS)}
+    buffer = io.BytesIO()
+    np.savez(buffer, key=np.array(key), **arrays)
+    payload = buffer.getvalue()
+    return payload + hashlib.sha256(payload).digest()
+
+
+def decode(data, key, rows, columns):
+    """The task output stored in ``data``, or None if anything about it does not check out."""
+    payload, digest = data[:-_DIGEST], data[-_DIGEST:]
+    if len(data) <= _DIGEST or hashlib.sha256(payload).digest() != digest:
+        return None
+    try:
+        with np.load(io.BytesIO(payload), allow_pickle=False) as npz:
+            if set(npz.files) != {"key", *_ARRAYS} or str(npz["key"]) != key:
+                return None
+            arrays = [npz[name] for name in _ARRAYS]
+    except (ValueError, OSError, KeyError, EOFError):
+        return None
+    rho, zone, steps, converged = arrays
+    shape = (rows, columns)
+    if rho.ndim != 3 or rho.shape[:2] != shape or rho.dtype != np.complex128 \
+            or any(a.shape != shape for a in (zone, steps, converged)) \
+            or zone.dtype.kind != "U" or steps.dtype.kind not in "iu" \
+            or converged.dtype != np.bool_:
+        return None
+    return [(rho[r], zone[r], steps[r], converged[r]) for r in range(rows)]
+
+
+class TaskCache:
+    """The task cache of one run in ``directory`` (see the module docstring).
+
+    ``open(resume)`` prepares it; then ``lookup`` and ``store`` per task; ``remove`` at the
+    end. ``reused`` and ``rejected`` count the entries taken and thrown away by ``lookup``.
+    """
+
+    def __init__(self, directory):
+        self.directory = Path(directory)
+        self.reused = 0
+        self.rejected = 0
+
+    def open(self, resume, description=""):
+        """Start the cache: without ``resume`` any earlier one is removed first."""
+        if not resume:
+            self.remove()
+        self.directory.mkdir(parents=True, exist_ok=True)
+        for leftover in self.directory.glob(".*.tmp*"):  # from a run killed while writing
+            leftover.unlink(missing_ok=True)
+        info = {"environment": environment(), "run": description}
+        (self.directory / _RUN_FILE).write_text(json.dumps(info, indent=1) + "\n")
+        return self
+
+    def _path(self, key):
+        return self.directory / f"{key}.task"
+
+    def lookup(self, plan, index):
+        """The cached output of task ``index`` of ``plan``, or None (absent or rejected)."""
+        key = task_key(plan, index)
+        path = self._path(key)
+        try:
+            data = path.read_bytes()
+        except FileNotFoundError:
+            return None
+        except OSError:
+            data = b""
+        output = decode(data, key, len(plan.chunks[index]), len(plan.omegas))
+        if output is None:
+            self.rejected += 1
+            path.unlink(missing_ok=True)
+            return None
+        self.reused += 1
+        return output
+
+    def store(self, plan, index, output):
+        """Write the output of task ``index`` of ``plan`` (whole, or not at all)."""
+        key = task_key(plan, index)
+        final = self._path(key)
+        temp = self.directory / f".{key}.tmp{os.getpid()}"
+        temp.write_bytes(encode(key, output))
+        os.replace(temp, final)
+
+    def entries(self):
+        """How many entry files the cache holds now."""
+        return sum(1 for _ in self.directory.glob("*.task")) if self.directory.exists() else 0
+
+    def remove(self):
+        shutil.rmtree(self.directory, ignore_errors=True)

@@ -1,0 +1,229 @@
+"""Running charts on the command line: local or Dask backends, the resumable task cache,
+interrupts, and the `study` command. ``ujstab.cli`` registers the command and uses
+:func:`execute` for `sweep` and `compare` too.
+
+Exit codes: 2 bad input, 1 a failed run (a lost scheduler, a dead worker, a write error),
+130 interrupted by Ctrl-C, 143 terminated by SIGTERM. After 1, 130 or 143 the finished tasks
+are kept and the same command with ``--resume`` continues.
+"""
+
+import logging
+import os
+import signal
+from contextlib import contextmanager
+
+import click
+
+from .backends import (
+    DASK_EXTRA,
+    BackendError,
+    DaskBackend,
+    LocalBackend,
+    check_scheduler_address,
+    dask_available,
+    run_plans,
+)
+from .cache import TaskCache, cache_dir
+
+SCHEDULER_ENV = "UJSTAB_SCHEDULER"
+
+
+class RunError(click.ClickException):
+    """A run that stopped: one line on stderr and the given exit code."""
+
+    def __init__(self, message, exit_code=1):
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived (raised from the signal handler, so every cleanup path runs)."""
+
+
+def compute_options(fn):
+    """--scheduler and --resume: shared by the commands that compute charts."""
+    fn = click.option("--resume", is_flag=True,
+                      help="Reuse the tasks that an interrupted run of the same command left "
+                           "in OUT/.NAME.partial/ and compute only the missing ones (same "
+                           "results, bit for bit).")(fn)
+    fn = click.option("--scheduler", default=None, metavar="ADDRESS",
+                      help="Run the tasks on the Dask cluster whose scheduler is at ADDRESS "
+                           "(tcp://host:port); 'local' = on this machine. Default: "
+                           f"${SCHEDULER_ENV}, else [compute] scheduler, else local. Needs "
+                           f"{DASK_EXTRA}.")(fn)
+    return fn
+
+
+def backend_for(option, jobs, compute, config_path):
+    """The backend (not yet connected) from --scheduler, $UJSTAB_SCHEDULER or [compute]
+    scheduler, in that order; bad input raises the CLI's one-line error before any work."""
+    from .cli import InputError
+
+    if option is not None:
+        value, source = option, "option '--scheduler'"
+    elif os.environ.get(SCHEDULER_ENV):
+        value, source = os.environ[SCHEDULER_ENV], f"environment variable {SCHEDULER_ENV}"
+    elif compute.scheduler is not None:
+        value, source = compute.scheduler, f"{config_path}: key 'compute.scheduler'"
+    else:
+        value = None
+    if value is None or value == "local":
+        return LocalBackend(2 if jobs is None else jobs)
+    problem = check_scheduler_address(value)
+    if problem:
+        raise InputError(f"{source}: {problem}")
+    if not dask_available():
+        raise InputError(f"{source}: running on a Dask cluster needs dask.distributed, which "
+                         f"is not installed: {DASK_EXTRA}")
+    if jobs is not None:
+        click.echo(f"note: --jobs {jobs} applies to local runs; the tasks run on the cluster's "
+                   "workers", err=True)
+    # distributed logs lost connections with tracebacks; the run reports them in one line
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    return DaskBackend(value)
+
+
+@contextmanager
+def _sigterm_raises():
+    """Turn SIGTERM into :class:`Terminated` while running (main thread only)."""
+
+    def handler(signum, frame):
+        raise Terminated()
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def execute(plans, backend, out_dir, name, resume, progress, write):
+    """Run ``plans`` on ``backend`` with the task cache OUT/.NAME.partial/, then ``write``
+    the results (``write(results)`` returns what it wrote). The cache is removed only after
+    ``write`` succeeded. Returns (results, written, where the tasks ran)."""
+    cache = TaskCache(cache_dir(out_dir, name))
+    tasks = sum(len(p.chunks) for p in plans)
+    where = backend.describe()
+    try:
+        with _sigterm_raises():
+            cache.open(resume, description=f"{name}: {tasks} tasks")
+            with backend:
+                where = backend.describe()
+                if isinstance(backend, DaskBackend) and backend.workers()[0] == 0:
+                    click.echo(f"note: the cluster at {backend.address} has no workers yet; "
+                               "the tasks wait for them", err=True)
+                results = run_plans(plans, backend, progress, cache,
+                                    started=lambda reused, total: _started(
+                                        cache, reused, total, resume))
+            written = write(results)
+    except Terminated:
+        _newline(progress)
+        raise RunError(f"terminated (SIGTERM); {_kept(cache, tasks)}", 143) from None
+    except KeyboardInterrupt:
+        _newline(progress)
+        raise RunError(f"interrupted; {_kept(cache, tasks)}", 130) from None
+    except BackendError as exc:
+        _newline(progress)
+        raise RunError(f"{exc}; {_kept(cache, tasks)}", 1) from None
+    except OSError as exc:
+        raise RunError(f"cannot write the outputs into {out_dir}: {exc}; "
+                       f"{_kept(cache, tasks)}", 1) from None
+    cache.remove()
+    return results, written, where
+
+
+def _started(cache, reused, total, resume):
+    if cache.rejected:
+        click.echo(f"note: {cache.rejected} cache entr{'ies' if cache.rejected > 1 else 'y'} "
+                   f"in {cache.directory} did not check out and will be recomputed", err=True)
+    if resume:
+        click.echo(f"resuming: {reused} of {total} tasks from {cache.directory}"
+                   if reused else f"resume: no finished tasks in {cache.directory}; "
+                   "computing everything", err=True)
+
+
+def _kept(cache, tasks):
+    done = cache.entries()
+    if done == 0:
+        return "no task had finished"
+    return (f"{done} of {tasks} tasks are kept in {cache.directory}: run the same command "
+            "with --resume to continue")
+
+
+def _newline(progress):
+    if progress is not None and getattr(progress, "enabled", False):
+        click.echo("", err=True)
+
+
+@click.command()
+@click.argument("study_file", metavar="STUDY", type=click.Path(dir_okay=False))
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="outputs",
+              show_default=True, help="Directory for NAME_study.* and the charts' folder NAME/.")
+@click.option("--jobs", type=int, default=None,
+              help="Parallel worker processes on this machine [default: 2].")
+@click.option("--grid", default=None, metavar="NXxNY",
+              help="Override every chart's number of Ω and y points, e.g. 60x30 for a preview.")
+@compute_options
+def study(study_file, out_dir, jobs, grid, scheduler, resume):
+    """A parameter study: the chart of a base config for each value of one or two model keys.
+
+    STUDY is a config with a [vary] table (one or two keys of the model table and their
+    values) and either base = "configs/x.toml" or the base's tables inline; its own tables
+    replace the base's keys (e.g. a coarser [sweep]). All charts' tasks run through one pool
+    (or one Dask cluster). Writes OUT/NAME/KEY=VALUE/ with each chart's usual files,
+    OUT/NAME_study.csv (per value: unstable share, lowest unstable Ω and, for charts over α,
+    each main tongue's lowest unstable α), OUT/NAME_study.png (small multiples on shared
+    axes) and OUT/NAME_study.toml (the resolved study).
+
+    Example: ujstab study configs/study_damping.toml
+    """
+    from . import cli
+    from .errors import UjstabError
+    from .report import write_sweep_outputs
+    from .study import load_study
+    from .study_report import probe_labels, write_study_outputs
+    from .sweep import check_grid, plan_sweep
+
+    try:
+        spec = load_study(study_file)
+    except UjstabError as exc:
+        raise cli.InputError(str(exc)) from None
+    if jobs is not None and jobs < 1:
+        raise cli.InputError(f"option '--jobs': must be ≥ 1, got {jobs}")
+    if grid is not None:
+        spec = spec.with_grid(*cli._parse_grid(grid))
+    try:
+        probes = probe_labels(spec)
+    except ValueError as exc:
+        raise cli.InputError(f"{study_file}: key 'probes': {exc}") from None
+    for variant in spec.variants:
+        try:
+            variant.config.model.model()
+            check_grid(variant.config)
+        except UjstabError as exc:
+            raise cli.InputError(f"{study_file}: key 'vary' ({variant.label}): {exc}") from None
+    cli._check_writable(out_dir)
+    backend = backend_for(scheduler, jobs, spec.compute, study_file)
+    plans = [plan_sweep(v.config) for v in spec.variants]
+
+    def write(results):
+        from pathlib import Path
+
+        from .report import AtomicOutputs
+
+        for variant, result in zip(spec.variants, results):
+            write_sweep_outputs(variant.config, result, Path(out_dir) / spec.name / variant.label)
+        with AtomicOutputs(out_dir) as out:
+            rows = write_study_outputs(spec, results, probes, out)
+        return out.written, rows
+
+    results, (written, rows), where = execute(plans, backend, out_dir, spec.name, resume,
+                                              cli._Progress(), write)
+    points = sum(r.shape[0] * r.shape[1] for r in results)
+    shares = ", ".join(f"{100 * r['unstable_share']:.1f}" for r in rows)
+    click.echo(f"{spec.name}: {len(results)} charts, {points} points, unstable {shares} %, "
+               f"{results[0].seconds:.1f} s on {where} → {written[0]}")
