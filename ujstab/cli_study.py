@@ -110,8 +110,8 @@ def execute(plans, backend, out_dir, name, resume, progress, write):
     where = backend.describe()
     try:
         with _sigterm_raises():
-            cache.open(resume, description=f"{name}: {tasks} tasks")
-            with backend:
+            with backend:  # connect first: an unreachable cluster leaves nothing behind
+                cache.open(resume, description=f"{name}: {tasks} tasks")
                 where = backend.describe()
                 if isinstance(backend, DaskBackend) and backend.workers()[0] == 0:
                     click.echo(f"note: the cluster at {backend.address} has no workers yet; "
@@ -149,6 +149,8 @@ def _started(cache, reused, total, resume):
 def _kept(cache, tasks):
     done = cache.entries()
     if done == 0:
+        if not cache.directory.exists() or not any(cache.directory.glob("*.task")):
+            cache.remove()
         return "no task had finished"
     return (f"{done} of {tasks} tasks are kept in {cache.directory}: run the same command "
             "with --resume to continue")
