@@ -23,8 +23,15 @@ from .backends import check_scheduler_address
 from .errors import ConfigError
 from .floquet import DEFAULT_RESOLUTION, DEFAULT_TOLERANCE, METHODS
 from .model import Model
-from .physical import (RAYLEIGH_KEYS, SEED_DAMPING_KEYS, SHAFT_UNITS, PhysicalSpec,
-                       RayleighDamping, SeedDamping, Shaft)
+from .physical import (
+    RAYLEIGH_KEYS,
+    SEED_DAMPING_KEYS,
+    SHAFT_UNITS,
+    PhysicalSpec,
+    RayleighDamping,
+    SeedDamping,
+    Shaft,
+)
 from .resonance import RESONANCE_TYPES
 
 DEFAULTS = {

@@ -52,9 +52,9 @@ def probe_labels(study):
     if conf.sweep.y_name != "alpha":
         return ()
     omega = conf.sweep.omega
-    inside = sorted((l for l in lines if l.k == 1 and l.type in _PROBE_TYPES
-                     and omega.start <= l.omega <= omega.stop), key=lambda l: l.omega)
-    return tuple(l.label for l in inside[:_DEFAULT_PROBES])
+    inside = sorted((line for line in lines if line.k == 1 and line.type in _PROBE_TYPES
+                     and omega.start <= line.omega <= omega.stop), key=lambda line: line.omega)
+    return tuple(line.label for line in inside[:_DEFAULT_PROBES])
 
 
 def summarize(study, results, probes):
@@ -79,7 +79,7 @@ def summarize(study, results, probes):
         lines = row_lines(variant.config, result)
         found = zones(result, lines)
         for label in probes:
-            line = next((l for l in lines[0] if l.label == label), None)
+            line = next((x for x in lines[0] if x.label == label), None)
             row[f"{label}_omega"] = None if line is None else float(line.omega)
             if result.y_name == "alpha":
                 alphas = [z.alpha for z in found if z.label == label]
@@ -161,7 +161,7 @@ def study_chart(study, results, rows):
     handles = [Patch(facecolor="0.35", label=f"unstable (max|ρ| > 1 + {first.tolerance:g})")]
     if failed_any:
         handles.append(Patch(facecolor=FAILED_COLOUR, label="no periodic orbit found"))
-    used = {l.type for l in row_lines(study.variants[0].config, first)[0] if l.k == 1}
+    used = {x.type for x in row_lines(study.variants[0].config, first)[0] if x.k == 1}
     handles += [Line2D([], [], lw=1.0, label=f"Eq. 26 {t}, k = 1", **_LINE_STYLE[t])
                 for t in _LINE_STYLE if t in used]
     if spare:  # the legend fills the empty panels
