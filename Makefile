@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup demo test bench figures golden clean
+.PHONY: setup demo test bench bench-cluster figures golden clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -28,12 +28,16 @@ clean:
 bench: $(STAMP)           ## speed figures of the README (several minutes)
 	$(BIN)/python benchmarks/bench.py
 
+bench-cluster: $(STAMP)   ## joblib vs Dask LocalCluster throughput of "Running on a cluster" (~2 min)
+	$(BIN)/python benchmarks/cluster.py
+
 FIGURES := fig2 fig3a fig3b fig4a fig4b damped
 
 figures: $(STAMP)         ## reproduce the seed's Tables I-II and Figs. 2-4 into outputs/ (~10 min)
 	$(BIN)/ujstab frequencies --out outputs
 	for f in $(FIGURES); do $(BIN)/ujstab sweep configs/$$f.toml --out outputs || exit 1; done
 	$(BIN)/ujstab compare configs/fig2.toml --grid 200x100 --out outputs
+	$(BIN)/ujstab study configs/study_damping.toml --out outputs
 
 golden: $(STAMP)          ## regenerate tests/data/ golden grids; review the diff before committing
 	$(BIN)/python tests/make_golden.py

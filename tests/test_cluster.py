@@ -221,3 +221,12 @@ def test_bad_scheduler_address_names_its_source(inputs, tmp_path, where):
     assert result.exit_code == 2
     lines = result.output.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0] and "tcp://host:port" in lines[0]
+
+
+def test_a_worker_with_other_versions_refuses_to_compute():
+    from ujstab.backends import EnvironmentMismatchError, _call_checked, environment
+
+    other = dict(environment(), numpy="0.0")
+    with pytest.raises(EnvironmentMismatchError, match="numpy"):
+        _call_checked(other, int, ("1",))
+    assert _call_checked(environment(), int, ("1",)) == 1

@@ -42,6 +42,10 @@ class WorkerLostError(BackendError):
     """A worker process died and its task could not be completed."""
 
 
+class TaskFailedError(BackendError):
+    """A task raised an error on a Dask worker."""
+
+
 class EnvironmentMismatchError(BackendError):
     """A worker runs other versions of ujstab, numpy or scipy than the client."""
 
@@ -213,6 +217,13 @@ class DaskBackend:
                                           f"({_first_line(exc)})") from None
                 except (FutureCancelledError, OSError, TimeoutError) as exc:
                     raise self._lost(exc) from None
+                except BackendError:
+                    raise
+                except Exception as exc:  # raised on a worker: say so in one line
+                    hint = " (is ujstab installed on the workers?)" \
+                        if isinstance(exc, ImportError) else ""
+                    raise TaskFailedError(f"a task failed on the Dask cluster: "
+                                          f"{_first_line(exc)}{hint}") from None
                 pending.discard(future)
                 yield index_of[future.key], result
         except (OSError, TimeoutError) as exc:

@@ -224,7 +224,7 @@ def parse_study(data, path=None):
             shown = ", ".join(f"{k} = {value_text(v)}" for k, v in zip(keys, combo))
             raise ConfigError(f"with {shown}: {exc.key or ''}: {exc.message}", path=path,
                               key=f"vary.{keys[0]}" if len(keys) == 1 else "vary") from None
-        label = ",".join(f"{k}={value_text(v)}" for k, v in zip(keys, combo))
+        label = "_".join(f"{k}={value_text(v)}" for k, v in zip(keys, combo))
         variants.append(Variant(combo, label, conf))
 
     probes = data.get("probes")

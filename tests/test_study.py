@@ -1,0 +1,122 @@
+"""`ujstab study`: one chart per varied value, a summary table and small multiples."""
+
+import csv
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from ujstab.cli import main
+from ujstab.study import load_study
+
+BASE = """name = "b"
+title = "base"
+[model]
+length_ratio = 1.0
+[sweep]
+omega = [0.3, 3.0, 28]
+alpha = [0.05, 1.0, 8]
+"""
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def files(directory):
+    root = Path(directory)
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def study_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("study")
+    (root / "configs").mkdir()
+    (root / "configs" / "b.toml").write_text(BASE)
+    (root / "configs" / "s.toml").write_text(
+        'name = "s"\ntitle = "two keys"\nbase = "b.toml"\n[vary]\n'
+        'zeta = [0.0, 0.02]\nlambda = [0.0, 0.2]\n')
+    result = run("study", root / "configs" / "s.toml", "--out", root / "out", "--jobs", 2)
+    assert result.exit_code == 0, result.output
+    return root
+
+
+def test_every_combination_gets_the_usual_files(study_run):
+    out = study_run / "out"
+    folders = sorted(p.name for p in (out / "s").iterdir())
+    assert folders == ["zeta=0_lambda=0", "zeta=0_lambda=0.2", "zeta=0.02_lambda=0",
+                       "zeta=0.02_lambda=0.2"]
+    for folder in folders:
+        names = sorted(p.name for p in (out / "s" / folder).iterdir())
+        assert names == ["s.png", "s.toml", "s_grid.csv", "s_resonances.csv", "s_zones.csv"]
+    assert {p.name for p in out.iterdir()} == {"s", "s_study.csv", "s_study.png",
+                                               "s_study.toml"}
+
+
+def test_each_chart_equals_its_own_sweep(study_run, tmp_path):
+    """The written config of a variant, swept on its own, gives the same bytes."""
+    folder = study_run / "out" / "s" / "zeta=0.02_lambda=0.2"
+    result = run("sweep", folder / "s.toml", "--out", tmp_path, "--jobs", 1)
+    assert result.exit_code == 0, result.output
+    assert files(tmp_path) == files(folder)
+    text = (folder / "s.toml").read_text()
+    assert "zeta = 0.02" in text and "lambda = 0.2" in text
+
+
+def test_summary_table_matches_the_charts(study_run):
+    out = study_run / "out"
+    rows = list(csv.DictReader(open(out / "s_study.csv")))
+    assert [(r["zeta"], r["lambda"]) for r in rows] == [("0", "0"), ("0", "0.2"),
+                                                        ("0.02", "0"), ("0.02", "0.2")]
+    for row in rows:
+        grid = list(csv.DictReader(open(out / row["folder"] / "s_grid.csv")))
+        unstable = [g for g in grid if g["stable"] == "false"]
+        assert float(row["unstable_share"]) == pytest.approx(len(unstable) / len(grid))
+        omega_min = min(float(g["omega"]) for g in unstable) if unstable else None
+        assert (float(row["omega_min"]) if row["omega_min"] else None) == \
+            pytest.approx(omega_min)
+        zones = list(csv.DictReader(open(out / row["folder"] / "s_zones.csv")))
+        s11 = [float(z["alpha"]) for z in zones if z["label"] == "S11"]
+        assert row["S11_alpha_min"] == ("" if not s11 else f"{min(s11):.7g}")
+    # damping lifts the S11 tongue: it opens at a larger joint angle, or not at all
+    undamped, damped = rows[0]["S11_alpha_min"], rows[2]["S11_alpha_min"]
+    assert undamped and (not damped or float(damped) > float(undamped))
+
+
+def test_resolved_study_runs_again_to_the_same_bytes(study_run, tmp_path):
+    written = study_run / "out" / "s_study.toml"
+    assert load_study(written).keys == ("zeta", "lambda")
+    result = run("study", written, "--out", tmp_path, "--jobs", 1)
+    assert result.exit_code == 0, result.output
+    assert files(tmp_path) == files(study_run / "out")
+
+
+BAD = {  # (top-level keys, tables after the base's, the key the error must name)
+    "no vary": ("", "", "vary"),
+    "three keys": ("", "[vary]\nzeta = [0.0]\nnu1 = [0.0]\nnu2 = [0.0]\n", "vary"),
+    "not a model key": ("", "[vary]\nomega = [1.0]\n", "vary.omega"),
+    "elements": ("", "[vary]\nelements = [1, 2]\n", "vary.elements"),
+    "bad value": ("", "[vary]\nzeta = [0.0, -0.1]\n", "vary.zeta"),
+    "text value": ("", "[vary]\nzeta = [\"a\"]\n", "vary.zeta"),
+    "twice": ("", "[vary]\nzeta = [0.01, 0.010]\n", "vary.zeta"),
+    "unknown key": ("colour = 1\n", "[vary]\nzeta = [0.0]\n", "colour"),
+    "missing base": ('base = "nowhere.toml"\n', "[vary]\nzeta = [0.0]\n", "base"),
+    "sweep axis": ("", "[vary]\nlength_ratio = [0.5]\n", "vary.length_ratio"),
+    "probe": ('probes = ["S99"]\n', "[vary]\nzeta = [0.0]\n", "probes"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_study_is_one_line_exit_2(tmp_path, case):
+    top, tables, key = BAD[case]
+    body = BASE.replace('name = "b"\n', "")
+    if case == "sweep axis":
+        body = body.replace("alpha = [0.05, 1.0, 8]", "alpha = 0.3\nlength_ratio = [0.5, 2.0, 4]")
+    path = tmp_path / "bad.toml"
+    path.write_text(top + body + tables)
+    result = run("study", path, "--out", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and str(path) in lines[0] and key in lines[0], result.output
+    assert not (tmp_path / "out").exists()
