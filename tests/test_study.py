@@ -45,8 +45,8 @@ def study_run(tmp_path_factory):
 def test_every_combination_gets_the_usual_files(study_run):
     out = study_run / "out"
     folders = sorted(p.name for p in (out / "s").iterdir())
-    assert folders == ["zeta=0_lambda=0", "zeta=0_lambda=0.2", "zeta=0.02_lambda=0",
-                       "zeta=0.02_lambda=0.2"]
+    assert folders == sorted(["zeta=0_lambda=0", "zeta=0_lambda=0.2", "zeta=0.02_lambda=0",
+                              "zeta=0.02_lambda=0.2"])
     for folder in folders:
         names = sorted(p.name for p in (out / "s" / folder).iterdir())
         assert names == ["s.png", "s.toml", "s_grid.csv", "s_resonances.csv", "s_zones.csv"]
