@@ -42,6 +42,11 @@ def run(*args, env=None):
     return CliRunner().invoke(main, [str(a) for a in args], env=env)
 
 
+def error_lines(output):
+    """The output's lines without the mesh-accuracy warning (a note, not an error)."""
+    return [line for line in output.strip().splitlines() if not line.startswith("warning:")]
+
+
 def files(directory):
     """{relative path: bytes} of every file under ``directory``."""
     root = Path(directory)
@@ -168,7 +173,7 @@ def test_subprocess_scheduler_worker_then_lost_scheduler(inputs, tmp_path, proce
     out = tmp_path / "lost"
     result = run("sweep", inputs / "tiny.toml", "--out", out, env=env)
     assert result.exit_code == 1, result.output
-    lines = result.output.strip().splitlines()
+    lines = error_lines(result.output)
     assert len(lines) == 1 and "lost the Dask scheduler" in lines[0] and "--resume" in lines[0]
     assert "Traceback" not in result.output
     assert not (out / "tiny.png").exists()
@@ -186,7 +191,7 @@ def test_unreachable_scheduler_is_one_line(inputs, tmp_path):
         result = run("sweep", inputs / "tiny.toml", "--out", tmp_path, "--scheduler",
                      f"tcp://127.0.0.1:{_free_port()}")
     assert result.exit_code == 1
-    lines = result.output.strip().splitlines()
+    lines = error_lines(result.output)
     assert len(lines) == 1 and "cannot reach the Dask scheduler" in lines[0], result.output
     assert list(tmp_path.iterdir()) == []
 
@@ -199,7 +204,7 @@ def test_without_dask_the_scheduler_option_says_what_to_install(inputs, tmp_path
                  "tcp://127.0.0.1:8786")
     assert time.perf_counter() - start < 5  # at once, before any work
     assert result.exit_code == 2
-    lines = result.output.strip().splitlines()
+    lines = error_lines(result.output)
     assert len(lines) == 1 and "pip install 'ujstab[dask]'" in lines[0], result.output
     assert "--scheduler" in lines[0]
     assert not (tmp_path / "o").exists() or list((tmp_path / "o").iterdir()) == []
@@ -219,7 +224,7 @@ def test_bad_scheduler_address_names_its_source(inputs, tmp_path, where):
         needle = "compute.scheduler"
     result = run("sweep", conf, "--out", tmp_path / "o", *args, env=env)
     assert result.exit_code == 2
-    lines = result.output.strip().splitlines()
+    lines = error_lines(result.output)
     assert len(lines) == 1 and needle in lines[0] and "tcp://host:port" in lines[0]
 
 

@@ -106,7 +106,8 @@ def test_interrupted_sweep_resumes_to_the_same_bytes(reference, tmp_path, how):
     returncode, err = _interrupted_run(reference / "slow.toml", out, jobs, stop)
     assert returncode == code, err
     if code > 0:  # the process could say something: one line, no traceback
-        lines = err.strip().splitlines()
+        lines = [line for line in err.strip().splitlines()  # the mesh note is not an error
+                 if not line.startswith("warning:")]
         assert len(lines) == 1 and "--resume" in lines[0] and "Traceback" not in err, err
     assert not (out / "slow.png").exists() and not (out / "slow_grid.csv").exists()
     kept = len(list(cache_dir(out, "slow").glob("*.task")))

@@ -11,10 +11,10 @@ import click
 import numpy as np
 
 from . import config as cfg
-from . import floquet
+from . import floquet, mesh
 from .cli_study import backend_for, compute_options, execute, study
 from .errors import OutputExistsError, UjstabError
-from .physical import PhysicalSpec
+from .reduction import EXACT_REFUSAL
 from .report import write_compare_outputs, write_frequency_tables, write_sweep_outputs
 from .resonance import natural_frequencies, resonance_lines
 from .sweep import check_grid, plan_sweep
@@ -70,8 +70,29 @@ def _model(config):
 
 
 def _physical(config):
-    """The config's :class:`PhysicalSpec`, or None for a dimensionless [model]."""
-    return config.model if isinstance(config.model, PhysicalSpec) else None
+    """The config's :class:`PhysicalSpec` (or physical chain), or None for a dimensionless
+    [model]."""
+    return config.model if config.model.table == "physical" else None
+
+
+def _is_chain(config):
+    """Whether the config describes a chain of shafts and joints (docs/theory.md §13)."""
+    return getattr(config.model, "joints", None) is not None
+
+
+def _chain_frequency_errors(chain):
+    """mesh.frequency_errors for a chain: against the chain with REFINEMENT× the elements."""
+    from dataclasses import replace
+
+    fine = replace(chain, elements=tuple(mesh.REFINEMENT * n for n in chain.elements))
+    coarse = natural_frequencies(chain)
+    return coarse / natural_frequencies(fine)[: len(coarse)] - 1.0
+
+
+def _refuse_chain_orbit(config, where):
+    if _is_chain(config) and config.solver.about == "orbit":
+        raise InputError(f"{where}: the exact-orbit analysis (about = orbit) is not available "
+                         "for chains of shafts yet; use about = kinematic")
 
 
 config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
@@ -111,7 +132,9 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
     """
     conf = _load(config)
     _check_alpha(alpha)
-    omegas = natural_frequencies(_model(conf), alpha)
+    model = _model(conf)
+    omegas = natural_frequencies(model, alpha)
+    errors = _chain_frequency_errors(model) if _is_chain(conf) else mesh.frequency_errors(model)
     lines = resonance_lines(omegas, orders=(1, 2))
     physical = _physical(conf)
     rpm = None if physical is None else physical.rpm_from_omega(1.0)
@@ -126,6 +149,7 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
         out = {
             "alpha": alpha,
             "frequencies": [float(w) for w in omegas],
+            "frequency_error": [float(e) for e in errors],
             "resonances": [{"type": r.type, "i": r.i, "j": r.j, "k": r.k,
                             "omega": float(r.omega)} for r in lines],
         }
@@ -140,7 +164,7 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
     if verbose:
         click.echo(_derived_table(conf))
         click.echo()
-    click.echo(_frequency_table(omegas, alpha, physical))
+    click.echo(_frequency_table(omegas, alpha, physical, errors))
     click.echo()
     click.echo(_resonance_table(lines, len(omegas), rpm))
 
@@ -148,6 +172,8 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
 def _derived(conf):
     """The dimensionless model and, for a physical config, what it is computed from."""
     m = _model(conf)
+    if _is_chain(conf):
+        return _derived_chain(conf, m)
     out = {"elements": list(m.elements), "gamma2": m.gamma2, "mu2": m.mu2, "lambda": m.lam,
            "zeta": m.zeta, "nu1": m.nu1, "nu2": m.nu2, "theta2": m.theta2}
     physical = _physical(conf)
@@ -162,7 +188,51 @@ def _derived(conf):
     return out
 
 
+def _derived_chain(conf, chain):
+    """The dimensionless chain (docs/theory.md §13) and, for SI units, the shaft values."""
+    out = {"elements": list(chain.elements), "gamma": [1.0, *chain.gamma],
+           "mu": [1.0, *chain.mu], "nu": list(chain.nu), "theta": [1.0, *chain.theta],
+           "zeta": chain.zeta, "lambda": list(chain.lam), "alpha": list(chain.alpha),
+           "phase": list(chain.phase)}
+    physical = _physical(conf)
+    if physical is not None:
+        out["shafts"] = [{"polar_moment_m4": s.shaft.polar_moment,
+                          "inertia_kg_m2": s.shaft.inertia,
+                          "stiffness_N_m_per_rad": s.shaft.stiffness} for s in physical.shafts]
+        out.update(speed_unit_rad_s=physical.speed_unit,
+                   rpm_per_omega=physical.rpm_from_omega(1.0))
+    return out
+
+
+def _derived_chain_table(conf):
+    d = _derived(conf)
+    physical = _physical(conf)
+    rows = [f"Chain of {len(d['elements'])} shafts and {len(d['alpha'])} U-joints "
+            "(docs/theory.md §13)"]
+    if physical is not None:
+        for i, s in enumerate(d["shafts"]):
+            rows.append(f"  shaft {i + 1}: I = {s['polar_moment_m4']:.5g} m⁴   "
+                        f"J = {s['inertia_kg_m2']:.5g} kg·m²   "
+                        f"k = {s['stiffness_N_m_per_rad']:.5g} N·m/rad")
+        rows.append(f"  √(k1/J1) = {d['speed_unit_rad_s']:.6g} rad/s: Ω = 1 is "
+                    f"{d['rpm_per_omega']:.6g} rpm, ω = 1 is "
+                    f"{physical.hz_from_omega(1.0):.6g} Hz")
+    rows.append(f"  {'shaft':>7}{'elements':>10}{'γ = J/J1':>12}{'μ = k/k1':>12}{'ν':>9}"
+                f"{'ϑ':>9}")
+    for i in range(len(d["elements"])):
+        rows.append(f"  {i + 1:>7}{d['elements'][i]:>10}{d['gamma'][i]:>12.6g}"
+                    f"{d['mu'][i]:>12.6g}{d['nu'][i]:>9.4g}{d['theta'][i]:>9.4g}")
+    rows.append(f"  {'joint':>7}{'α [°]':>10}{'ψ [°]':>12}{'λ = J_d/J1':>12}")
+    for j in range(len(d["alpha"])):
+        rows.append(f"  {j + 1:>7}{math.degrees(d['alpha'][j]):>10.4g}"
+                    f"{math.degrees(d['phase'][j]):>12.6g}{d['lambda'][j]:>12.6g}")
+    rows.append(f"  ζ = {d['zeta']:.6g}")
+    return "\n".join(rows)
+
+
 def _derived_table(conf):
+    if _is_chain(conf):
+        return _derived_chain_table(conf)
     d = _derived(conf)
     rows = ["Dimensionless model (MODEL.md §2)"]
     physical = _physical(conf)
@@ -188,15 +258,22 @@ def _derived_table(conf):
     return "\n".join(rows)
 
 
-def _frequency_table(omegas, alpha, physical=None):
+def _frequency_table(omegas, alpha, physical=None, errors=None):
+    """The frequency table; ``errors`` adds the estimated mesh error column (ujstab/mesh.py)."""
     head = "Natural frequencies" + (f" (time-averaged, α = {alpha:g} rad)" if alpha else "")
-    if physical is None:
-        rows = [head, f"{'mode':>6}  {'ω':>10}"]
-        rows += [f"{i + 1:>6}  {w:>10.6f}" for i, w in enumerate(omegas)]
-    else:
-        rows = [head, f"{'mode':>6}  {'ω':>10}  {'f [Hz]':>10}"]
-        rows += [f"{i + 1:>6}  {w:>10.6f}  {physical.hz_from_omega(w):>10.2f}"
-                 for i, w in enumerate(omegas)]
+    rows = [head, f"{'mode':>6}  {'ω':>10}" + ("" if physical is None else f"  {'f [Hz]':>10}")
+            + ("" if errors is None else f"  {'mesh error':>10}")]
+    for i, w in enumerate(omegas):
+        row = f"{i + 1:>6}  {w:>10.6f}"
+        if physical is not None:
+            row += f"  {physical.hz_from_omega(w):>10.2f}"
+        if errors is not None:
+            row += f"  {100 * errors[i]:>9.3g}%"
+        rows.append(row)
+    if errors is not None:
+        rows.append(f"mesh error: estimated relative error of ω at α = 0, against a mesh "
+                    f"{mesh.REFINEMENT}× finer; above {100 * mesh.RESOLVED:g} % a mode is not "
+                    "resolved")
     return "\n".join(rows)
 
 
@@ -270,14 +347,23 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     conf = _load(config)
     physical = _physical(conf)
     omega = _point_speed(omega, rpm, physical)
-    alpha = _point_angle(alpha, alpha_deg)
+    chain = _is_chain(conf)
+    alpha = None if chain and alpha is None and alpha_deg is None else \
+        _point_angle(alpha, alpha_deg)
     if tolerance is not None and not tolerance > 0:
         raise InputError(f"option '--tolerance': must be > 0, got {tolerance:g}")
     if resolution is not None and not resolution > 0:
         raise InputError(f"option '--resolution': must be > 0, got {resolution:g}")
     conf = cfg.with_overrides(conf, tolerance=tolerance, method=method, resolution=resolution,
                               about=about)
+    _refuse_chain_orbit(conf, config or "point")
+    conf = cfg.with_omega_range(conf, omega, omega)
     model = _model(conf)
+    if conf.solver.about == "orbit":
+        _refuse_reduced(conf, config)
+    if chain:
+        model, alpha = _chain_point(conf, model, alpha)
+    _mesh_warning([model], omega, omega, point=True)
     orbit = None
     try:
         if conf.solver.about == "orbit":
@@ -293,6 +379,9 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         raise InputError(f"options '--omega', '--alpha': {exc}") from None
     if as_json:
         out = {"omega": omega, "alpha": alpha}
+        if chain:
+            out.update(joint_alpha=[float(a) for a in model.angles(alpha)],
+                       joint_phase=[float(p) for p in model.phase])
         if physical is not None:
             out.update(speed_rpm=float(physical.rpm_from_omega(omega)),
                        alpha_deg=math.degrees(alpha))
@@ -315,7 +404,13 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         return
     verdict = "stable" if result.stable else f"UNSTABLE ({result.zone} type)"
     where = f"Ω = {omega:g}, α = {alpha:g} rad"
-    if physical is not None:
+    if chain:
+        angles = model.angles(alpha)
+        where = (f"Ω = {omega:g}" + (f" ({physical.rpm_from_omega(omega):.6g} rpm)"
+                                     if physical is not None else "")
+                 + ", joints α = " + ", ".join(f"{math.degrees(a):.4g}°" for a in angles)
+                 + ", ψ = " + ", ".join(f"{math.degrees(p):.4g}°" for p in model.phase))
+    elif physical is not None:
         where = (f"Ω = {omega:g} ({physical.rpm_from_omega(omega):.6g} rpm), "
                  f"α = {alpha:g} rad ({math.degrees(alpha):.4g}°)")
     click.echo(f"{where}   max|ρ| = {result.rho_max:.10f}   {verdict}")
@@ -330,6 +425,41 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     for rho in result.multipliers:
         click.echo(f"{rho.real:>16.10f} {rho.imag:+16.10f}i  {abs(rho):>12.10f}  "
                    f"{np.angle(rho) / np.pi:>10.6f}")
+
+
+def _chain_point(conf, chain, alpha):
+    """(chain, α) of a point: without --alpha the config's joint angles (α reports the angle
+    of the joint a sweep would vary); with it, the joints the sweep's α axis would set."""
+    sweep = conf.sweep
+    joint = None if sweep is None else sweep.joint
+    if alpha is None:
+        k = joint or chain.joints
+        return chain.with_axis("none"), float(chain.alpha[k - 1])
+    return chain.with_axis(joint or "all"), alpha
+
+
+def _refuse_reduced(conf, config):
+    """The exact analyses work on the nodal mesh only: a one-line error for a reduced model."""
+    if conf.model.modes is not None:
+        raise InputError(f"{config}: key '{conf.model.table}.modes': {EXACT_REFUSAL}")
+
+
+def _mesh_warning(models, omega_min, omega_max, point=False):
+    """One ``warning:`` line on stderr when the range reaches unresolved modes (mesh.py)."""
+    if any(hasattr(m, "joints") for m in models):
+        return  # chains: the mesh check is written for two shafts (docs/theory.md §13)
+    found = mesh.check(models, omega_min, omega_max, point=point)
+    if found is not None:
+        click.echo(found.message(), err=True)
+
+
+def _chart_models(conf):
+    """The models of a chart's rows: one for an α sweep, five sampled rows for l2/l1."""
+    sweep = conf.sweep
+    if sweep.y_name != "length_ratio":  # α, or a chain's phase: one model
+        return [_model(conf)]
+    ratios = np.linspace(sweep.length_ratio.start, sweep.length_ratio.stop, 5)
+    return [conf.model.model(float(r)) for r in ratios]
 
 
 def _point_speed(omega, rpm, physical):
@@ -471,7 +601,8 @@ def compare(config, out_dir, jobs, grid, scheduler, resume):
 
     Example: ujstab compare configs/fig2.toml --grid 100x50
     """
-    conf = _sweep_config(config, jobs, grid, out_dir)
+    conf = _sweep_config(config, jobs, grid, out_dir, exact=True)
+    _refuse_chain_orbit(cfg.with_overrides(conf, about="orbit"), config)
     backend = backend_for(scheduler, jobs, conf.compute, config)
     plans = [plan_sweep(cfg.with_overrides(conf, about=about)) for about in cfg.ABOUT]
     (kinematic, orbit), (written, disagree), _ = execute(
@@ -486,8 +617,9 @@ def compare(config, out_dir, jobs, grid, scheduler, resume):
                f"{orbit.seconds:.1f} s → {written[0]}")
 
 
-def _sweep_config(config, jobs, grid, out_dir, **solver):
-    """Load and check everything a sweep needs before any computation starts."""
+def _sweep_config(config, jobs, grid, out_dir, exact=False, warn=True, **solver):
+    """Load and check everything a sweep needs before any computation starts; ``exact``:
+    the command also analyses about the exact orbit (compare)."""
     conf = _load(config)
     if conf.sweep is None:
         raise InputError(f"{config}: key 'sweep': missing; a sweep needs a [sweep] table")
@@ -499,12 +631,17 @@ def _sweep_config(config, jobs, grid, out_dir, **solver):
         nx, ny = _parse_grid(grid)
         conf = cfg.with_grid(conf, nx, ny)
     conf = cfg.with_overrides(conf, **solver)
+    _refuse_chain_orbit(conf, config)
     _model(conf)
+    if conf.solver.about == "orbit" or exact:
+        _refuse_reduced(conf, config)
     try:
         check_grid(conf)
     except UjstabError as exc:
         raise InputError(f"{config}: key 'sweep': {exc}") from None
     _check_writable(out_dir)
+    if warn:
+        _mesh_warning(_chart_models(conf), conf.sweep.omega.start, conf.sweep.omega.stop)
     return conf
 
 
@@ -514,6 +651,67 @@ def _summary(name, result, where, path):
     orbit = f", {failed} without a periodic orbit" if result.about == "orbit" else ""
     return (f"{name}: {nx * ny} points ({nx} × {ny}), {100 * result.unstable_fraction:.1f}% "
             f"unstable{orbit}, {result.seconds:.1f} s on {where} → {path}")
+
+
+@main.command()
+@_grid_options("Directory for NAME_convergence.csv and NAME_convergence.png.")
+@click.option("--elements", "elements_text", default="1,2,4,8", show_default=True,
+              help="Elements per shaft of each mesh, comma-separated, ascending; the last is "
+                   "the reference the others are compared with.")
+def converge(config, out_dir, jobs, grid, elements_text):
+    """Compute CONFIG's chart on several meshes and say where the verdicts change.
+
+    Each mesh has the given number of quadratic elements in both shafts, and is reduced
+    where CONFIG asks for it ([model] modes, chosen again for each mesh if "auto"). Writes
+    NAME_convergence.csv (elements, modes, unstable_share, disagreement, rho_change, seconds:
+    disagreement is the share of points whose verdict differs from the finest mesh, rho_change
+    the largest |Δ max|ρ|| against it) and NAME_convergence.png (the mesh from which on each
+    point keeps the finest mesh's verdict). Fine full meshes are slow (p = q = 8: about
+    0.5–1 s per point); give modes = "auto" in CONFIG to reduce them.
+
+    Example: ujstab converge configs/damped.toml --elements 1,2,4 --grid 60x30
+    """
+    try:
+        counts = [int(v) for v in elements_text.split(",")]
+    except ValueError:
+        raise InputError(f"option '--elements': must look like 1,2,4,8 (whole numbers), "
+                         f"got {elements_text!r}") from None
+    if len(counts) < 2 or min(counts) < 1 or counts != sorted(set(counts)):
+        raise InputError(f"option '--elements': give at least two ascending whole numbers "
+                         f"≥ 1, got {elements_text!r}")
+    from .convergence import run_convergence, with_elements, write_convergence_outputs
+
+    conf = _sweep_config(config, jobs, grid, out_dir, warn=False)
+    if _is_chain(conf):
+        raise InputError(f"{config}: converge is not available for chains of shafts yet "
+                         "(its meshes are refined for two shafts)")
+    if conf.solver.about == "orbit":
+        _refuse_reduced(conf, config)
+    for count in counts:  # every mesh checked before the first is computed
+        try:
+            check_grid(with_elements(conf, count))
+        except UjstabError as exc:
+            raise InputError(f"option '--elements': {count} elements: {exc}") from None
+
+    def progress(index, total, mesh):
+        modes = "" if mesh.modes is None else f", modes {mesh.modes[0]} {mesh.modes[1]}"
+        click.echo(f"mesh {index + 1}/{total}: {mesh.elements} elements per shaft{modes}, "
+                   f"{100 * mesh.result.unstable_fraction:.1f} % unstable, "
+                   f"{mesh.result.seconds:.1f} s", err=True)
+
+    meshes = run_convergence(conf, counts, jobs=2 if jobs is None else jobs, progress=progress)
+    try:
+        written = write_convergence_outputs(conf, meshes, out_dir)
+    except OSError as exc:
+        raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
+    from .convergence import table
+
+    for row in table(meshes):
+        click.echo(f"{row['elements']:>4} elements ({row['modes']}): unstable "
+                   f"{100 * row['unstable_share']:5.1f} %, verdict differs from the finest at "
+                   f"{100 * row['disagreement']:5.1f} %, max|Δ max|ρ|| {row['rho_change']:.3g}, "
+                   f"{row['seconds']:.1f} s")
+    click.echo(f"→ {written[0]}")
 
 
 @main.command()
