@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup demo test bench bench-cluster figures golden clean
+.PHONY: setup demo test bench bench-cluster figures golden reference mutants clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -41,3 +41,9 @@ figures: $(STAMP)         ## reproduce the seed's Tables I-II and Figs. 2-4 into
 
 golden: $(STAMP)          ## regenerate tests/data/ golden grids; review the diff before committing
 	$(BIN)/python tests/make_golden.py
+
+reference: $(STAMP)       ## regenerate tests/data/reference_*.csv from tests/reference.py alone (~30 s)
+	$(BIN)/python tests/make_reference.py
+
+mutants: $(STAMP)         ## plant each bug of tools/mutants.toml in a temporary copy; all must be caught (~15 min)
+	$(BIN)/python tools/mutants.py
