@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup demo test bench bench-cluster figures golden reference mutants clean
+.PHONY: setup demo test test-heavy bench bench-cluster figures golden reference mutants clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -21,6 +21,9 @@ demo: $(STAMP)            ## set up, then run the main job: the seed's Fig. 2 ch
 test: $(STAMP)            ## lint (ruff), then run the whole test suite
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
+
+test-heavy: $(STAMP)      ## fault injection on real clusters: killed workers, lost scheduler, signals (~2 min)
+	$(BIN)/python -m pytest -q -m heavy
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

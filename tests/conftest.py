@@ -13,3 +13,19 @@ def make_config():
         return parse_config(tables)
 
     return build
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers", "heavy: fault injection against real clusters and processes; left out of "
+                   "make test unless selected (make test-heavy runs pytest -m heavy)")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Without an explicit -m, leave the heavy tests out (they cost minutes, not seconds)."""
+    if config.option.markexpr:
+        return
+    kept = [item for item in items if item.get_closest_marker("heavy") is None]
+    if len(kept) != len(items):
+        config.hook.pytest_deselected(items=[i for i in items if i not in kept])
+        items[:] = kept

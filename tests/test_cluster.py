@@ -81,6 +81,7 @@ def test_sweep_on_a_local_cluster_is_byte_identical(cluster, inputs, tmp_path):
     assert files(tmp_path) == files(inputs / "local")
 
 
+@pytest.mark.heavy
 def test_study_survives_a_killed_worker(cluster, inputs, tmp_path, monkeypatch):
     """SIGKILL one busy worker after the first task is back: the scheduler reruns its tasks
     on the other (and the restarted) worker, and the outputs do not change."""
@@ -136,6 +137,7 @@ def processes():
         proc.wait(timeout=10)
 
 
+@pytest.mark.heavy
 def test_subprocess_scheduler_worker_then_lost_scheduler(inputs, tmp_path, processes,
                                                          monkeypatch):
     """`dask scheduler` + `dask worker` on free ports, reached through $UJSTAB_SCHEDULER: same

@@ -25,7 +25,7 @@ SWEEP = """name = "slow"
 [model]
 zeta = 0.01
 [sweep]
-omega = [0.3, 5.0, 100]
+omega = [0.3, 5.0, 60]
 alpha = [0.2, 1.0, 12]
 """
 EXE = Path(sys.executable).parent / "ujstab"
@@ -99,7 +99,9 @@ STOPS = {
 }
 
 
-@pytest.mark.parametrize("how", sorted(STOPS))
+# SIGKILL of the main process is the hardest case (no handler runs); the others are heavy.
+@pytest.mark.parametrize("how", [h if h == "sigkill" else pytest.param(h, marks=pytest.mark.heavy)
+                                 for h in sorted(STOPS)])
 def test_interrupted_sweep_resumes_to_the_same_bytes(reference, tmp_path, how):
     jobs, stop, code = STOPS[how]
     out = tmp_path / "out"
