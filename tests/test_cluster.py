@@ -7,6 +7,7 @@ Every process started here is stopped in a finalizer, whatever the test's outcom
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -42,9 +43,14 @@ def run(*args, env=None):
     return CliRunner().invoke(main, [str(a) for a in args], env=env)
 
 
+PROGRESS = re.compile(r"^\d+/\d+ points \(")
+
+
 def error_lines(output):
-    """The output's lines without the mesh-accuracy warning (a note, not an error)."""
-    return [line for line in output.strip().splitlines() if not line.startswith("warning:")]
+    """The output's lines without the mesh-accuracy warning (a note, not an error) and the
+    plain progress lines (stderr is not a terminal here)."""
+    return [line for line in output.strip().splitlines()
+            if not line.startswith("warning:") and not PROGRESS.match(line)]
 
 
 def files(directory):
@@ -89,7 +95,7 @@ def test_study_survives_a_killed_worker(cluster, inputs, tmp_path, monkeypatch):
     killed = []
 
     class KillOnce:
-        enabled = False
+        tty = False
 
         def __call__(self, done, total):
             if killed:
@@ -163,7 +169,7 @@ def test_subprocess_scheduler_worker_then_lost_scheduler(inputs, tmp_path, proce
     assert files(tmp_path / "remote") == files(inputs / "local")
 
     class KillScheduler:
-        enabled = False
+        tty = False
         calls = 0
 
         def __call__(self, done, total):

@@ -6,6 +6,7 @@ byte those of an uninterrupted run. Entries that do not check out are recomputed
 --resume an existing cache is not used at all."""
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -108,8 +109,9 @@ def test_interrupted_sweep_resumes_to_the_same_bytes(reference, tmp_path, how):
     returncode, err = _interrupted_run(reference / "slow.toml", out, jobs, stop)
     assert returncode == code, err
     if code > 0:  # the process could say something: one line, no traceback
-        lines = [line for line in err.strip().splitlines()  # the mesh note is not an error
-                 if not line.startswith("warning:")]
+        lines = [line for line in err.strip().splitlines()  # the mesh note is not an error,
+                 if not line.startswith("warning:")  # nor are plain progress lines
+                 and not re.match(r"^\d+/\d+ points \(", line)]
         assert len(lines) == 1 and "--resume" in lines[0] and "Traceback" not in err, err
     assert not (out / "slow.png").exists() and not (out / "slow_grid.csv").exists()
     kept = len(list(cache_dir(out, "slow").glob("*.task")))

@@ -113,7 +113,8 @@ class LocalBackend:
         return False
 
     def describe(self):
-        return f"{self.jobs} job{'s' if self.jobs > 1 else ''}"
+        """Where the tasks ran, as the summary line ends: "with 2 jobs"."""
+        return f"with {self.jobs} job{'s' if self.jobs > 1 else ''}"
 
     def run(self, fn, arglists):
         """Yield (index, fn(*arglists[index])) as the tasks finish, in any order; tasks are
@@ -183,11 +184,12 @@ class DaskBackend:
         return len(threads), sum(threads.values())
 
     def describe(self):
+        """Where the tasks ran, as the summary line ends: "on the Dask cluster at …"."""
         try:
             workers, threads = self.workers()
         except Exception:  # noqa: BLE001 - the summary must not fail on a vanished cluster
-            return f"the Dask cluster at {self.address}"
-        return (f"the Dask cluster at {self.address} ({workers} worker"
+            return f"on the Dask cluster at {self.address}"
+        return (f"on the Dask cluster at {self.address} ({workers} worker"
                 f"{'s' if workers != 1 else ''}, {threads} thread{'s' if threads != 1 else ''})")
 
     def run(self, fn, arglists):

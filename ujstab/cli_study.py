@@ -24,6 +24,7 @@ from .backends import (
     run_plans,
 )
 from .cache import TaskCache, cache_dir
+from .cli_options import chart_options
 
 SCHEDULER_ENV = "UJSTAB_SCHEDULER"
 
@@ -157,29 +158,32 @@ def _kept(cache, tasks):
 
 
 def _newline(progress):
-    if progress is not None and getattr(progress, "enabled", False):
+    if progress is not None and getattr(progress, "tty", False):
         click.echo("", err=True)
 
 
-@click.command()
+@click.command(short_help="Chart a base config for each value of one or two model keys.")
 @click.argument("study_file", metavar="STUDY", type=click.Path(dir_okay=False))
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="outputs",
               show_default=True, help="Directory for NAME_study.* and the charts' folder NAME/.")
 @click.option("--jobs", type=int, default=None,
-              help="Parallel worker processes on this machine [default: 2].")
+              help="Parallel worker processes on this machine; -1 for all cores "
+                   "[default: 2]. Results do not depend on it.")
 @click.option("--grid", default=None, metavar="NXxNY",
               help="Override every chart's number of Ω and y points, e.g. 60x30 for a preview.")
 @compute_options
-def study(study_file, out_dir, jobs, grid, scheduler, resume):
-    """A parameter study: the chart of a base config for each value of one or two model keys.
+@chart_options
+def study(study_file, out_dir, jobs, grid, scheduler, resume, fmt, dpi):
+    """Chart a base config for each value of one or two model keys.
 
-    STUDY is a config with a [vary] table (one or two keys of the model table and their
-    values) and either base = "configs/x.toml" or the base's tables inline; its own tables
-    replace the base's keys (e.g. a coarser [sweep]). All charts' tasks run through one pool
-    (or one Dask cluster). Writes OUT/NAME/KEY=VALUE/ with each chart's usual files,
-    OUT/NAME_study.csv (per value: unstable share, lowest unstable Ω and, for charts over α,
-    each main tongue's lowest unstable α), OUT/NAME_study.png (small multiples on shared
-    axes) and OUT/NAME_study.toml (the resolved study).
+    A parameter study. STUDY is a config with a [vary] table (one or two keys of the model
+    table and their values) and either base = "configs/x.toml" or the base's tables inline;
+    its own tables replace the base's keys (e.g. a coarser [sweep]). All charts' tasks run
+    through one pool (or one Dask cluster). Writes OUT/NAME/KEY=VALUE/ with each chart's
+    usual files, OUT/NAME_study.csv (per value: unstable share, lowest unstable Ω and, for
+    charts over α, each main tongue's lowest unstable α), OUT/NAME_study.png (small
+    multiples on shared axes; .svg or .pdf with --format) and OUT/NAME_study.toml (the
+    resolved study).
 
     Example: ujstab study configs/study_damping.toml
     """
@@ -194,8 +198,11 @@ def study(study_file, out_dir, jobs, grid, scheduler, resume):
         spec = load_study(study_file)
     except UjstabError as exc:
         raise cli.InputError(str(exc)) from None
-    if jobs is not None and jobs < 1:
-        raise cli.InputError(f"option '--jobs': must be ≥ 1, got {jobs}")
+    fmt, dpi = cli._chart_format(fmt, dpi)
+    try:
+        jobs = None if jobs is None else cli.api.jobs_count(jobs)
+    except cli.ArgumentError as exc:
+        raise cli._option_error(exc) from None
     if grid is not None:
         spec = spec.with_grid(*cli._parse_grid(grid))
     try:
@@ -218,9 +225,10 @@ def study(study_file, out_dir, jobs, grid, scheduler, resume):
         from .report import AtomicOutputs
 
         for variant, result in zip(spec.variants, results):
-            write_sweep_outputs(variant.config, result, Path(out_dir) / spec.name / variant.label)
+            write_sweep_outputs(variant.config, result, Path(out_dir) / spec.name / variant.label,
+                                fmt, dpi)
         with AtomicOutputs(out_dir) as out:
-            rows = write_study_outputs(spec, results, probes, out)
+            rows = write_study_outputs(spec, results, probes, out, fmt, dpi)
         return out.written, rows
 
     results, (written, rows), where = execute(plans, backend, out_dir, spec.name, resume,
@@ -228,4 +236,4 @@ def study(study_file, out_dir, jobs, grid, scheduler, resume):
     points = sum(r.shape[0] * r.shape[1] for r in results)
     shares = ", ".join(f"{100 * r['unstable_share']:.1f}" for r in rows)
     click.echo(f"{spec.name}: {len(results)} charts, {points} points, unstable {shares} %, "
-               f"{results[0].seconds:.1f} s on {where} → {written[0]}")
+               f"{results[0].seconds:.1f} s {where} → {written[0]}")

@@ -173,14 +173,16 @@ def study_chart(study, results, rows):
     return fig
 
 
-def write_study_outputs(study, results, probes, out):
-    """NAME_study.csv, NAME_study.png and NAME_study.toml (the resolved study) through the
-    output set ``out`` (an :class:`ujstab.report.AtomicOutputs`); returns the summary rows."""
+def write_study_outputs(study, results, probes, out, fmt="png", dpi=DPI):
+    """NAME_study.csv, NAME_study.png (or .svg, .pdf: ``fmt``, at ``dpi``) and
+    NAME_study.toml (the resolved study) through the output set ``out`` (an
+    :class:`ujstab.report.AtomicOutputs`); returns the summary rows."""
     import tomli_w
 
     rows = summarize(study, results, probes)
     write_study_csv(study, rows, out.path(f"{study.name}_study.csv"))
-    write_chart(study_chart(study, results, rows), out.path(f"{study.name}_study.png"))
+    write_chart(study_chart(study, results, rows), out.path(f"{study.name}_study.{fmt}"), fmt,
+                dpi)
     with open(out.path(f"{study.name}_study.toml"), "wb") as fh:
         tomli_w.dump(study.to_toml(), fh)
     return rows
