@@ -38,9 +38,13 @@ zeta = [0.0, 0.01]
 """
 BIN = Path(sys.executable).parent
 
+DPI = ("--dpi", 20)
+
 
 def run(*args, env=None):
-    return CliRunner().invoke(main, [str(a) for a in args], env=env)
+    """Invoke the CLI; charts at 20 dpi (drawing dominates these tests' time, and every run
+    compared byte for byte is drawn alike)."""
+    return CliRunner().invoke(main, [str(a) for a in (*args, *DPI)], env=env)
 
 
 PROGRESS = re.compile(r"^\d+/\d+ points \(")

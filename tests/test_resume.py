@@ -31,9 +31,13 @@ alpha = [0.2, 1.0, 12]
 """
 EXE = Path(sys.executable).parent / "ujstab"
 
+DPI = ("--dpi", 20)
+
 
 def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
+    """Invoke the CLI; charts at 20 dpi (drawing dominates these tests' time, and every run
+    compared byte for byte is drawn alike)."""
+    return CliRunner().invoke(main, [str(a) for a in (*args, *DPI)])
 
 
 def files(directory):
@@ -64,8 +68,8 @@ def _interrupted_run(config, out, jobs, stop):
     """Start `ujstab sweep` in a subprocess, call ``stop(proc)`` once its first task is in the
     cache, and return (exit code, stderr). The process is killed if anything goes wrong."""
     proc = subprocess.Popen([str(EXE), "sweep", str(config), "--out", str(out), "--jobs",
-                             str(jobs)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
+                             str(jobs), *map(str, DPI)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         deadline = time.monotonic() + 60
         cache = cache_dir(out, "slow")

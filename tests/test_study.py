@@ -18,9 +18,13 @@ omega = [0.3, 3.0, 28]
 alpha = [0.05, 1.0, 8]
 """
 
+DPI = ("--dpi", 20)
+
 
 def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
+    """Invoke the CLI; charts at 20 dpi (drawing dominates these tests' time, and every run
+    compared byte for byte is drawn alike)."""
+    return CliRunner().invoke(main, [str(a) for a in (*args, *DPI)])
 
 
 def files(directory):
@@ -37,7 +41,7 @@ def study_run(tmp_path_factory):
     (root / "configs" / "s.toml").write_text(
         'name = "s"\ntitle = "two keys"\nbase = "b.toml"\n[vary]\n'
         'zeta = [0.0, 0.02]\nlambda = [0.0, 0.2]\n')
-    result = run("study", root / "configs" / "s.toml", "--out", root / "out", "--jobs", 2)
+    result = run("study", root / "configs" / "s.toml", "--out", root / "out", "--jobs", 1)
     assert result.exit_code == 0, result.output
     return root
 
