@@ -14,6 +14,7 @@ import time
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -141,7 +142,8 @@ def test_entries_round_trip_and_bad_ones_are_rejected(tmp_path):
     data = encode(key, output)
     back = decode(data, key, 2, 6)
     for (a, b) in zip(output, back):
-        for x, y in zip(a, b):
+        assert a[4] is not None and sorted(a[4]) == sorted(b[4])  # the forced response
+        for x, y in zip([*a[:4], *a[4].values()], [*b[:4], *(b[4][k] for k in a[4])]):
             assert x.dtype == y.dtype and x.tobytes() == y.tobytes()
     flipped = bytearray(data)
     flipped[len(data) // 2] ^= 1
@@ -150,6 +152,13 @@ def test_entries_round_trip_and_bad_ones_are_rejected(tmp_path):
     assert decode(data, task_key(plan, 1), 2, 6) is None  # another task's entry
     assert decode(data, key, 3, 6) is None  # wrong shape
     assert decode(b"", key, 2, 6) is None
+    # an orbit task's rows also carry the orbit flags; a chain's rows carry no response
+    orbit = [(*row[:4], {**row[4], "orbit": np.array(["converged"] * 6, "<U9")})
+             for row in output]
+    back = decode(encode(key, orbit), key, 2, 6)
+    assert [list(r[4]["orbit"]) for r in back] == [["converged"] * 6] * 2
+    bare = [(*row[:4], None) for row in output]
+    assert [r[4] for r in decode(encode(key, bare), key, 2, 6)] == [None, None]
 
     cache = TaskCache(tmp_path / ".c.partial").open(resume=False)
     cache.store(plan, 0, output)
@@ -180,7 +189,7 @@ def test_without_resume_a_cache_is_ignored_and_replaced(reference, tmp_path):
     for resume in (False, True):
         out = tmp_path / str(resume)
         cache = TaskCache(cache_dir(out, "slow")).open(resume=False)
-        cache.store(plan, 0, [(rho * 0.5, zone, steps, conv) for rho, zone, steps, conv
+        cache.store(plan, 0, [(rho * 0.5, *rest) for rho, *rest
                               in compute_task(*plan.args(0))])
         args = ("--resume",) if resume else ()
         result = run("sweep", reference / "slow.toml", "--out", out, "--jobs", 1, *args)

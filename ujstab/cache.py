@@ -5,7 +5,8 @@ file per finished task, named by the task's key: a SHA-256 over the environment 
 the bits (ujstab, numpy, scipy and Python versions, :func:`ujstab.backends.environment`), the
 computational part of the resolved config ([model] or [physical], [sweep], [solver]: name,
 title and [plot] do not change a task's numbers) and the task's rows. The file is the task's
-arrays as ``.npz`` (no pickles), followed by the SHA-256 of those bytes. An entry is used only
+arrays (multipliers, zones, steps, orbit flags and the forced response) as ``.npz`` (no
+pickles), followed by the SHA-256 of those bytes. An entry is used only
 when its name, its recorded key, its checksum and its array shapes all check out; anything
 else is deleted and recomputed, never trusted.
 
@@ -28,6 +29,8 @@ from .backends import environment
 
 _DIGEST = hashlib.sha256().digest_size
 _ARRAYS = ("rho", "zone", "steps", "converged")
+_RESPONSE = ("twist1", "twist2", "torque1", "response")  # the forced response (theory §11)
+_ORBIT = "orbit"  # about = "orbit" only
 _RUN_FILE = "run.json"
 
 
@@ -52,12 +55,26 @@ def task_key(plan, index):
 
 
 def encode(key, output):
-    """The bytes of a cache entry: the task's arrays as .npz, then their SHA-256."""
+    """The bytes of a cache entry: the task's arrays as .npz, then their SHA-256.
+
+    ``output`` is a task's list of rows (multipliers, zones, steps, converged, response) with
+    response a dict of arrays or None (see :func:`ujstab.sweep.compute_response_row`)."""
     arrays = {name: np.stack([row[k] for row in output]) for k, name in enumerate(_ARRAYS)}
+    responses = [row[4] for row in output]
+    if any(r is not None for r in responses):
+        names = _RESPONSE + ((_ORBIT,) if _ORBIT in responses[0] else ())
+        arrays.update({name: np.stack([r[name] for r in responses]) for name in names})
     buffer = io.BytesIO()
     np.savez(buffer, key=np.array(key), **arrays)
     payload = buffer.getvalue()
     return payload + hashlib.sha256(payload).digest()
+
+
+def _valid_response(arrays, shape):
+    floats = [arrays[name] for name in _RESPONSE[:3]]
+    return (all(a.shape == shape and a.dtype == np.float64 for a in floats)
+            and all(arrays[name].shape == shape and arrays[name].dtype.kind == "U"
+                    for name in _RESPONSE[3:] + ((_ORBIT,) if _ORBIT in arrays else ())))
 
 
 def decode(data, key, rows, columns):
@@ -67,19 +84,25 @@ def decode(data, key, rows, columns):
         return None
     try:
         with np.load(io.BytesIO(payload), allow_pickle=False) as npz:
-            if set(npz.files) != {"key", *_ARRAYS} or str(npz["key"]) != key:
+            names = set(npz.files)
+            if names not in ({"key", *_ARRAYS}, {"key", *_ARRAYS, *_RESPONSE},
+                             {"key", *_ARRAYS, *_RESPONSE, _ORBIT}) or str(npz["key"]) != key:
                 return None
-            arrays = [npz[name] for name in _ARRAYS]
+            arrays = {name: npz[name] for name in names - {"key"}}
     except (ValueError, OSError, KeyError, EOFError):
         return None
-    rho, zone, steps, converged = arrays
+    rho, zone, steps, converged = (arrays[name] for name in _ARRAYS)
     shape = (rows, columns)
     if rho.ndim != 3 or rho.shape[:2] != shape or rho.dtype != np.complex128 \
             or any(a.shape != shape for a in (zone, steps, converged)) \
             or zone.dtype.kind != "U" or steps.dtype.kind not in "iu" \
             or converged.dtype != np.bool_:
         return None
-    return [(rho[r], zone[r], steps[r], converged[r]) for r in range(rows)]
+    if _RESPONSE[0] in arrays and not _valid_response(arrays, shape):
+        return None
+    names = [n for n in _RESPONSE + (_ORBIT,) if n in arrays]
+    return [(rho[r], zone[r], steps[r], converged[r],
+             {n: arrays[n][r] for n in names} if names else None) for r in range(rows)]
 
 
 class TaskCache:

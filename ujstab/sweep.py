@@ -36,6 +36,14 @@ class SweepResult:
         (about the exact periodic orbit, MODEL.md §10).
     converged : (ny, nx) False where no periodic orbit was found: such points have NaN
         multipliers and no verdict (neither stable nor unstable). All True for "kinematic".
+    twist1, twist2 : (ny, nx) peak forced twist of shaft 1 (|θ_2p − θ_0|) and shaft 2
+        (|φ_2q − φ_0|) over a period (docs/theory.md §11); NaN where there is no number. [rad]
+    torque1 : (ny, nx) peak torque of shaft 1 at the joint from its end element's strain
+        (§11); NaN where there is no number. [k1·rad]
+    response : (ny, nx) "finite", "resonant" (the forced response does not exist or exceeds
+        :data:`ujstab.forced.TWIST_BOUND`), or "" where no orbit was found (about = "orbit").
+    orbit : (ny, nx) "converged", "failed" or "resonant" for about = "orbit", else None.
+    torque_unit : k1 [N·m/rad] of a physical model (torque1 × torque_unit is in N·m), else None.
     phase : (ny,) ψ of the swept joint in each row for a phase sweep of a chain
         (docs/theory.md §13), else None. [rad]
     """
@@ -55,6 +63,19 @@ class SweepResult:
     about: str = "kinematic"
     converged: np.ndarray | None = None
     phase: np.ndarray | None = None
+    twist1: np.ndarray | None = None
+    twist2: np.ndarray | None = None
+    torque1: np.ndarray | None = None
+    response: np.ndarray | None = None
+    orbit: np.ndarray | None = None
+    torque_unit: float | None = None
+
+    @property
+    def torque1_nm(self):
+        """(ny, nx) peak torque of shaft 1 at the joint, or None without a physical model. [N·m]"""
+        if self.torque_unit is None or self.torque1 is None:
+            return None
+        return self.torque1 * self.torque_unit
 
     @property
     def speed_rpm(self):
@@ -133,51 +154,147 @@ def compute_row(model_spec, solver, omegas, alpha, length_ratio):
     return rho, np.array(zones, dtype="<U11"), steps
 
 
-def compute_orbit_rows(model_spec, solver, omegas, rows):
-    """Rows analysed about the exact periodic orbit (MODEL.md §10), continued along Ω.
+def compute_response_row(model_spec, solver, omegas, alpha, length_ratio):
+    """One row about the kinematic motion with its periodic forced response (theory §11).
 
-    Each point starts Newton from the previous point's orbit in its row (falling back to the
-    kinematic motion); rows of one model are shot together in one batch. Per row returns
-    (multipliers, zones, steps, converged); where Newton fails the multipliers are NaN and
-    the zone is "" — such a point has no verdict.
+    The multipliers come from the same propagation as the forced response
+    (:func:`ujstab.forced.forced_responses`, identical to :func:`compute_row`'s), or from the
+    dop853 reference with ``method = "dop853"`` (the response is then still Magnus-6).
+    Returns (multipliers, zones, steps, converged, response) with response a dict of
+    (nx,) arrays: twist1, twist2, torque1 (NaN where resonant) and response ("finite" /
+    "resonant"); None for models other than the two-shaft nodal one (chains, reduced
+    models), whose charts have no response columns.
     """
-    from . import exact  # only orbit sweeps need it
+    from . import forced  # only kinematic sweeps need it
+    from .model import Model
+
+    model = model_spec.model(length_ratio)
+    if type(model) is not Model:  # chains, reduced models: no forced response (yet)
+        return compute_row(model_spec, solver, omegas, alpha, length_ratio) + (
+            np.ones(len(omegas), bool), None)
+    found = forced.forced_responses(model, omegas, alpha, solver.resolution)
+    phi, steps = found.monodromy, found.steps
+    if solver.method != "magnus6":
+        phi, steps = floquet.monodromies(model, omegas, alpha, solver.resolution, solver.method)
+    rho = floquet.sorted_multipliers(phi)
+    zones = [floquet.classify(r, solver.tolerance)[1] for r in rho]
+    response = {"twist1": found.twist1, "twist2": found.twist2, "torque1": found.torque1,
+                "response": found.response.astype("<U8")}
+    return (rho, np.array(zones, dtype="<U11"), steps, np.ones(len(omegas), bool), response)
+
+
+def compute_orbit_rows(model_spec, solver, omegas, rows):
+    """Rows analysed about the exact periodic orbit (MODEL.md §10).
+
+    Every point first shoots from the linear forced response at that point (docs/theory.md
+    §11, accurate to O(α²) relative), all points of the rows in one batch; where that fails,
+    from the orbit of the previous converged Ω of its row (continuation along Ω, rows shot
+    together column by column). Per row returns (multipliers, zones, steps, converged,
+    response) as :func:`compute_response_row`, plus response["orbit"]: "converged",
+    "resonant" (Φ − I singular: a multiplier at +1, no isolated orbit) or "failed" (Newton
+    found none). Points without an orbit have NaN multipliers, zone "" and no verdict. A
+    converged orbit whose twist exceeds :data:`ujstab.forced.TWIST_BOUND` keeps its verdict;
+    its response is "resonant" (no numbers).
+    """
+    from . import exact, forced  # only orbit sweeps need them
 
     out = [None] * len(rows)
     by_model = {}
     for i, (_, ratio) in enumerate(rows):
         by_model.setdefault(ratio, []).append(i)
+    nx = len(omegas)
     for ratio, index in by_model.items():
         model = model_spec.model(ratio)
         system = exact.exact_system(model)
         alphas = np.array([rows[i][0] for i in index])
+        ny = len(index)
         d = 2 * model.n_free
-        rho = np.full((len(index), len(omegas), d), np.nan, dtype=complex)
-        zone = np.full((len(index), len(omegas)), "", dtype="<U11")
-        steps = np.zeros((len(index), len(omegas)), dtype=int)
-        converged = np.zeros((len(index), len(omegas)), dtype=bool)
-        guesses = None
-        for col, omega in enumerate(omegas):
-            found = exact.periodic_orbits(model, omega, alphas, guesses, solver.tolerance,
-                                          resolution=solver.resolution, system=system)
-            guesses = np.array([f.initial_state if f.success else np.full(d, np.nan)
-                                for f in found])
-            for k, orbit in enumerate(found):
-                steps[k, col] = orbit.steps
-                if orbit.success:
-                    converged[k, col] = True
-                    rho[k, col] = orbit.multipliers
-                    zone[k, col] = orbit.zone
+        guesses = np.full((ny, nx, d), np.nan)
+        for k, alpha in enumerate(alphas):
+            linear = forced.forced_responses(model, omegas, alpha, solver.resolution)
+            guesses[k] = exact.kinematic_state(model, alpha) + linear.initial_state
+        grid_alpha = np.repeat(alphas, nx)
+        grid_omega = np.tile(omegas, ny)
+        found = exact.periodic_orbits(model, grid_omega, grid_alpha, guesses.reshape(-1, d),
+                                      solver.tolerance, resolution=solver.resolution,
+                                      system=system, fallback=False)
+        found = [found[k * nx : (k + 1) * nx] for k in range(ny)]
+        # Continuation along Ω where the linear start failed: from the last converged orbit
+        # of the row, in substeps with a secant predictor (docs/theory.md §11).
+        for col in range(1, nx):
+            retry = [k for k in range(ny) if not found[k][col].success
+                     and any(f.success for f in found[k][:col])]
+            if retry:
+                last = [max(c for c in range(col) if found[k][c].success) for k in retry]
+                again = _continue(exact, model, system, solver, omegas, alphas[retry],
+                                  [found[k][c] for k, c in zip(retry, last)], omegas[col])
+                for k, orbit in zip(retry, again):
+                    if orbit.success or orbit.status == exact.SINGULAR:
+                        found[k][col] = orbit
         for k, i in enumerate(index):
-            out[i] = (rho[k], zone[k], steps[k], converged[k])
+            out[i] = _orbit_row(found[k], d)
     return out
+
+
+_SUBSTEPS = 4  # continuation substeps from the last converged Ω to a failed one
+
+
+def _continue(exact, model, system, solver, omegas, alphas, starts, target):
+    """Orbits at Ω = ``target`` for the rows ``alphas``, continued from the converged orbits
+    ``starts`` (at smaller Ω) in :data:`_SUBSTEPS` substeps, each Newton started from the
+    secant extrapolation of the previous two. Returns OrbitResults at ``target``."""
+    begin = np.array([s.omega for s in starts])
+    states = np.array([s.initial_state for s in starts])
+    previous = None
+    result = None
+    for step in range(1, _SUBSTEPS + 1):
+        omega = begin + (target - begin) * step / _SUBSTEPS
+        guess = states if previous is None else 2.0 * states - previous
+        result = exact.periodic_orbits(model, omega, alphas, guess, solver.tolerance,
+                                       resolution=solver.resolution, system=system,
+                                       fallback=False)
+        ok = np.array([r.success for r in result])
+        if not ok.any():
+            break
+        new = np.array([r.initial_state for r in result])
+        # a point that failed a substep keeps its last state (its later substeps fail too)
+        previous = np.where(ok[:, None], states, previous if previous is not None else states)
+        states = np.where(ok[:, None], new, states)
+    return result
+
+
+def _orbit_row(found, d):
+    """The per-row arrays of :func:`compute_orbit_rows` from a row of OrbitResults."""
+    from . import exact, forced
+
+    nx = len(found)
+    rho = np.full((nx, d), np.nan, dtype=complex)
+    zone = np.full(nx, "", dtype="<U11")
+    steps = np.array([f.steps for f in found], dtype=int)
+    converged = np.array([f.success for f in found])
+    response = {key: np.full(nx, np.nan) for key in ("twist1", "twist2", "torque1")}
+    response["response"] = np.full(nx, "", dtype="<U8")
+    response["orbit"] = np.full(nx, "failed", dtype="<U9")
+    for col, orbit in enumerate(found):
+        if orbit.success:
+            rho[col], zone[col] = orbit.multipliers, orbit.zone
+            twist = orbit.peak_twist
+            response["orbit"][col] = "converged"
+            if max(twist) > forced.TWIST_BOUND:  # the verdict stands; the size is no number
+                response["response"][col] = "resonant"
+            else:
+                response["twist1"][col], response["twist2"][col] = twist
+                response["torque1"][col] = orbit.torque1
+                response["response"][col] = "finite"
+        elif orbit.status == exact.SINGULAR:
+            response["response"][col] = response["orbit"][col] = "resonant"
+    return rho, zone, steps, converged, response
 
 
 def _compute_rows(model_spec, solver, omegas, rows):
     if solver.about == "orbit":
         return compute_orbit_rows(model_spec, solver, omegas, rows)
-    return [compute_row(model_spec, solver, omegas, a, r) + (np.ones(len(omegas), bool),)
-            for a, r in rows]
+    return [compute_response_row(model_spec, solver, omegas, a, r) for a, r in rows]
 
 
 @dataclass(frozen=True)
@@ -216,7 +333,8 @@ def plan_sweep(config):
 
 compute_task = _compute_rows
 """compute_task(*plan.args(i)) → one list entry per row of the chunk: (multipliers, zones,
-steps, converged). The function every backend runs (local processes or a Dask cluster)."""
+steps, converged, response), see :func:`compute_response_row`. The function every backend
+runs (local processes or a Dask cluster)."""
 
 
 def run_sweep(config, jobs=2, progress=None, backend=None):
@@ -249,7 +367,15 @@ def assemble(plan, outputs, seconds):
     # NaN where the model is given by γ2, μ2 that do not correspond to a known l2/l1
     ratio = np.array([(np.nan if default_ratio is None else default_ratio) if r is None else r
                       for _, r in rows], dtype=float)
+    known = all(c[4] is not None for c in computed)
+    response = {key: np.stack([c[4][key] for c in computed]) if known else None
+                for key in ("twist1", "twist2", "torque1", "response")}
+    orbit = np.stack([c[4]["orbit"] for c in computed]) \
+        if known and config.solver.about == "orbit" else None
     return SweepResult(
+        **response, orbit=orbit,
+        torque_unit=physical.derived().stiffness1 if known and physical is not None
+        and hasattr(physical, "derived") else None,
         omega=omegas, y_name=sweep.y_name, alpha=alpha, length_ratio=ratio,
         multipliers=rho, rho_max=np.abs(rho[..., 0]),
         zone=np.stack([c[1] for c in computed]), steps=np.stack([c[2] for c in computed]),
