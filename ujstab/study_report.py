@@ -22,6 +22,8 @@ from .report import (
     _chart_axes,
     _edges,
     _fmt,
+    drawn_lines,
+    label_orders,
     row_lines,
     write_chart,
     zones,
@@ -41,7 +43,7 @@ def probe_labels(study):
     conf = study.base
     ratio = conf.sweep.length_ratio if conf.sweep.y_name == "alpha" else None
     lines = resonance_lines(natural_frequencies(conf.model.model(ratio)), conf.plot.resonances,
-                            conf.plot.orders)
+                            label_orders(conf))
     labels = [line.label for line in lines]
     if study.probes is not None:
         for label in study.probes:
@@ -134,7 +136,8 @@ def study_chart(study, results, rows):
                       np.ma.masked_where(~result.unstable, result.unstable),
                       cmap=ListedColormap(["0.35"]), vmin=0, vmax=1, rasterized=True)
         lines = row_lines(variant.config, result)
-        for index, line in enumerate(lines[0]):
+        for index in drawn_lines(variant.config, result, lines):  # as the chart itself draws
+            line = lines[0][index]
             if line.k != 1:
                 continue
             style = _LINE_STYLE[line.type]
