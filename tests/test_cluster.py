@@ -155,9 +155,11 @@ def test_subprocess_scheduler_worker_then_lost_scheduler(inputs, tmp_path, proce
     kept tasks let `--resume` finish locally with the same bytes."""
     info = tmp_path / "scheduler.json"
     scheduler = processes(BIN / "dask", "scheduler", "--host", "127.0.0.1", "--port",
-                          _free_port(), "--no-dashboard", "--scheduler-file", info)
+                          _free_port(), "--no-dashboard", "--dashboard-address", "127.0.0.1:0",
+                          "--scheduler-file", info)
     processes(BIN / "dask", "worker", "--scheduler-file", info, "--host", "127.0.0.1",
-              "--nworkers", 1, "--nthreads", 1, "--no-dashboard", "--death-timeout", 30)
+              "--nworkers", 1, "--nthreads", 1, "--no-dashboard", "--dashboard-address",
+              "127.0.0.1:0", "--death-timeout", 30)
     deadline = time.monotonic() + 60
     while not info.exists():
         assert time.monotonic() < deadline and scheduler.poll() is None, "no scheduler"
