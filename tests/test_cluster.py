@@ -78,21 +78,63 @@ def inputs(tmp_path_factory):
     (root / "tiny.toml").write_text(SWEEP)
     (root / "vz.toml").write_text(STUDY)
     assert run("sweep", root / "tiny.toml", "--out", root / "local", "--jobs", 1).exit_code == 0
-    assert run("study", root / "vz.toml", "--out", root / "local_study",
-               "--jobs", 1).exit_code == 0
     return root
 
 
-def test_sweep_on_a_local_cluster_is_byte_identical(cluster, inputs, tmp_path):
+@pytest.fixture(scope="module")
+def local_study(inputs):
+    """The study's local (reference) outputs."""
+    assert run("study", inputs / "vz.toml", "--out", inputs / "local_study",
+               "--jobs", 1).exit_code == 0
+    return inputs / "local_study"
+
+
+def test_sweep_on_a_local_cluster_is_byte_identical(cluster, inputs, tmp_path, monkeypatch):
+    """Same bytes as the local run, and the progress reports count the cluster's tasks."""
+    reports = []
+
+    class Recorder:
+        tty = False
+
+        def __call__(self, done, total):
+            reports.append((done, total))
+
+    monkeypatch.setattr(cli, "_Progress", Recorder)
     result = run("sweep", inputs / "tiny.toml", "--out", tmp_path,
                  "--scheduler", cluster.scheduler_address)
     assert result.exit_code == 0, result.output
     assert "Dask cluster" in result.output and "2 workers" in result.output
     assert files(tmp_path) == files(inputs / "local")
+    points = 30 * 8  # tiny.toml: 4 tasks of 2 rows x 30 Ω
+    assert reports == [(60 * k, points) for k in range(1, 5)]
+
+
+@pytest.mark.parametrize("option, env, config, expected", [
+    (None, None, None, None),
+    (None, None, "tcp://c:3", "tcp://c:3"),
+    (None, "tcp://e:2", "tcp://c:3", "tcp://e:2"),
+    ("tcp://o:1", "tcp://e:2", "tcp://c:3", "tcp://o:1"),
+    ("local", "tcp://e:2", "tcp://c:3", None),
+])
+def test_scheduler_comes_from_option_then_environment_then_config(monkeypatch, option, env,
+                                                                   config, expected):
+    from ujstab.backends import DaskBackend, LocalBackend
+    from ujstab.cli_study import backend_for
+    from ujstab.config import ComputeSpec
+
+    if env is None:
+        monkeypatch.delenv("UJSTAB_SCHEDULER", raising=False)
+    else:
+        monkeypatch.setenv("UJSTAB_SCHEDULER", env)
+    backend = backend_for(option, None, ComputeSpec(config), "c.toml")
+    if expected is None:
+        assert isinstance(backend, LocalBackend) and backend.jobs == 2
+    else:
+        assert isinstance(backend, DaskBackend) and backend.address == expected
 
 
 @pytest.mark.heavy
-def test_study_survives_a_killed_worker(cluster, inputs, tmp_path, monkeypatch):
+def test_study_survives_a_killed_worker(cluster, inputs, local_study, tmp_path, monkeypatch):
     """SIGKILL one busy worker after the first task is back: the scheduler reruns its tasks
     on the other (and the restarted) worker, and the outputs do not change."""
     client = Client(cluster.scheduler_address, set_as_default=False)
@@ -118,7 +160,7 @@ def test_study_survives_a_killed_worker(cluster, inputs, tmp_path, monkeypatch):
         client.close()
     assert result.exit_code == 0, result.output
     assert killed, "no worker was busy to be killed"
-    assert files(tmp_path) == files(inputs / "local_study")
+    assert files(tmp_path) == files(local_study)
 
 
 def _free_port():
