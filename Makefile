@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup demo test bench figures golden reference mutants clean
+.PHONY: setup demo test test-heavy bench bench-cluster figures golden reference mutants clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -22,11 +22,17 @@ test: $(STAMP)            ## lint (ruff), then run the whole test suite
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
+test-heavy: $(STAMP)      ## fault injection on real clusters: killed workers, lost scheduler, signals (~2 min)
+	$(BIN)/python -m pytest -q -m heavy
+
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache
 
 bench: $(STAMP)           ## speed figures of the README (several minutes; includes the converged damped chart)
 	$(BIN)/python benchmarks/bench.py
+
+bench-cluster: $(STAMP)   ## joblib vs Dask LocalCluster throughput of "Running on a cluster" (~2 min)
+	$(BIN)/python benchmarks/cluster.py
 
 FIGURES := fig2 fig3a fig3b fig4a fig4b damped truck_two_joint truck_two_joint_phasing \
            fig2_torque truck_driveshaft_torque fig2_converged damped_converged
@@ -37,6 +43,7 @@ figures: $(STAMP)         ## reproduce the seed's Tables I-II and Figs. 2-4 into
 	$(BIN)/ujstab compare configs/fig2.toml --grid 200x100 --out outputs
 	for f in fig2_converged damped_converged; do $(BIN)/ujstab converge configs/$$f.toml \
 	    --elements 1,2,4,10 --grid 40x20 --out outputs || exit 1; done
+	$(BIN)/ujstab study configs/study_damping.toml --out outputs
 
 golden: $(STAMP)          ## regenerate tests/data/ golden grids; review the diff before committing
 	$(BIN)/python tests/make_golden.py

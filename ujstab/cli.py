@@ -21,6 +21,7 @@ from . import api, floquet, mesh
 from . import config as cfg
 from .cli_group import main
 from .cli_options import chart_options
+from .cli_study import backend_for, compute_options, execute, study
 from .errors import ArgumentError, OutputExistsError, UjstabError
 from .reduction import EXACT_REFUSAL
 from .templates import write_template
@@ -598,9 +599,9 @@ def _grid_options(out_help):
         fn = click.option("--grid", default=None, metavar="NXxNY",
                           help="Override the number of Ω and y points, e.g. 100x50 for a "
                                "quick preview.")(fn)
-        fn = click.option("--jobs", type=int, default=2, show_default=True,
-                          help="Parallel worker processes; -1 for all cores. Results do not "
-                               "depend on it.")(fn)
+        fn = click.option("--jobs", type=int, default=None,
+                          help="Parallel worker processes on this machine; -1 for all cores "
+                               "[default: 2]. Results do not depend on it.")(fn)
         fn = click.option("--out", "out_dir", type=click.Path(file_okay=False),
                           default="outputs", show_default=True, help=out_help)(fn)
         return click.argument("config", type=click.Path(dir_okay=False))(chart_options(fn))
@@ -610,10 +611,11 @@ def _grid_options(out_help):
 
 @main.command(short_help="Compute a stability chart over the grid of a config.")
 @_grid_options("Directory for the chart, tables and resolved config.")
+@compute_options
 @click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
               help="Linearize about the kinematic motion (the seed's method) or the exact "
                    "periodic orbit (MODEL.md §10) [default: config, kinematic].")
-def sweep(config, out_dir, jobs, grid, about, fmt, dpi):
+def sweep(config, out_dir, jobs, grid, scheduler, resume, about, fmt, dpi):
     """Compute a stability chart over the grid of CONFIG's [sweep] table.
 
     Writes into --out: NAME.png (the chart with Eq. 26 lines and zone labels; .svg or .pdf
@@ -630,21 +632,28 @@ def sweep(config, out_dir, jobs, grid, about, fmt, dpi):
     and counted in the summary. [plot] shade = "torque" shades the chart by the peak joint
     torque of the forced response.
 
+    The tasks run on --jobs local processes, or on a Dask cluster (--scheduler, or
+    $UJSTAB_SCHEDULER, or [compute] scheduler). Finished tasks are kept in OUT/.NAME.partial/
+    until the outputs are written: after Ctrl-C, SIGTERM, a crash or a lost cluster, the same
+    command with --resume computes only what is missing.
+
     Example: ujstab sweep configs/fig2.toml --grid 200x100
     """
+    from .sweep import plan_sweep
+
     fmt, dpi = _chart_format(fmt, dpi)
     conf, jobs = _sweep_config(config, jobs, grid, out_dir, about=about)
-    result = api.run_config(conf, jobs=jobs, progress=_Progress())
-    try:
-        written = result.write(out_dir, format=fmt, dpi=dpi)
-    except OSError as exc:
-        raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
-    click.echo(_summary(conf.name, result, jobs, written[0]))
+    backend = backend_for(scheduler, jobs, conf.compute, config)
+    (result,), written, where = execute(
+        [plan_sweep(conf)], backend, out_dir, conf.name, resume, _Progress(),
+        lambda results: api.SweepResult(conf, results[0]).write(out_dir, format=fmt, dpi=dpi))
+    click.echo(_summary(conf.name, result, where, written[0]))
 
 
 @main.command(short_help="Compare kinematic and exact-orbit verdicts on one grid.")
 @_grid_options("Directory for NAME_compare.png and NAME_compare.csv.")
-def compare(config, out_dir, jobs, grid, fmt, dpi):
+@compute_options
+def compare(config, out_dir, jobs, grid, scheduler, resume, fmt, dpi):
     """Compare the seed's linearization with the exact-orbit analysis on one grid.
 
     Runs CONFIG's sweep twice, about the kinematic motion (MODEL.md §5) and about the exact
@@ -659,26 +668,26 @@ def compare(config, out_dir, jobs, grid, fmt, dpi):
 
     fmt, dpi = _chart_format(fmt, dpi)
     conf, jobs = _sweep_config(config, jobs, grid, out_dir, exact=True)
-    kinematic = api.run_config(cfg.with_overrides(conf, about="kinematic"), jobs=jobs).grid
-    orbit = api.run_config(cfg.with_overrides(conf, about="orbit"), jobs=jobs,
-                           progress=_Progress("points about the exact orbit")).grid
-    try:
-        written, disagree = write_compare_outputs(conf, kinematic, orbit, out_dir, fmt, dpi)
-    except OSError as exc:
-        raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
+    from .sweep import plan_sweep
+
+    backend = backend_for(scheduler, jobs, conf.compute, config)
+    plans = [plan_sweep(cfg.with_overrides(conf, about=about)) for about in cfg.ABOUT]
+    (kinematic, orbit), (written, disagree), _ = execute(
+        plans, backend, out_dir, f"{conf.name}_compare", resume, _Progress(),
+        lambda results: write_compare_outputs(conf, *results, out_dir, fmt, dpi))
     ny, nx = kinematic.shape
     click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}); verdicts disagree at "
                f"{100 * disagree:.1f}% of the points with an orbit "
                f"({int(orbit.failed.sum())} without one); unstable "
                f"{100 * kinematic.unstable_fraction:.1f}% "
                f"kinematic, {100 * orbit.unstable_fraction:.1f}% orbit; "
-               f"{kinematic.seconds + orbit.seconds:.1f} s → {written[0]}")
+               f"{orbit.seconds:.1f} s → {written[0]}")
 
 
 def _sweep_config(config, jobs, grid, out_dir, exact=False, warn=True, **solver):
     """Load and check everything a sweep needs before any computation starts; ``exact``:
     the command also analyses about the exact orbit (compare). Returns the config and the
-    number of workers."""
+    number of local workers (None when --jobs was not given: 2, or the cluster's)."""
     from .sweep import check_grid
 
     conf = _load(config)
@@ -687,7 +696,7 @@ def _sweep_config(config, jobs, grid, out_dir, exact=False, warn=True, **solver)
     if conf.name is None:
         raise InputError(f"{config}: key 'name': missing; it names every output file")
     try:
-        jobs = api.jobs_count(jobs)
+        jobs = None if jobs is None else api.jobs_count(jobs)
     except ArgumentError as exc:
         raise _option_error(exc) from None
     if grid is not None:
@@ -707,13 +716,12 @@ def _sweep_config(config, jobs, grid, out_dir, exact=False, warn=True, **solver)
     return conf, jobs
 
 
-def _summary(name, result, jobs, path):
+def _summary(name, result, where, path):
     ny, nx = result.shape
     failed = int(result.failed.sum())
     orbit = f", {failed} without a periodic orbit" if result.about == "orbit" else ""
     return (f"{name}: {nx * ny} points ({nx} × {ny}), {100 * result.unstable_fraction:.1f}% "
-            f"unstable{orbit}, {result.seconds:.1f} s with {jobs} "
-            f"job{'s' if jobs > 1 else ''} → {path}")
+            f"unstable{orbit}, {result.seconds:.1f} s {where} → {path}")
 
 
 @main.command(short_help="Compute a chart on several meshes and compare the verdicts.")
@@ -762,7 +770,7 @@ def converge(config, out_dir, jobs, grid, elements_text, fmt, dpi):
                    f"{100 * mesh.result.unstable_fraction:.1f} % unstable, "
                    f"{mesh.result.seconds:.1f} s", err=True)
 
-    meshes = run_convergence(conf, counts, jobs=jobs, progress=progress)
+    meshes = run_convergence(conf, counts, jobs=2 if jobs is None else jobs, progress=progress)
     try:
         written = write_convergence_outputs(conf, meshes, out_dir, fmt, dpi)
     except OSError as exc:
@@ -808,6 +816,7 @@ from .cli_verify import simulate, verify  # noqa: E402  (they import helpers def
 
 main.add_command(verify)
 main.add_command(simulate)
+main.add_command(study)
 
 
 if __name__ == "__main__":  # pragma: no cover
