@@ -2,7 +2,7 @@
 
 Imports nothing from ``ujstab``. It does not use the package's constraint matrices G, G', G''
 or its T-terms at all: it writes the exact constrained equations of a chain of shafts in
-absolute angles (the chain version of MODEL.md §9),
+absolute angles (the chain version of docs/theory.md §9),
 
     R(X, X', X'', τ) = Jᵀ (Mf Y'' + Cf Y' + Kf Y) = 0,    J = ∂Y/∂X,
 
@@ -26,7 +26,7 @@ _STEP = 1e-30  # complex step
 
 
 def element_matrices():
-    """Quadratic 3-node torsion element of a unit shaft with one element (MODEL.md §3)."""
+    """Quadratic 3-node torsion element of a unit shaft with one element (docs/theory.md §3)."""
     me = np.array([[4, 2, -1], [2, 16, 2], [-1, 2, 4]], dtype=float) / 30.0
     ke = np.array([[7, -8, 1], [-8, 16, -8], [1, -8, 7]], dtype=float) / 3.0
     return me, ke

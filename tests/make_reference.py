@@ -1,7 +1,7 @@
 """Precompute independent reference values for the chart tests (run: `make reference`).
 
 Every number written here comes from ``tests/reference.py`` alone — its own assembly of
-MODEL.md §3–5 and scipy's DOP853 at rtol = atol = 1e-12 — never from ujstab's engine. The
+docs/theory.md §3–5 and scipy's DOP853 at rtol = atol = 1e-12 — never from ujstab's engine. The
 tests then run ujstab live and compare:
 
 * ``tests/data/reference_rows.csv`` (test_batched.py): rows computed the way a sweep computes
@@ -18,9 +18,9 @@ tests then run ujstab live and compare:
   sum-type lines (reference frequencies), where tongues are, half are spread at random.
 
 * ``tests/data/reference_orbits.csv`` (test_exact.py): periodic orbits of the exact
-  equations (MODEL.md §9–10) and their multipliers from ``tests/reference_exact.py`` (its own
+  equations (docs/theory.md §9–10) and their multipliers from ``tests/reference_exact.py`` (its own
   matrices, kinematics and equations; Newton shooting with DOP853 at rtol 1e-12), at
-  MODEL.md §10's points and at models with every parameter set.
+  docs/theory.md §10's points and at models with every parameter set.
 
 Takes about 2 minutes on one core. Regenerate when the rows, GOLDEN_GRID or a bundled
 config change; review the diff (values move only at round-off unless the reference changed).
@@ -95,7 +95,7 @@ ORBITS = [
 
 
 def zone_of(rho):
-    """MODEL.md §6 from the critical multiplier: "harmonic" (real > 0), "subharmonic" (real <
+    """docs/theory.md §6 from the critical multiplier: "harmonic" (real > 0), "subharmonic" (real <
     0), "combination" (complex pair), "" if stable at 1e-6; "?" where the type is too close
     to call (|Im ρ| between 1e-9 and 1e-3 of |ρ|)."""
     critical = rho[0]
@@ -144,7 +144,7 @@ def golden_points(name):
                 for a in axis(sweep["alpha"], GOLDEN_GRID[1])]
     p, q = model.get("elements", [1, 1])
     points = []
-    for alpha, ratio in rows:  # MODEL.md §2: γ2 = (J ratio) r, μ2 = (GI ratio) / r
+    for alpha, ratio in rows:  # docs/theory.md §2: γ2 = (J ratio) r, μ2 = (GI ratio) / r
         par = ref.Params(p, q, gamma2=model.get("inertia_ratio", 1.0) * ratio,
                          mu2=model.get("rigidity_ratio", 1.0) / ratio,
                          lam=model.get("lambda", 0.0), zeta=model.get("zeta", 0.0),

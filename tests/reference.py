@@ -1,13 +1,14 @@
-"""An independent implementation of MODEL.md §3–6, for the cross-check tests.
+"""An independent implementation of docs/theory.md §3–6, for the cross-check tests.
 
-Written from the text of MODEL.md alone; it imports nothing from ``ujstab`` (a ``ujstab.Model``
-can still be passed in: :func:`params_of` reads its attributes by name). Everything is built the
-plain way — one τ at a time, matrices assembled by index loops, η and its derivatives from their
-closed forms — so that agreement with ujstab means the two implementations agree, not that they
-share code. Monodromies come from scipy's adaptive DOP853 on Z' = A Z at rtol = atol = 1e-12.
+Written from the text of docs/theory.md alone; it imports nothing from ``ujstab`` (a
+``ujstab.Model`` can still be passed in: :func:`params_of` reads its attributes by name). Everything
+is built the plain way — one τ at a time, matrices assembled by index loops, η and its derivatives
+from their closed forms — so that agreement with ujstab means the two implementations agree, not
+that they share code. Monodromies come from scipy's adaptive DOP853 on Z' = A Z at rtol = atol =
+1e-12.
 
-Index conventions (MODEL.md §3, §5): full coordinates y = [θ_0..θ_2p, φ_0..φ_2q] (N = 2p+2q+2),
-free coordinates x = [θ_1..θ_2p, φ_1..φ_2q] (n = 2p+2q), state z = [x; x'] (d = 2n).
+Index conventions (docs/theory.md §3, §5): full coordinates y = [θ_0..θ_2p, φ_0..φ_2q]
+(N = 2p+2q+2), free coordinates x = [θ_1..θ_2p, φ_1..φ_2q] (n = 2p+2q), state z = [x; x'] (d = 2n).
 """
 
 from dataclasses import dataclass
@@ -17,14 +18,14 @@ import numpy as np
 import scipy.integrate
 import scipy.linalg
 
-PERIOD = np.pi  # the coefficients have period π in τ (MODEL.md §5)
+PERIOD = np.pi  # the coefficients have period π in τ (docs/theory.md §5)
 RTOL = 1e-12
 ATOL = 1e-12
 
 
 @dataclass(frozen=True)
 class Params:
-    """Dimensionless parameters of MODEL.md §2 (p, q: elements of shaft 1 and 2)."""
+    """Dimensionless parameters of docs/theory.md §2 (p, q: elements of shaft 1 and 2)."""
 
     p: int = 1
     q: int = 1
@@ -82,7 +83,7 @@ def indices(par):
 
 @lru_cache(maxsize=64)
 def full_matrices(par, omega):
-    """Mf, Cf, Kf of MODEL.md §3 (dimensionless, time τ), each (N, N); cached, read-only."""
+    """Mf, Cf, Kf of docs/theory.md §3 (dimensionless, time τ), each (N, N); cached, read-only."""
     m1, k1 = unit_shaft(par.p)
     m2, k2 = unit_shaft(par.q)
     theta_end, phi0, _ = indices(par)
@@ -114,7 +115,7 @@ def eta_derivatives(theta, alpha):
 
 
 def output_angle(theta, alpha):
-    """F(Θ) with tan F = cos α tan Θ, continuous (MODEL.md §4)."""
+    """F(Θ) with tan F = cos α tan Θ, continuous (docs/theory.md §4)."""
     c = np.cos(alpha)
     s, co = np.sin(theta), np.cos(theta)
     return theta + np.arctan((c - 1.0) * s * co / (co**2 + c * s**2))
@@ -145,7 +146,7 @@ def derivative_selector(par, value):
 
 
 def mck(par, omega, alpha, tau, shift=0.0, basis=None):
-    """M(τ), C(τ), K(τ) of MODEL.md §5, each (n, n). ``shift`` evaluates η at Θ = τ + shift.
+    """M(τ), C(τ), K(τ) of docs/theory.md §5, each (n, n). ``shift`` evaluates η at Θ = τ + shift.
 
     ``basis = (P0, t)`` gives the Galerkin projection of a reduced model (docs/theory.md §12)
     instead: full coordinates y = P(τ) ξ with P = P0 + η t e_0ᵀ (ξ_0 = θ_2p; t the full shape
@@ -236,7 +237,7 @@ def natural_frequencies(par):
 
 
 # ---------------------------------------------------------------------------------------------
-# Mathieu's equation (MODEL.md §8)
+# Mathieu's equation (docs/theory.md §8)
 
 
 def mathieu_state(a, q, c=0.0):

@@ -1,7 +1,7 @@
-"""An independent implementation of the exact constrained equations (MODEL.md §9–10).
+"""An independent implementation of the exact constrained equations (docs/theory.md §9–10).
 
 Shares nothing with ``ujstab`` nor with ``tests/reference.py``: written from the text of
-MODEL.md, with its own element matrices (derived here from the quadratic shape functions by
+docs/theory.md, with its own element matrices (derived here from the quadratic shape functions by
 Gauss quadrature, then checked against the printed ones of §3 by the tests), its own
 assembly, its own kinematics (F, η, η' written in the double angle 2Θ) and its own
 coordinates: §9's absolute angles Φ of shaft 2, with the shift s of §10 in the periodicity
@@ -26,7 +26,7 @@ _COMPLEX_STEP = 1e-30
 
 @dataclass(frozen=True)
 class Params:
-    """MODEL.md §2 groups; p, q elements of shafts 1 and 2."""
+    """docs/theory.md §2 groups; p, q elements of shafts 1 and 2."""
 
     p: int = 1
     q: int = 1
@@ -76,7 +76,7 @@ def shaft(elements):
 
 
 def system_matrices(par, omega):
-    """Mf, Cf, Kf of MODEL.md §3 over Y = [θ_0..θ_2p, Φ_0..Φ_2q]."""
+    """Mf, Cf, Kf of docs/theory.md §3 over Y = [θ_0..θ_2p, Φ_0..Φ_2q]."""
     m1, k1 = shaft(par.p)
     m2, k2 = shaft(par.q)
     a, b = 2 * par.p + 1, 2 * par.q + 1
@@ -112,7 +112,7 @@ def joint(theta, alpha):
 # --- §9 -------------------------------------------------------------------------------------
 
 class Equations:
-    """g(τ, z) of MODEL.md §9 at one (Ω, α), for real or complex batches of states."""
+    """g(τ, z) of docs/theory.md §9 at one (Ω, α), for real or complex batches of states."""
 
     def __init__(self, model, omega, alpha):
         self.par = par = params_of(model)
@@ -159,7 +159,7 @@ class Equations:
         return g[0].real, (g[1:].imag / _COMPLEX_STEP).T
 
     def shift(self):
-        """s of MODEL.md §10: π on shaft 2's angles."""
+        """s of docs/theory.md §10: π on shaft 2's angles."""
         s = np.zeros(2 * self.n)
         s[2 * self.par.p : self.n] = np.pi
         return s

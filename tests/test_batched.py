@@ -131,7 +131,7 @@ def test_verdicts_match_the_reference(errors):
 
 
 # --- reduced models (docs/theory.md §12), reference live -------------------------------------
-# The reference integrates the Galerkin projection of MODEL.md §5 onto the reduced model's
+# The reference integrates the Galerkin projection of docs/theory.md §5 onto the reduced model's
 # basis (P0, t) with its own matrices (reference.mck with ``basis``), so this checks the
 # reduced equations and their batched integration; the basis itself is ujstab's (its
 # convergence to the full model is tested in test_reduction.py). Every 4th Ω of the row that

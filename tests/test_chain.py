@@ -2,9 +2,9 @@
 Floquet multipliers through the shared engine, and their checks.
 
 Oracles: the classic double-joint result (equal angles, ψ_2 = ψ_1 + π/2 → output = input), the
-chain rule checked by finite differences, the two-shaft model of MODEL.md §5 (a two-shaft chain
-is that model; a chain with one straight joint is that model with two shafts merged), time-shift
-invariance, Liouville's formula, and an independent derivation (tests/chain_reference.py:
+chain rule checked by finite differences, the two-shaft model of docs/theory.md §5 (a two-shaft
+chain is that model; a chain with one straight joint is that model with two shafts merged),
+time-shift invariance, Liouville's formula, and an independent derivation (tests/chain_reference.py:
 complex-step linearization of the exact constrained equations, DOP853 at rtol 1e-12).
 """
 

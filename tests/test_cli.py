@@ -9,7 +9,7 @@ from click.testing import CliRunner
 
 from ujstab.cli import main
 
-TABLE_I = (0.785599, 2.395108, 4.389281, 7.048023)  # MODEL.md §8
+TABLE_I = (0.785599, 2.395108, 4.389281, 7.048023)  # docs/theory.md §8
 
 
 def run(*args):
@@ -45,7 +45,7 @@ def test_point_json():
             "solver"} <= set(out)
     assert len(out["multipliers"]) == 8 and out["stable"] is False
     assert out["zone"] == "subharmonic"
-    assert out["rho_max"] == pytest.approx(1.0450, abs=1e-3)  # MODEL.md §10, the §5 value
+    assert out["rho_max"] == pytest.approx(1.0450, abs=1e-3)  # docs/theory.md §10, the §5 value
 
 
 def test_point_text_reports_verdict():

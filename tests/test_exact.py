@@ -1,9 +1,10 @@
-"""The exact nonlinear equations (MODEL.md §9), periodic orbits by shooting and simulation (§10).
+"""The exact nonlinear equations (docs/theory.md §9), periodic orbits by shooting and simulation
+(§10).
 
 Oracles, in order: the Jacobian against finite differences of the right-hand side (not of the
 flow); at α = 0 the exact equations are the linearized ones (§5) and the orbit is the rigid
 rotation; the linearized analysis where the forced twist is small; the measured values of
-MODEL.md §10; time integration of the perturbed orbit. The independent exact oracle
+docs/theory.md §10; time integration of the perturbed orbit. The independent exact oracle
 (tests/reference_exact.py) and the α⁴ law of the small-angle difference are in
 test_exact_reference.py. Tolerances are stated at each assertion.
 """
@@ -158,7 +159,7 @@ def test_exact_orbit_agrees_with_linearization_at_small_angles(model, omega, alp
     assert orbit.stable == linear.stable and orbit.zone == linear.zone
 
 
-# MODEL.md §10, seed model, ζ = 0: (α, Ω) → (exact max|ρ|, linearized max|ρ|), and the
+# docs/theory.md §10, seed model, ζ = 0: (α, Ω) → (exact max|ρ|, linearized max|ρ|), and the
 # peak twist of shaft 1 on the orbit (≈ 0.20 rad at α = 0.8, 0.14 at 0.7).
 SECTION_10 = [
     (0.3, 0.786, 1.0445, 1.0450, None), (0.6, 1.59, 1.0598, 1.0616, None),
@@ -285,7 +286,7 @@ def test_response_stays_bounded_at_a_stable_point():
 
 
 def test_perturbation_does_not_grow_where_only_the_linearization_says_unstable():
-    # MODEL.md §10: at (0.8, 2.70) a perturbation of the orbit does not grow.
+    # docs/theory.md §10: at (0.8, 2.70) a perturbation of the orbit does not grow.
     orbit = exact.periodic_orbit(SEED, 2.70, 0.8)
     sim = exact.simulate(SEED, 2.70, 0.8, periods=30, perturbation=1e-6,
                          initial=orbit.initial_state, orbit=orbit)

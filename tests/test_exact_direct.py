@@ -1,5 +1,5 @@
 """ujstab.exact.right_hand_side (vectorized, written for speed) against the independent
-transcription of MODEL.md §9 in tests/reference_exact.py (its own matrices from the shape
+transcription of docs/theory.md §9 in tests/reference_exact.py (its own matrices from the shape
 functions, its own kinematics, absolute angles Φ for shaft 2), one state at a time.
 
 exact.py holds shaft 2 in deviations ψ = Φ − τ, z = [θ, ψ, θ', ψ']; the reference uses

@@ -1,4 +1,4 @@
-"""Exact orbits (MODEL.md §9–10) against the independent ``tests/reference_exact.py``, and the
+"""Exact orbits (docs/theory.md §9–10) against the independent ``tests/reference_exact.py``, and the
 small-angle law of the linearization (§5) against the exact analysis.
 
 reference_exact.py shares nothing with ujstab (own element matrices from the shape functions,
@@ -55,7 +55,7 @@ ORBITS = load_orbits()
 # --- the reference itself ----------------------------------------------------------------
 
 def test_reference_element_matrices_are_those_of_model_section_3():
-    # Derived from the shape functions; MODEL.md §3 prints them for an element of length 1/n.
+    # Derived from the shape functions; docs/theory.md §3 prints them for an element of length 1/n.
     for n in (1, 3):
         mass, stiffness = rx.element_matrices(1.0 / n)
         printed_m = np.array([[4, 2, -1], [2, 16, 2], [-1, 2, 4]]) / 30 / n
@@ -73,7 +73,7 @@ def test_reference_kinematics_are_consistent(alpha):
     np.testing.assert_allclose(rx.joint(theta + 1j * h, alpha)[1].imag / h, eta1, rtol=0,
                                atol=1e-12 * np.abs(eta1).max())
     assert angle[-1] - angle[0] == pytest.approx(np.pi, abs=1e-14)
-    # tan F = cos α tan Θ (away from Θ = π/2) and η = cos α / (1 − sin²α sin²Θ) (MODEL.md §4)
+    # tan F = cos α tan Θ (away from Θ = π/2) and η = cos α / (1 − sin²α sin²Θ) (docs/theory.md §4)
     away = np.abs(theta - np.pi / 2) > 0.1
     np.testing.assert_allclose(np.tan(angle[away]), np.cos(alpha) * np.tan(theta[away]),
                                rtol=1e-12, atol=1e-15)

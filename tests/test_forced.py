@@ -1,6 +1,6 @@
 """The periodic forced response (docs/theory.md §11, issue 14).
 
-Expected values come from independent computations: the exact equations of MODEL.md §9
+Expected values come from independent computations: the exact equations of docs/theory.md §9
 evaluated by ujstab.exact (for the residual forcing), scipy's solve_ivp (DOP853, tight
 tolerances) on the linear forced equations assembled from ujstab.model (for the periodic
 solution and its peaks), and solve_ivp on the exact equations over a long time (for the
@@ -26,7 +26,7 @@ FINE_DAMPED = Model(elements=(2, 3), gamma2=0.8, mu2=1.25, lam=0.05, zeta=0.02, 
 
 
 def test_residual_forcing_is_what_the_exact_equations_leave_at_the_kinematic_motion():
-    # MODEL.md §9 at x = 0 (θ = 0, Φ = F(τ), Φ' = η0): M (x''_exact − x''_kinematic) = N(τ),
+    # docs/theory.md §9 at x = 0 (θ = 0, Φ = F(τ), Φ' = η0): M (x''_exact − x''_kinematic) = N(τ),
     # the kinematic motion's own acceleration being η0' on shaft 2. 1e-12 relative.
     for model in (SEED, DAMPED, FINE_DAMPED):
         system = exact.exact_system(model)
@@ -48,7 +48,7 @@ def test_residual_forcing_is_what_the_exact_equations_leave_at_the_kinematic_mot
 
 
 def _linear_rhs(model, omega, alpha):
-    """z' of M x'' + C x' + K x = N (MODEL.md §5 with the forcing), assembled from the
+    """z' of M x'' + C x' + K x = N (docs/theory.md §5 with the forcing), assembled from the
     model's matrices, for scipy."""
     n = model.n_free
     full = mdl.full_matrices(model)

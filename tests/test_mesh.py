@@ -18,7 +18,7 @@ def run(*args):
 
 @pytest.mark.parametrize("elements", [1, 2, 4])
 def test_error_estimate_matches_the_exact_bar(elements):
-    """MODEL.md §8: γ2 = μ2 = 1, λ = 0 is a fixed–free bar of length 2, ω_k = (2k−1)π/4."""
+    """docs/theory.md §8: γ2 = μ2 = 1, λ = 0 is a fixed–free bar of length 2, ω_k = (2k−1)π/4."""
     model = Model((elements, elements))
     w = natural_frequencies(model)
     true = w / ((2 * np.arange(1, len(w) + 1) - 1) * np.pi / 4) - 1.0

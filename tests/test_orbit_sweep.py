@@ -38,7 +38,7 @@ def test_analyses_agree_at_small_angles_and_disagree_at_large(both):
     assert 0.065 <= disagree <= 0.12, disagree
     assert 9 <= np.sum(codes == 2) <= 17 and 7 <= np.sum(codes == 3) <= 13
     assert 7 <= np.sum(orbit.failed) <= 13
-    # α = 0: both are the same constant-coefficient system (MODEL.md §6)
+    # α = 0: both are the same constant-coefficient system (docs/theory.md §6)
     np.testing.assert_allclose(orbit.rho_max[0], kinematic.rho_max[0], atol=1e-9, rtol=0)
     # α ≤ 0.2: max|ρ| within 1e-4 wherever an orbit exists (measured 3.9e-5; the gap grows
     # like α⁴, test_exact_reference.py)
@@ -103,7 +103,7 @@ def test_point_about_orbit_json_has_the_same_keys_plus_the_orbit(tmp_path):
     assert set(base) <= set(orbit)
     assert {"residual", "peak_twist"} <= set(orbit)
     assert orbit["residual"] <= 1e-10 and orbit["stable"] is False and base["stable"] is True
-    assert orbit["rho_max"] == pytest.approx(1.181, abs=1e-3)  # MODEL.md §10
+    assert orbit["rho_max"] == pytest.approx(1.181, abs=1e-3)  # docs/theory.md §10
     failed = json.loads(run("point", "--omega", 1.2, "--alpha", 0.3, "--json",
                             "--about", "orbit").stdout)
     assert failed["stable"] is None and failed["rho_max"] is None

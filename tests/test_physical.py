@@ -1,6 +1,6 @@
 """Physical units: the [physical] table, rpm/degree axes, zone labels, plot options, `init`.
 
-Hand computations are written out in the tests (MODEL.md §2: I = π(D⁴ − d⁴)/32, J = ρIl,
+Hand computations are written out in the tests (docs/theory.md §2: I = π(D⁴ − d⁴)/32, J = ρIl,
 k = GI/l, Ω = Ω0 √(J1/k1)); each tolerance is stated where it is used.
 """
 
@@ -119,7 +119,7 @@ def test_any_valid_shafts_give_a_valid_model(length, diameter, hollowness, rpm_s
 # --- a physical config and its dimensionless twin -----------------------------------------
 
 def hand_twin():
-    """The dimensionless config equivalent to physical_table(Rayleigh) by MODEL.md §2."""
+    """The dimensionless config equivalent to physical_table(Rayleigh) by docs/theory.md §2."""
     area = math.pi * (0.090 ** 4 - 0.084 ** 4) / 32
     j1, k1 = 7850 * area * 1.2, 80e9 * area / 1.2
     j2, k2 = 7850 * area * 1.0, 80e9 * area / 1.0

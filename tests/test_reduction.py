@@ -112,7 +112,7 @@ def test_auto_without_a_range_and_exact_analyses_refuse(tmp_path):
                  ("simulate", config, "--omega", 1.0, "--alpha", 0.3, "--out", tmp_path)):
         result = run(*args)
         assert result.exit_code == 2, args
-        assert "reduced model" in result.output and "MODEL.md §9" in result.output
+        assert "reduced model" in result.output and "docs/theory.md §9" in result.output
         assert len(result.output.strip().splitlines()) == 1
 
 

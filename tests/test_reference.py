@@ -1,6 +1,6 @@
 """Cross-checks against the independent implementation in ``tests/reference.py``.
 
-The reference builds MODEL.md §3–5 from the text (its own assembly, closed-form η derivatives,
+The reference builds docs/theory.md §3–5 from the text (its own assembly, closed-form η derivatives,
 M, C, K, A one τ at a time) and integrates Z' = A Z with scipy's DOP853 at rtol = atol = 1e-12.
 ujstab integrates a different (canonical) form with a Magnus-6 scheme, so agreement checks both
 the matrices and the engine. Tolerances are stated at each assertion.
@@ -83,7 +83,7 @@ def test_reference_speed_ratio_is_derivative_of_output_angle(alpha):
 
 @pytest.mark.parametrize("alpha", [0.0, 0.5, 1.2, 1.4])
 def test_reference_speed_ratio_mean_is_one(alpha):
-    # MODEL.md §4: the mean of η over a period is exactly 1. quad, 1e-12 absolute.
+    # docs/theory.md §4: the mean of η over a period is exactly 1. quad, 1e-12 absolute.
     mean = scipy.integrate.quad(lambda t: ref.eta_derivatives(t, alpha)[0], 0.0, np.pi,
                                 epsabs=1e-14, limit=200)[0] / np.pi
     assert mean == pytest.approx(1.0, abs=1e-12)
@@ -121,7 +121,7 @@ def test_speed_ratio_matches_closed_form(alpha):
 @pytest.mark.parametrize("model", [SEED, SEED_DAMPED, FINE, FINE_DAMPED, ODD], ids=_id)
 @pytest.mark.parametrize("omega, alpha", [(0.2, 1.4), (0.786, 0.3), (2.5, 0.8), (8.0, 1.2)])
 def test_first_order_matrix_matches_reference(model, omega, alpha):
-    # A(τ) of MODEL.md §5 from two implementations: equal to 1e-12 relative to max|A|.
+    # A(τ) of docs/theory.md §5 from two implementations: equal to 1e-12 relative to max|A|.
     tau = np.array([0.0, 0.37, 1.1, np.pi / 2, 2.9])
     mine = first_order_matrix(model, omega, alpha, tau)
     par = ref.params_of(model)
@@ -206,7 +206,7 @@ def test_quarter_turn_phase_in_reference(model, omega, alpha):
 @pytest.mark.parametrize("model", [SEED, FINE_DAMPED, ODD], ids=_id)
 @pytest.mark.parametrize("alpha", [0.4, 1.1])
 def test_averaged_frequencies_match_reference(model, alpha):
-    # MODEL.md §7: for α > 0, the frequencies of ⟨Gᵀ Mf G⟩ and ⟨Gᵀ K̂ G⟩ over a period. The
+    # docs/theory.md §7: for α > 0, the frequencies of ⟨Gᵀ Mf G⟩ and ⟨Gᵀ K̂ G⟩ over a period. The
     # reference averages its own matrices with the periodic trapezoid rule (spectrally
     # accurate for smooth periodic integrands) and checks ⟨η²⟩ = (1 + cos²α) / (2 cos α).
     par = ref.params_of(model)

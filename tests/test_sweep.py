@@ -10,7 +10,7 @@ from ujstab.sweep import compute_row, run_sweep
 def test_tongues_start_on_the_eq26_lines(make_config):
     """Near α → 0 every unstable interval sits on a line, and the first S and C+ lines have one.
 
-    Theory (MODEL.md §7): subharmonic tongues start at Ω = ω_i, sum-type ones at
+    Theory (docs/theory.md §7): subharmonic tongues start at Ω = ω_i, sum-type ones at
     (ω_i + ω_j)/2; the check is within the Ω grid spacing.
     """
     conf = make_config(name="strip", sweep={"omega": [0.70, 2.65, 3901],

@@ -1,6 +1,6 @@
-"""Theory oracles (MODEL.md §6–8, §10): results ujstab must reproduce with no reference run.
+"""Theory oracles (docs/theory.md §6–8, §10): results ujstab must reproduce with no reference run.
 
-Every expected value comes from theory, from published numbers (MODEL.md §8, §10) or from an
+Every expected value comes from theory, from published numbers (docs/theory.md §8, §10) or from an
 independent computation in ``tests/reference.py`` (which shares no code with ujstab); none is
 copied from ujstab's own output. Each tolerance is stated next to the assertion that uses it.
 """
@@ -15,7 +15,7 @@ from ujstab import floquet
 from ujstab.model import Model, first_order_matrix
 from ujstab.resonance import natural_frequencies
 
-# Seed model with all the damping terms and a yoke inertia switched on (MODEL.md §2).
+# Seed model with all the damping terms and a yoke inertia switched on (docs/theory.md §2).
 DAMPED = Model(zeta=0.02, nu1=0.1, nu2=0.1, lam=0.1, theta2=1.0)
 # A refined, unequal-shaft model (equal material, length ratio r = 0.8: γ2 = r, μ2 = 1/r).
 FINE = Model(elements=(2, 3), gamma2=0.8, mu2=1.25, lam=0.05)
@@ -26,7 +26,7 @@ FINE_DAMPED = Model(elements=(2, 3), gamma2=0.8, mu2=1.25, lam=0.05, zeta=0.02, 
 # ---------------------------------------------------------------------------------------------
 # §8 natural frequencies: Table I and mesh convergence
 
-TABLE_I = [0.785599, 2.395108, 4.389281, 7.048023]  # MODEL.md §8 (seed Table I, 6 decimals)
+TABLE_I = [0.785599, 2.395108, 4.389281, 7.048023]  # docs/theory.md §8 (seed Table I, 6 decimals)
 
 
 def test_table_one_frequencies():
@@ -47,7 +47,7 @@ def test_frequencies_match_independent_eigensolve(model):
 
 
 def test_mesh_convergence_to_fixed_free_bar():
-    # γ2 = μ2 = 1, λ = 0: a fixed–free bar of length 2, ω_k = (2k − 1)π/4 (MODEL.md §8).
+    # γ2 = μ2 = 1, λ = 0: a fixed–free bar of length 2, ω_k = (2k − 1)π/4 (docs/theory.md §8).
     exact = (2 * np.arange(1, 5) - 1) * np.pi / 4
     meshes = (1, 2, 4, 8)
     freqs = np.array([natural_frequencies(Model(elements=(n, n)))[:4] for n in meshes])
@@ -244,7 +244,7 @@ def test_quarter_turn_yoke_phase(model, omega, alpha):
     (0.3, 0.786, 1.0450, 4), (0.6, 1.59, 1.0616, 4), (0.8, 2.45, 1.114, 3),
     (0.8, 2.55, 1.000, 3), (0.8, 2.70, 1.118, 3), (0.7, 2.70, 1.059, 3)])
 def test_published_linearized_multipliers(alpha, omega, expected, digits):
-    # MODEL.md §10 lists max|ρ| of the §5 equations for the seed model with ζ = 0, rounded to
+    # docs/theory.md §10 lists max|ρ| of the §5 equations for the seed model with ζ = 0, rounded to
     # `digits` decimals: tolerance half a unit in the last place.
     rho = floquet.analyze_point(Model(), omega, alpha).rho_max
     assert rho == pytest.approx(expected, abs=0.5 * 10.0**-digits)
@@ -256,7 +256,7 @@ def test_published_linearized_multipliers(alpha, omega, expected, digits):
     (1.59, 0.6, "combination"),   # C12+1: Ω_CS = (ω1 + ω2)/2 = 1.5904
 ])
 def test_zone_names_follow_resonance_lines(omega, alpha, zone):
-    # MODEL.md §6–7: inside a tongue grown from a subharmonic line the critical multiplier is
+    # docs/theory.md §6–7: inside a tongue grown from a subharmonic line the critical multiplier is
     # real < 0, from a harmonic line real > 0, from a sum line a complex pair.
     result = floquet.analyze_point(Model(), omega, alpha)
     assert not result.stable

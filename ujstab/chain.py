@@ -2,19 +2,19 @@
 
 S shafts (S ≥ 2) and S − 1 joints: joint j links the end of shaft j to the start of shaft
 j + 1. Shaft 1 is driven at constant speed at its start; the last shaft's end is free. Each
-shaft is built from quadratic elements as in MODEL.md §3, with its own inertia, rigidity and
+shaft is built from quadratic elements as in docs/theory.md §3, with its own inertia, rigidity and
 damping relative to shaft 1; each joint has an angle α_j, a phase ψ_j (the angle of its input
 yoke relative to joint 1's, twists of the joint planes included) and a yoke inertia λ_j on each
 side.
 
-Kinematics. Joint j maps its input angle Θ to ψ_j + F(Θ − ψ_j; α_j), F as in MODEL.md §4, with
+Kinematics. Joint j maps its input angle Θ to ψ_j + F(Θ − ψ_j; α_j), F as in docs/theory.md §4, with
 speed ratio η(Θ − ψ_j; α_j). Along the nominal (rigid) motion the input of joint 1 is τ and the
 input of joint j + 1 is the output of joint j, so shaft s turns at the cumulative speed
 c_s = η_1 ⋯ η_{s−1}. The τ-derivatives of η_j follow by the chain rule,
 η_j' = η_Θ c_j and η_j'' = η_ΘΘ c_j² + η_Θ c_j', with c_{j+1}' = η_j' c_j + η_j c_j'. All have
 period π in τ (each η has period π in its argument and each F advances by π over it).
 
-Linearized equations (MODEL.md §5 with one constraint row and one T-term per joint): the first
+Linearized equations (docs/theory.md §5 with one constraint row and one T-term per joint): the first
 node of shaft j + 1 follows the end node of shaft j with y = η_j(τ) y, so G(τ) has one η_j entry
 per joint, and K gains η_Θ,j · T_j at the end node of shaft j, where T_j is the torque the
 nominal motion needs at the first node of shaft j + 1. The engine of :mod:`ujstab.floquet`
@@ -49,7 +49,7 @@ class Chain:
     gamma : (γ_2, …, γ_S) inertia J_s/J_1 of shafts 2..S. [-]
     mu : (μ_2, …, μ_S) torsional stiffness k_s/k_1 of shafts 2..S. [-]
     lam : (λ_1, …, λ_{S−1}) yoke inertia J_d/J_1 on each side of each joint. [-]
-    zeta : ζ, stiffness-proportional damping ratio of shaft 1 (MODEL.md §2). [-]
+    zeta : ζ, stiffness-proportional damping ratio of shaft 1 (docs/theory.md §2). [-]
     nu : (ν_1, …, ν_S) mass- to stiffness-proportional damping ratio of each shaft. [-]
     theta : (ϑ_2, …, ϑ_S) b_s/b_1 of shafts 2..S. [-]
     alpha : (α_1, …, α_{S−1}) joint angles, 0 ≤ α < π/2. [rad]
@@ -243,7 +243,7 @@ def nominal_motion(tau, alphas, phases):
     """The :class:`NominalMotion` at each τ for joint angles ``alphas`` and phases ``phases``.
 
     Joint by joint: Θ̄_1 = τ, Θ̄_{j+1} = Φ̄_j = ψ_j + F(Θ̄_j − ψ_j; α_j); the τ-derivatives by
-    the chain rule, exact (closed-form η, η_Θ, η_ΘΘ of MODEL.md §4 at Θ̄_j − ψ_j).
+    the chain rule, exact (closed-form η, η_Θ, η_ΘΘ of docs/theory.md §4 at Θ̄_j − ψ_j).
     """
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
     theta = tau
@@ -272,12 +272,12 @@ def output_angle(chain, tau, alpha):
     return nominal_motion(tau, chain.angles(alpha), chain.phase).outputs[-1]
 
 
-# -- matrices (MODEL.md §3, one block per shaft) ---------------------------------------------
+# -- matrices (docs/theory.md §3, one block per shaft) ---------------------------------------------
 
 
 @dataclass(frozen=True)
 class ChainMatrices:
-    """Full dimensionless matrices of a chain (MODEL.md §3 generalized), all (N, N).
+    """Full dimensionless matrices of a chain (docs/theory.md §3 generalized), all (N, N).
 
     mass : Mf; damping : Ω·Cf; stiffness : Ω²·Kf.
     offsets : (S,) full index of the first node of each shaft.
@@ -346,7 +346,7 @@ def _constraint(full, n, values, identity):
 def coefficients(chain, tau, alpha):
     """The Ω-independent pieces of M, C, K of the linearized chain (docs/theory.md §13).
 
-    Same form as :func:`ujstab.model.coefficients` (MODEL.md §5): M = Gᵀ Mf G,
+    Same form as :func:`ujstab.model.coefficients` (docs/theory.md §5): M = Gᵀ Mf G,
     C = Gᵀ (2 Mf G' + Cf G), K = Gᵀ (Mf G'' + Cf G' + Kf G) + Σ_j η_Θ,j T_j e_j e_jᵀ, with one
     η_j entry per joint in G and e_j the end node of shaft j.
     """

@@ -235,7 +235,7 @@ class PhysicalChainSpec(_ChainSpecBase):
         return shafts, joints
 
     def model(self, value=None):
-        """The dimensionless :class:`ujstab.chain.Chain` (MODEL.md §2 per shaft)."""
+        """The dimensionless :class:`ujstab.chain.Chain` (docs/theory.md §2 per shaft)."""
         shafts, joints = self._shafts_at(value)
         first = shafts[0]
         j1, k1 = first.shaft.inertia, first.shaft.stiffness

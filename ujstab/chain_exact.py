@@ -1,5 +1,5 @@
 """Exact nonlinear equations of a chain of shafts and joints, and its periodic orbit
-(docs/theory.md §13.5; the chain version of MODEL.md §9–10).
+(docs/theory.md §13.5; the chain version of docs/theory.md §9–10).
 
 Free coordinates are the absolute angles X of every node but the first of each shaft; inside
 this module they are measured from τ, u = X − τ, so the periodic orbit is strictly π-periodic

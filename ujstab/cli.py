@@ -91,7 +91,7 @@ config_argument = click.argument("config", required=False, type=click.Path(dir_o
               help="Also write table1.csv (frequencies) and table2.csv (Eq. 26) into this "
                    "directory.")
 @click.option("--verbose", "-v", is_flag=True,
-              help="Also show the dimensionless model (MODEL.md §2) and, for a [physical] "
+              help="Also show the dimensionless model (docs/theory.md §2) and, for a [physical] "
                    "config, the section, inertia and stiffness values it is derived from.")
 def frequencies(config, alpha, as_json, out_dir, verbose):
     """Natural frequencies and Eq. 26 resonance locations (the seed's Tables I–II).
@@ -210,10 +210,10 @@ def _derived_table(conf):
     if _is_chain(conf):
         return _derived_chain_table(conf)
     d = _derived(conf)
-    rows = ["Dimensionless model (MODEL.md §2)"]
+    rows = ["Dimensionless model (docs/theory.md §2)"]
     physical = _physical(conf)
     if physical is not None:
-        rows[0] = ("Derived from [physical] (MODEL.md §2: I = π(D⁴ − d⁴)/32, J = ρIl, "
+        rows[0] = ("Derived from [physical] (docs/theory.md §2: I = π(D⁴ − d⁴)/32, J = ρIl, "
                    "k = GI/l)")
         for i in (1, 2):
             s = d[f"shaft{i}"]
@@ -296,7 +296,7 @@ def _solver_options(fn):
                       help="Unstable where max|ρ| > 1 + tolerance [default: config, 1e-6].")(fn)
     fn = click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
                       help="Linearize about the kinematic motion (the seed's method, default) "
-                           "or the exact periodic orbit (MODEL.md §10).")(fn)
+                           "or the exact periodic orbit (docs/theory.md §10).")(fn)
     return fn
 
 
@@ -614,7 +614,7 @@ def _grid_options(out_help):
 @compute_options
 @click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
               help="Linearize about the kinematic motion (the seed's method) or the exact "
-                   "periodic orbit (MODEL.md §10) [default: config, kinematic].")
+                   "periodic orbit (docs/theory.md §10) [default: config, kinematic].")
 def sweep(config, out_dir, jobs, grid, scheduler, resume, about, fmt, dpi):
     """Compute a stability chart over the grid of CONFIG's [sweep] table.
 
@@ -656,7 +656,7 @@ def sweep(config, out_dir, jobs, grid, scheduler, resume, about, fmt, dpi):
 def compare(config, out_dir, jobs, grid, scheduler, resume, fmt, dpi):
     """Compare the seed's linearization with the exact-orbit analysis on one grid.
 
-    Runs CONFIG's sweep twice, about the kinematic motion (MODEL.md §5) and about the exact
+    Runs CONFIG's sweep twice, about the kinematic motion (docs/theory.md §5) and about the exact
     periodic orbit (§10), and writes NAME_compare.png (stable in both, unstable in both,
     unstable only kinematic, unstable only orbit, no orbit found) and NAME_compare.csv (both
     max|ρ| and the class of every point). The summary gives the share of points where the

@@ -1,7 +1,7 @@
 """The `verify` and `simulate` commands: check an operating point against the exact equations.
 
 Both are plain click commands; ``ujstab.cli`` registers them on its group. The numerics live
-in :mod:`ujstab.exact` (MODEL.md §9–10); this module only parses options, prints and writes
+in :mod:`ujstab.exact` (docs/theory.md §9–10); this module only parses options, prints and writes
 files (a PNG through matplotlib's Figure API and a CSV, both renamed into place when complete).
 """
 
@@ -92,7 +92,7 @@ def _complex_pairs(values):
 def verify(config, omega, rpm, alpha, alpha_deg, tolerance, reference, as_json):
     """Check a linearized verdict against the exact nonlinear equations.
 
-    Finds the periodic orbit of the exact equations (MODEL.md §9, exact joint kinematics) by
+    Finds the periodic orbit of the exact equations (docs/theory.md §9, exact joint kinematics) by
     shooting from the kinematic motion, and compares the Floquet multipliers about that orbit
     with those of the linearized model (§5). Prints both sets, max|ρ| of each, whether the
     verdicts agree, and the orbit's size: peak twist of each shaft and peak fluctuation of the

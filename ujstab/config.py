@@ -74,7 +74,8 @@ PLOT_SHADES = ("binary", "growth", "torque")
 whole chart by the peak joint torque of the forced response (log scale; unstable hatched)."""
 
 ABOUT = ("kinematic", "orbit")
-"""[solver] about: linearize about the kinematic motion (MODEL.md §5) or the exact orbit (§10)."""
+"""[solver] about: linearize about the kinematic motion (docs/theory.md §5) or the exact orbit
+(§10)."""
 _TOP_KEYS = ("name", "title", "model", "physical", "sweep", "solver", "plot", "compute",
              "ujstab_version")
 # ujstab_version: written into every resolved NAME.toml; read back as information only.
@@ -184,8 +185,8 @@ class SweepSpec:
 @dataclass(frozen=True)
 class SolverSpec:
     """[solver]: verdict threshold, integrator, step multiplier, and what to linearize about
-    ("kinematic": the rigid kinematic motion, the seed's method, MODEL.md §5; "orbit": the
-    exact periodic orbit, MODEL.md §10)."""
+    ("kinematic": the rigid kinematic motion, the seed's method, docs/theory.md §5; "orbit": the
+    exact periodic orbit, docs/theory.md §10)."""
 
     tolerance: float = DEFAULT_TOLERANCE
     method: str = "magnus6"

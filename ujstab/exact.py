@@ -1,6 +1,6 @@
 """Exact nonlinear driveline equations, periodic orbits by shooting, time simulation.
 
-MODEL.md §9 gives the equations of motion with the exact joint kinematics F(Θ); §10 says how
+docs/theory.md §9 gives the equations of motion with the exact joint kinematics F(Θ); §10 says how
 to check the linearized analysis of §5 with them: find the true periodic orbit by shooting and
 take the Floquet multipliers of the variational equation about it. This module does both, and
 integrates the equations in time. Pure numerics: arrays in, result objects out; nothing raises
@@ -77,7 +77,7 @@ _NEWTON_GROWTH = 1e3
 
 @dataclass(frozen=True)
 class ExactSystem:
-    """The pieces of Mf, Ω·Cf, Ω²·Kf (MODEL.md §3) that the equations of §9 need.
+    """The pieces of Mf, Ω·Cf, Ω²·Kf (docs/theory.md §3) that the equations of §9 need.
 
     k : free index of θ_2p; J = ∂Y/∂x = J0 + η(Θ) e_Φ0 e_kᵀ.
     force : the force f = Mf a + Cf Y' + Kf Y is needed at the free rows and at Φ_0
@@ -112,7 +112,7 @@ class ExactSystem:
 
 
 def exact_system(model):
-    """Precompute the pieces of MODEL.md §9 for ``model`` (an :class:`ujstab.model.Model`)."""
+    """Precompute the pieces of docs/theory.md §9 for ``model`` (an :class:`ujstab.model.Model`)."""
     from .resonance import natural_frequencies  # frequencies set the step count
 
     full = mdl.full_matrices(model)
@@ -169,7 +169,7 @@ class _Batch:
 
 
 def _speed_ratio(theta, cos_alpha, sin2_alpha):
-    """η(Θ), η'(Θ), η''(Θ) of MODEL.md §4 (closed form) for arrays of equal shape."""
+    """η(Θ), η'(Θ), η''(Θ) of docs/theory.md §4 (closed form) for arrays of equal shape."""
     d = 1.0 - sin2_alpha * np.sin(theta) ** 2
     d1 = -sin2_alpha * np.sin(2.0 * theta)
     d2 = -2.0 * sin2_alpha * np.cos(2.0 * theta)
@@ -178,7 +178,7 @@ def _speed_ratio(theta, cos_alpha, sin2_alpha):
 
 
 def _output_angle(theta, cos_alpha):
-    """F(Θ) of MODEL.md §4 (continuous branch), as :func:`ujstab.model.output_angle`."""
+    """F(Θ) of docs/theory.md §4 (continuous branch), as :func:`ujstab.model.output_angle`."""
     sin, cos = np.sin(theta), np.cos(theta)
     return theta + np.arctan((cos_alpha - 1.0) * sin * cos / (cos**2 + cos_alpha * sin**2))
 
@@ -193,7 +193,7 @@ def _inverse_mass(system, eta):
 
 
 def _derivatives(batch, tau, state, variations=None):
-    """g(τ, z) of MODEL.md §9 and, with ``variations`` Z (B, 2n, m), also (∂g/∂z) Z.
+    """g(τ, z) of docs/theory.md §9 and, with ``variations`` Z (B, 2n, m), also (∂g/∂z) Z.
 
     With Θ = τ + θ_2p, c = 1 + θ_2p', J = ∂Y/∂x = J0 + η e_Φ0 e_kᵀ, the equations are
     M x'' = r with M = Jᵀ Mf J, r = −Jᵀ (Mf a + Cf Y' + Kf Y), a = η'(Θ) c² at Φ_0.
@@ -241,7 +241,7 @@ def _derivatives(batch, tau, state, variations=None):
 
 
 def right_hand_side(system, tau, state, omega, alpha, jacobian=False):
-    """z' = g(τ, z) of MODEL.md §9 for a batch of states, optionally with ∂g/∂z.
+    """z' = g(τ, z) of docs/theory.md §9 for a batch of states, optionally with ∂g/∂z.
 
     system : :class:`ExactSystem` of the model.
     tau : dimensionless time τ, shape (B,). [-]
@@ -336,7 +336,7 @@ def _integrate(system, state, omega, alpha, mesh, variational=False, record=Fals
 
 @dataclass(frozen=True)
 class OrbitResult:
-    """The periodic orbit of MODEL.md §9 at one operating point and its Floquet multipliers.
+    """The periodic orbit of docs/theory.md §9 at one operating point and its Floquet multipliers.
 
     omega, alpha : the point (Ω [-], α [rad]).
     success : True where Newton converged (``residual <= residual_tolerance``).
@@ -454,7 +454,7 @@ class _Newton:
 def periodic_orbits(model, omegas, alphas, guesses=None, tolerance=floquet.DEFAULT_TOLERANCE,
                     residual_tolerance=DEFAULT_RESIDUAL, max_iterations=DEFAULT_MAX_ITERATIONS,
                     resolution=DEFAULT_RESOLUTION, method="rk8", system=None, fallback=True):
-    """Shoot for the periodic orbits of MODEL.md §9 at a batch of points (§10).
+    """Shoot for the periodic orbits of docs/theory.md §9 at a batch of points (§10).
 
     model : :class:`ujstab.model.Model`.
     omegas, alphas : speeds Ω [-] and joint angles α [rad], broadcast to a common shape (B,).
@@ -704,7 +704,7 @@ def _shoot_dop853(system, start, omega, alpha, residual_tolerance, max_iteration
 
 @dataclass(frozen=True)
 class Simulation:
-    """Time history of the exact equations (MODEL.md §9) from a perturbed start.
+    """Time history of the exact equations (docs/theory.md §9) from a perturbed start.
 
     omega, alpha : the point (Ω [-], α [rad]).
     success, message : False with the reason where the motion left the range of the
@@ -757,7 +757,7 @@ class Simulation:
 
 def simulate(model, omega, alpha, periods=30, perturbation=1e-3, initial=None, orbit=None,
              resolution=DEFAULT_RESOLUTION, system=None):
-    """Integrate the exact equations of MODEL.md §9 over ``periods`` periods of π.
+    """Integrate the exact equations of docs/theory.md §9 over ``periods`` periods of π.
 
     model : :class:`ujstab.model.Model`; omega : Ω [-]; alpha : α [rad].
     periods : number of periods π of τ (two per revolution of the input shaft).

@@ -1,4 +1,4 @@
-"""Monodromy matrices and Floquet multipliers (MODEL.md §6).
+"""Monodromy matrices and Floquet multipliers (docs/theory.md §6).
 
 The engine integrates the canonical form of the equations (see
 :func:`ujstab.model.canonical_pieces`) with the sixth-order Magnus method on Gauss–Legendre
@@ -30,7 +30,7 @@ DEFAULT_RESOLUTION = 1.0
 METHODS = ("magnus6", "dop853")
 
 ZONES = ("harmonic", "subharmonic", "combination")
-"""Zone types of an unstable point (MODEL.md §6); "" marks a stable one."""
+"""Zone types of an unstable point (docs/theory.md §6); "" marks a stable one."""
 
 # Gauss–Legendre nodes on [0, 1] for the sixth-order Magnus method.
 _GAUSS3 = np.array([0.5 - np.sqrt(15) / 10, 0.5, 0.5 + np.sqrt(15) / 10])
@@ -58,8 +58,8 @@ class FloquetResult:
     rho_max : the largest modulus. [-]
     stable : ``rho_max <= 1 + tolerance``.
     zone : "harmonic", "subharmonic" or "combination" from the critical multiplier, or ""
-        where stable (MODEL.md §6).
-    monodromy : the monodromy matrix Φ in the state z = [x; x'] of MODEL.md §5, (2n, 2n).
+        where stable (docs/theory.md §6).
+    monodromy : the monodromy matrix Φ in the state z = [x; x'] of docs/theory.md §5, (2n, 2n).
     steps : Magnus steps over one period (0 for the dop853 method).
     """
 
@@ -303,13 +303,13 @@ def step_angle(model, alpha):
 
 
 def _to_state_coordinates(model, alpha, canonical):
-    """Φ_z = S(0)⁻¹ Φ_w S(0): same multipliers, expressed for z = [x; x'] of MODEL.md §5."""
+    """Φ_z = S(0)⁻¹ Φ_w S(0): same multipliers, expressed for z = [x; x'] of docs/theory.md §5."""
     s = mdl.canonical_transform(model, alpha, 0.0)
     return np.linalg.solve(s, canonical @ s)
 
 
 def dop853_monodromy(model, omega, alpha, rtol=1e-12):
-    """Reference monodromy with scipy's DOP853 on the state form of MODEL.md §5.
+    """Reference monodromy with scipy's DOP853 on the state form of docs/theory.md §5.
 
     Adaptive, so accurate to about ``rtol``, but 100–1000 times slower than Magnus-6.
     """
@@ -352,7 +352,7 @@ def monodromies(model, omegas, alpha, resolution=DEFAULT_RESOLUTION, method="mag
 
 
 def classify(multipliers, tolerance=DEFAULT_TOLERANCE):
-    """Verdict and zone type from multipliers sorted by decreasing modulus (MODEL.md §6).
+    """Verdict and zone type from multipliers sorted by decreasing modulus (docs/theory.md §6).
 
     The critical multiplier is real and positive for a harmonic zone (period-π response), real
     and negative for a subharmonic zone (period 2π), and complex for a combination zone.

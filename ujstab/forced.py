@@ -1,6 +1,6 @@
 """Periodic forced response of the linearized driveline (docs/theory.md §11).
 
-The kinematic motion (θ = 0, φ = 0 in MODEL.md §5's coordinates) is not a solution of the
+The kinematic motion (θ = 0, φ = 0 in docs/theory.md §5's coordinates) is not a solution of the
 exact equations of §9: linearized about it they read
 
     M(τ) x'' + C(τ) x' + K(τ) x = N(τ),
@@ -45,7 +45,7 @@ from . import model as mdl
 TWIST_BOUND = 1.0
 """Largest forced twist [rad] reported as a number. Beyond it the response is "resonant": a
 twist of a radian is far beyond the elastic range of any real shaft and beyond the small
-deviations that the linearization about the kinematic motion assumes (MODEL.md §10), so the
+deviations that the linearization about the kinematic motion assumes (docs/theory.md §10), so the
 number would not describe the driveline."""
 CONDITION_LIMIT = 1e12
 """Largest condition number of I − Φ accepted: beyond it a multiplier is at 1 to within
@@ -61,7 +61,7 @@ def residual_forcing(model, alpha, tau, full=None):
     """N(τ) of docs/theory.md §11, split by power of 1/Ω: ``(N0, N1)``, N = N0 + N1/Ω.
 
     model : :class:`ujstab.model.Model`; alpha : joint angle [rad]; tau : times, shape (T,).
-    Returns two arrays of shape (T, n) in the free coordinates of MODEL.md §5. N0 is the
+    Returns two arrays of shape (T, n) in the free coordinates of docs/theory.md §5. N0 is the
     inertia of the non-uniform output speed, N1 the drag of mass-proportional damping.
     """
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
@@ -167,7 +167,7 @@ class ForcedResponse:
         where resonant. [k1·rad]
     resonant : (B,) True where the response does not exist or exceeds :data:`TWIST_BOUND`.
     condition : (B,) condition number of I − Φ (canonical coordinates). [-]
-    initial_state : (B, 2n) z = [x; x'] of MODEL.md §5 at τ = 0 on the periodic solution.
+    initial_state : (B, 2n) z = [x; x'] of docs/theory.md §5 at τ = 0 on the periodic solution.
     monodromy : (B, 2n, 2n) Φ in z = [x; x'] (the same as :func:`ujstab.floquet.monodromies`).
     steps : (B,) Magnus steps per period.
     """
@@ -486,7 +486,7 @@ def _mesh_derivatives(model, alpha, tau):
 def _bracket_derivatives(model, omegas, pieces, nodes, around):
     """x, x', x'' from the canonical states ``around`` (B, K, 3, 2n) at the step points
     ``nodes`` (B, K, 3) (indices into the times of the pieces of :func:`_mesh_derivatives`),
-    for points of speed ``omegas`` (B,) (MODEL.md §5 with the forcing). Each (B, K, 3, n)."""
+    for points of speed ``omegas`` (B,) (docs/theory.md §5 with the forcing). Each (B, K, 3, n)."""
     n = model.n_free
     minv, gyro, damping_free, damping, k0, k1, k2, inertial, drag = (
         piece[nodes] for piece in pieces)

@@ -1,6 +1,6 @@
 """How well the finite-element mesh resolves the modes a chart depends on.
 
-The natural frequencies of MODEL.md §3's quadratic elements converge to the continuum's from
+The natural frequencies of docs/theory.md §3's quadratic elements converge to the continuum's from
 above, their error falling as h⁴ (h the element length) once a mode is resolved. The error of
 each mode is estimated against the same model on a mesh :data:`REFINEMENT` times finer,
 
@@ -9,7 +9,7 @@ each mode is estimated against the same model on a mesh :data:`REFINEMENT` times
 whose own error is 1/REFINEMENT⁴ (1/256) of the coarse one in the h⁴ regime, so the estimate
 is accurate to a few tenths of a percent of itself for resolved modes, and still of the right
 size for modes the coarse mesh barely carries (the seed's mode 4: estimated 28.0 %, true
-28.2 %; tests/test_mesh.py checks this against the exact fixed–free bar, MODEL.md §8). A
+28.2 %; tests/test_mesh.py checks this against the exact fixed–free bar, docs/theory.md §8). A
 reduced model's modes are compared with the refined nodal model, so the estimate includes the
 reduction's error.
 

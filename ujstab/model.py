@@ -1,4 +1,4 @@
-"""The linearized driveline model of MODEL.md §3–5, in pure numpy.
+"""The linearized driveline model of docs/theory.md §3–5, in pure numpy.
 
 Every matrix is built from its definition: unit element matrices are assembled into shaft
 matrices, shafts into the full matrices ``Mf, Cf, Kf`` (§3), and the equations of the free
@@ -14,7 +14,8 @@ import numpy as np
 
 from .errors import ConfigError
 
-# MODEL.md §3: the 3-node quadratic torsion element of a unit shaft (before the 1/n, n scaling).
+# docs/theory.md §3: the 3-node quadratic torsion element of a unit shaft (before the 1/n, n
+# scaling).
 _ELEMENT_MASS = np.array([[4.0, 2.0, -1.0], [2.0, 16.0, 2.0], [-1.0, 2.0, 4.0]]) / 30.0
 _ELEMENT_STIFFNESS = np.array([[7.0, -8.0, 1.0], [-8.0, 16.0, -8.0], [1.0, -8.0, 7.0]]) / 3.0
 
@@ -24,7 +25,7 @@ PERIOD = np.pi
 
 @dataclass(frozen=True)
 class Model:
-    """Dimensionless parameters of the two-shaft driveline (MODEL.md §2).
+    """Dimensionless parameters of the two-shaft driveline (docs/theory.md §2).
 
     Attributes
     ----------
@@ -74,7 +75,7 @@ class Model:
 
 
 def shaft_matrices(n_elements):
-    """Mass and stiffness matrices of a shaft of unit inertia and stiffness (MODEL.md §3).
+    """Mass and stiffness matrices of a shaft of unit inertia and stiffness (docs/theory.md §3).
 
     Returns ``(M, K)``, each of shape ``(2 n + 1, 2 n + 1)``; the shaft's nodes in order.
     """
@@ -90,7 +91,7 @@ def shaft_matrices(n_elements):
 
 @dataclass(frozen=True)
 class FullMatrices:
-    """Full dimensionless matrices of MODEL.md §3, split by their power of 1/Ω.
+    """Full dimensionless matrices of docs/theory.md §3, split by their power of 1/Ω.
 
     ``Mf`` as defined; ``Cf = (1/Ω) damping`` and ``Kf = (1/Ω²) stiffness``.
     Index helpers: ``theta_end`` is θ_2p, ``phi0`` is φ_0, ``shaft2`` the columns of shaft 2.
@@ -105,7 +106,7 @@ class FullMatrices:
 
 
 def full_matrices(model):
-    """Assemble ``Mf``, ``Ω·Cf`` and ``Ω²·Kf`` of MODEL.md §3 (all of shape (N, N))."""
+    """Assemble ``Mf``, ``Ω·Cf`` and ``Ω²·Kf`` of docs/theory.md §3 (all of shape (N, N))."""
     p, q = model.elements
     m1, k1 = shaft_matrices(p)
     m2, k2 = shaft_matrices(q)
@@ -131,7 +132,7 @@ def full_matrices(model):
 
 
 def speed_ratio(tau, alpha):
-    """The U-joint speed ratio η0 and its first two derivatives at Θ = τ (MODEL.md §4).
+    """The U-joint speed ratio η0 and its first two derivatives at Θ = τ (docs/theory.md §4).
 
     η = cos α / D with D = 1 − sin²α sin²τ. Returns three arrays shaped like ``tau``. [-]
     """
@@ -147,7 +148,7 @@ def speed_ratio(tau, alpha):
 
 
 def output_angle(theta, alpha):
-    """Output-yoke angle F(Θ) with tan F = cos α tan Θ, continuous in Θ (MODEL.md §4). [rad]"""
+    """Output-yoke angle F(Θ) [rad], tan F = cos α tan Θ, continuous in Θ (docs/theory.md §4)."""
     theta = np.asarray(theta, dtype=float)
     c = np.cos(alpha)
     sin, cos = np.sin(theta), np.cos(theta)
@@ -157,8 +158,8 @@ def output_angle(theta, alpha):
 def constraint_matrices(model, eta):
     """``G`` with the φ_0 entry set to each value in ``eta``: shape (len(eta), N, n).
 
-    Passing η0, η0', η0'' gives G, G', G'' of MODEL.md §5, except that G' and G'' must not keep
-    the identity part; use :func:`constraint_derivative` for those.
+    Passing η0, η0', η0'' gives G, G', G'' of docs/theory.md §5, except that G' and G'' must not
+    keep the identity part; use :func:`constraint_derivative` for those.
     """
     p, q = model.elements
     n = model.n_free
@@ -181,7 +182,7 @@ def constraint_derivative(model, eta_derivative):
 
 @dataclass(frozen=True)
 class Coefficients:
-    """M(τ), C(τ), K(τ) of MODEL.md §5 at a set of τ, split by powers of 1/Ω.
+    """M(τ), C(τ), K(τ) of docs/theory.md §5 at a set of τ, split by powers of 1/Ω.
 
     ``C = damping_free + damping/Ω`` and ``K = stiffness0 + stiffness1/Ω + stiffness2/Ω²``;
     each array has shape (T, n, n). ``gyro`` is B = Gᵀ Mf G', ``gyro_sq`` is G'ᵀ Mf G',
@@ -202,7 +203,7 @@ class Coefficients:
 
 
 def coefficients(model, tau, alpha, full=None):
-    """Evaluate the Ω-independent pieces of M, C, K (MODEL.md §5) at each τ in ``tau``.
+    """Evaluate the Ω-independent pieces of M, C, K (docs/theory.md §5) at each τ in ``tau``.
 
     ``full`` may pass precomputed :func:`full_matrices` (for callers evaluating many times).
     A reduced model (docs/theory.md §12, :mod:`ujstab.reduction`) supplies its own projected
@@ -242,7 +243,7 @@ def coefficients(model, tau, alpha, full=None):
 
 
 def first_order_matrix(model, omega, alpha, tau, full=None):
-    """A(τ) of MODEL.md §5 for the state z = [x; x'], shape (T, 2n, 2n).
+    """A(τ) of docs/theory.md §5 for the state z = [x; x'], shape (T, 2n, 2n).
 
     This is the form the specification states; the Floquet engine integrates the equivalent
     canonical form of :func:`canonical_pieces` instead.

@@ -1,4 +1,4 @@
-"""Shaft drawings in SI units → the dimensionless model of MODEL.md §2.
+"""Shaft drawings in SI units → the dimensionless model of docs/theory.md §2.
 
 A driveline engineer knows lengths, tube diameters, materials and a speed range in rpm; the
 Floquet analysis works with the dimensionless groups γ2, μ2, λ, ζ, ν1, ν2, ϑ2 and the speed
@@ -6,7 +6,7 @@ Floquet analysis works with the dimensionless groups γ2, μ2, λ, ζ, ν1, ν2,
 frequencies in Hz). Pure: dataclasses in, numbers and :class:`~ujstab.model.Model` out; bad
 values raise :class:`~ujstab.errors.ConfigError` naming the ``physical.…`` key.
 
-Conversion (MODEL.md §2), per shaft i:
+Conversion (docs/theory.md §2), per shaft i:
 
     I_i = π (D_i⁴ − d_i⁴) / 32      polar second moment of the section [m⁴]
     J_i = ρ_i I_i l_i               polar mass moment of inertia of the shaft [kg·m²]
@@ -55,7 +55,7 @@ class Shaft:
     shear_modulus : G (steel about 80e9). [Pa]
     density : ρ (steel about 7850). [kg/m³]
     inner_diameter : d; 0 for a solid shaft, else < D. [m]
-    elements : number of quadratic finite elements along the shaft (MODEL.md §3). [-]
+    elements : number of quadratic finite elements along the shaft (docs/theory.md §3). [-]
     """
 
     length: float
@@ -105,7 +105,7 @@ class Shaft:
 
 @dataclass(frozen=True)
 class SeedDamping:
-    """Damping given directly as the seed's dimensionless ζ, ν1, ν2, ϑ2 (MODEL.md §2). [-]"""
+    """Damping given directly as the seed's dimensionless ζ, ν1, ν2, ϑ2 (docs/theory.md §2). [-]"""
 
     zeta: float = 0.0
     nu1: float = 0.0
@@ -130,7 +130,7 @@ class RayleighDamping:
     a1, a2 : mass-proportional coefficients. [1/s]
     b1, b2 : stiffness-proportional coefficients. [s]
 
-    The dimensionless model scales every damping term by ζ ∝ b1 (MODEL.md §3), so b1 must be
+    The dimensionless model scales every damping term by ζ ∝ b1 (docs/theory.md §3), so b1 must be
     > 0 as soon as any coefficient is, and b2 > 0 whenever a2 is.
     """
 
@@ -149,7 +149,7 @@ class RayleighDamping:
             _fail(prefix + "b2", "must be > 0 when a2 is given (ν2 = a2 J2 / (b2 k2))")
 
     def dimensionless(self, shaft1, shaft2):
-        """(ζ, ν1, ν2, ϑ2) of MODEL.md §2 for the two shafts. [-]"""
+        """(ζ, ν1, ν2, ϑ2) of docs/theory.md §2 for the two shafts. [-]"""
         if self.b1 == 0:
             return 0.0, 0.0, 0.0, 1.0
         j1, k1, j2, k2 = shaft1.inertia, shaft1.stiffness, shaft2.inertia, shaft2.stiffness

@@ -2,7 +2,7 @@
 
 A fine mesh resolves the driveline's modes, but its Floquet analysis costs steps ∝ ω_max (the
 highest, unphysical mesh frequency) times (2n)³ per step. The reduced model keeps the nodal
-model of MODEL.md §3–5 and restricts its free coordinates to a constant basis,
+model of docs/theory.md §3–5 and restricts its free coordinates to a constant basis,
 
     x = V ξ,    V of shape (n, r), r ≪ n,
 
@@ -56,7 +56,7 @@ class ReducedModel:
         held at 0; column 0 is θ_2p (shaft 1's static shape), N = full.n_free + 2.
     joint : t, shape (N,): the full-coordinate shape of a unit φ_0 (shaft 2's static shape).
     The full coordinates are y = (P0 + η0(τ) t e_0ᵀ) ξ: the constraint φ_0 = η0 θ_2p of
-    MODEL.md §5 with θ_2p = ξ_0. Every other attribute (elements, gamma2, zeta, …) is the
+    docs/theory.md §5 with θ_2p = ξ_0. Every other attribute (elements, gamma2, zeta, …) is the
     full model's.
     """
 
@@ -80,7 +80,7 @@ class ReducedModel:
         return self.full.damped
 
     def free_shapes(self, eta=1.0):
-        """x = W ξ at a speed ratio η: the free coordinates of MODEL.md §5, shape (n, r)."""
+        """x = W ξ at a speed ratio η: the free coordinates of docs/theory.md §5, shape (n, r)."""
         y = self.shapes + eta * np.outer(self.joint, np.eye(self.n_free)[0])
         p = self.full.elements[0]
         return np.delete(y, [0, 2 * p + 1], axis=0)
@@ -91,7 +91,7 @@ class ReducedModel:
 
 
 def _projected_coefficients(model, p0, t, tau, alpha):
-    """M, C, K of MODEL.md §5 with G(τ) replaced by P(τ) = P0 + η t vᵀ (v = e_0).
+    """M, C, K of docs/theory.md §5 with G(τ) replaced by P(τ) = P0 + η t vᵀ (v = e_0).
 
     P' = η' t vᵀ and P'' = η'' t vᵀ, so every piece is a polynomial in η, η', η'' with
     constant (r, r) coefficients: Pᵀ A P = A0 + η A1 + η² A2 and Pᵀ A P' = η'(A3 + η A2).
@@ -272,6 +272,6 @@ def nodal(model):
 
 
 EXACT_REFUSAL = ("a reduced model (modes) cannot be analysed exactly: the exact equations of "
-                 "MODEL.md §9 (--about orbit, compare, verify, simulate) are solved on the "
+                 "docs/theory.md §9 (--about orbit, compare, verify, simulate) are solved on the "
                  "nodal mesh only; remove modes to use the full mesh")
 """Why the exact analyses refuse a reduced model (one line, for the CLI's error)."""

@@ -40,7 +40,7 @@ _LABEL_GAP = 8.5  # [pt] between top-axis labels of one tier (6.5 pt text rotate
 _TIER_RISE = 26.0  # [pt] a second tier of top-axis labels sits this much higher
 _AVERAGED_SAMPLES = 41  # rows at which time-averaged frequencies are computed, then interpolated
 
-# Which Eq. 26 line types can explain a zone of each multiplier type (MODEL.md §6–7).
+# Which Eq. 26 line types can explain a zone of each multiplier type (docs/theory.md §6–7).
 _COMPATIBLE = {"harmonic": ("harmonic",), "subharmonic": ("subharmonic",),
                "combination": ("sum", "difference")}
 _LINE_STYLE = {
@@ -261,7 +261,7 @@ def zones(result, lines_per_row):
     The zone type is that of the point of largest max|ρ|; the line is the nearest Eq. 26 line
     of a compatible type (harmonic ↔ harmonic, subharmonic ↔ subharmonic, combination ↔ sum or
     difference), nearest meaning smallest distance from the line's Ω to the interval, then
-    sum before difference type (difference types are not expected to destabilize, MODEL.md
+    sum before difference type (difference types are not expected to destabilize, docs/theory.md
     §7), then distance to the peak. The label combines both (:func:`zone_label`).
     """
     out = []
@@ -428,7 +428,7 @@ _RPM_LABEL = "input speed Ω0 [rpm]"
 
 
 def _chart_axes(config, result):
-    """Physical units on the main axes where the sweep was given in them (MODEL.md §2 on the
+    """Physical units on the main axes where the sweep was given in them (docs/theory.md §2 on the
     secondary axes); a physical model also gets the physical twin of a dimensionless axis."""
     sweep, rpm = config.sweep, result.rpm_per_omega
     if sweep.speed_rpm is not None and rpm is not None:
@@ -820,7 +820,7 @@ def compare_chart(config, kinematic, orbit, codes, disagree):
     handles = [Patch(facecolor=c, edgecolor="0.6", label=f"{name} ({np.sum(codes == k)})")
                for k, (name, c) in enumerate(zip(COMPARE_CLASSES, _COMPARE_COLOURS))]
     fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False,
-               title=f"kinematic (MODEL.md §5) vs exact orbit (§10)\nverdicts differ at "
+               title=f"kinematic (docs/theory.md §5) vs exact orbit (§10)\nverdicts differ at "
                      f"{100 * disagree:.1f}% of points\nwith an orbit; tolerance "
                      f"{kinematic.tolerance:g}", title_fontsize=8, alignment="left")
     ax.set_title(f"{config.name}: stability about the kinematic motion vs the exact orbit",

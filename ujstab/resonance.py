@@ -1,4 +1,5 @@
-"""Natural frequencies and the parametric resonance lines of the seed's Eq. 26 (MODEL.md §7)."""
+"""Natural frequencies and the parametric resonance lines of the seed's Eq. 26
+(docs/theory.md §7)."""
 
 from dataclasses import dataclass
 

@@ -32,7 +32,7 @@ from .resonance import natural_frequencies, resonance_lines
 from .study import SYMBOLS, value_text
 
 _DEFAULT_PROBES = 4  # tongues reported by default: the lowest k = 1 subharmonic / sum lines
-_PROBE_TYPES = ("subharmonic", "sum")  # the types that destabilize (MODEL.md §7)
+_PROBE_TYPES = ("subharmonic", "sum")  # the types that destabilize (docs/theory.md §7)
 
 
 def probe_labels(study):

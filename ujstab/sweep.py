@@ -32,8 +32,8 @@ class SweepResult:
     seconds : wall time of the computation. [s]
     rpm_per_omega : input speed at Ω = 1 for a physical model, else None. [rpm]
     degrees : whether α is also reported in degrees (physical model or a sweep in degrees).
-    about : "kinematic" (linearized about the rigid kinematic motion, MODEL.md §5) or "orbit"
-        (about the exact periodic orbit, MODEL.md §10).
+    about : "kinematic" (linearized about the rigid kinematic motion, docs/theory.md §5) or "orbit"
+        (about the exact periodic orbit, docs/theory.md §10).
     converged : (ny, nx) False where no periodic orbit was found: such points have NaN
         multipliers and no verdict (neither stable nor unstable). All True for "kinematic".
     twist1, twist2 : (ny, nx) peak forced twist of shaft 1 (|θ_2p − θ_0|) and shaft 2
@@ -184,7 +184,7 @@ def compute_response_row(model_spec, solver, omegas, alpha, length_ratio):
 
 
 def compute_orbit_rows(model_spec, solver, omegas, rows):
-    """Rows analysed about the exact periodic orbit (MODEL.md §10).
+    """Rows analysed about the exact periodic orbit (docs/theory.md §10).
 
     Every point first shoots from the linear forced response at that point (docs/theory.md
     §11, accurate to O(α²) relative), all points of the rows in one batch; where that fails,

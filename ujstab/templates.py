@@ -13,7 +13,7 @@ from pathlib import Path
 from .errors import OutputExistsError
 
 DIMENSIONLESS = string.Template('''\
-# ujstab config: stability chart of two elastic shafts linked by a U-joint (MODEL.md).
+# ujstab config: stability chart of two elastic shafts linked by a U-joint (docs/theory.md).
 # Run it:   ujstab sweep $path            (chart and tables land in outputs/)
 #           ujstab frequencies $path      (natural frequencies and Eq. 26 lines)
 # Every value below is the default unless marked otherwise; delete what you do not need.
@@ -21,7 +21,7 @@ DIMENSIONLESS = string.Template('''\
 name = "$name"                    # basename of every output file (required for a sweep)
 title = "Two equal shafts, undamped (the seed's Fig. 2 model)"   # optional chart title
 
-# The dimensionless model (MODEL.md §2). For SI units use a [physical] table instead:
+# The dimensionless model (docs/theory.md §2). For SI units use a [physical] table instead:
 # `ujstab init --physical` writes an example.
 [model]
 elements = [1, 1]         # quadratic finite elements of shaft 1 and shaft 2
@@ -61,7 +61,7 @@ PHYSICAL = string.Template('''\
 #           ujstab frequencies $path --verbose (frequencies in Hz, critical speeds in rpm,
 #                                                and the derived dimensionless values)
 # Every shaft value without a default is required. ujstab converts this table to the
-# dimensionless model of MODEL.md §2: I = π(D⁴ − d⁴)/32, J = ρ I l, k = G I / l.
+# dimensionless model of docs/theory.md §2: I = π(D⁴ − d⁴)/32, J = ρ I l, k = G I / l.
 
 name = "$name"                    # basename of every output file (required for a sweep)
 title = "Steel tube driveshaft 1.2 m + 1.0 m, 90 × 3 mm"   # optional chart title
