@@ -6,6 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ujstab.ranges import RANGES
 from ujstab.config import ConfigError, load_config, parse_config, with_grid
 
 
@@ -111,10 +112,8 @@ def test_with_grid_changes_only_counts():
                                         "mu2"]),
                        st.floats(allow_nan=True, allow_infinity=True), max_size=4))
 def test_model_values_are_accepted_exactly_when_in_range(values):
-    positive = {"gamma2", "mu2"}
-
-    def valid(key, v):
-        return math.isfinite(v) and (v > 0 if key in positive else v >= 0)
+    def valid(key, v):  # the one table of accepted ranges (ujstab/ranges.py)
+        return math.isfinite(v) and RANGES[key].contains(v)
 
     if all(valid(k, v) for k, v in values.items()):
         model = parse_config({"model": values}).model.model()

@@ -12,6 +12,7 @@ import scipy.special
 
 import reference as ref
 from ujstab import floquet
+from ujstab.errors import ParameterError
 from ujstab.model import Model, first_order_matrix
 from ujstab.resonance import natural_frequencies
 
@@ -211,11 +212,15 @@ def test_damped_mathieu_maps_to_undamped(a, q, c):
 @pytest.mark.parametrize("model, omega, alpha", [(Model(), 0.786, 0.3), (Model(), 4.0, 1.2),
                                                  (DAMPED, 1.59, 0.6), (FINE_DAMPED, 1.0, 1.4)])
 def test_joint_angle_sign(model, omega, alpha):
-    # The joint kinematics depend on α only through cos α and sin²α: α → −α changes nothing.
-    # Multiplier sets equal to 1e-12.
-    plus = floquet.analyze_point(model, omega, alpha).multipliers
-    minus = floquet.analyze_point(model, omega, -alpha).multipliers
-    assert ref.match_sets(plus, minus) < 1e-12
+    # The joint kinematics depend on α only through cos α and sin²α: α → −α changes nothing,
+    # so the equations (MODEL.md §5) are identical and the library accepts only α ≥ 0
+    # (ujstab/ranges.py), refusing −α with an error that names the argument.
+    tau = np.linspace(0.0, np.pi, 37)
+    plus = first_order_matrix(model, omega, alpha, tau)
+    minus = first_order_matrix(model, omega, -alpha, tau)
+    np.testing.assert_allclose(minus, plus, rtol=1e-13, atol=1e-13)
+    with pytest.raises(ParameterError, match="'alpha'"):
+        floquet.analyze_point(model, omega, -alpha)
 
 
 QUARTER_TURN_STEPS = 2000  # uniform Magnus-6 steps; 1000 already agree to 1e-12 with 4000

@@ -5,25 +5,101 @@ import math
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import click
 import numpy as np
 
 from . import config as cfg
-from . import floquet
-from .errors import OutputExistsError, UjstabError
+from . import floquet, ranges, resources
+from .errors import (ConfigError, OutputError, OutputExistsError, OutputLockedError,
+                     UjstabError)
+from .cli_types import Ranged
+from .outputs import OutputSet
 from .physical import PhysicalSpec
 from .report import write_compare_outputs, write_frequency_tables, write_sweep_outputs
 from .resonance import natural_frequencies, resonance_lines
-from .sweep import check_grid, run_sweep
-from .templates import write_template
+from .sweep import WorkerError, check_grid, run_sweep, shutdown_workers
+from .templates import shell_quote, write_template
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+"""Exit codes: 2 bad input (nothing computed), 1 a failed run (computation, workers, writing
+the outputs, another run holding the name), 130 Ctrl-C (143 for SIGTERM, ujstab/__main__.py)."""
 
 
 class InputError(click.ClickException):
     """Bad input (config or option): one line on stderr, exit code 2, no traceback."""
 
-    exit_code = 2
+    exit_code = EXIT_BAD_INPUT
+
+
+class RunError(click.ClickException):
+    """A run that could not be completed: one line on stderr, exit code 1."""
+
+    exit_code = EXIT_FAILED
+
+
+_FAILED_RUN = (OutputError, OutputLockedError, WorkerError, resources.ResourceError)
+
+
+def _one_line(text):
+    return " ".join(str(text).split()) or "unknown error"
+
+
+class _Group(click.Group):
+    """The command group; every way a command can end becomes one line and an exit code.
+
+    click's own usage errors (a bad option value, a missing argument, a file where a
+    directory belongs) lose their usage block; ujstab's errors are sorted into bad input (2)
+    and failed runs (1); Ctrl-C gives 130; numpy's RuntimeWarnings never reach the user (the
+    results are checked for finiteness instead). ``UJSTAB_DEBUG=1`` shows tracebacks.
+    """
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, False, **extra)
+        code = EXIT_OK
+        try:
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore", RuntimeWarning)
+                result = super().main(args, prog_name, complete_var, False, **extra)
+            code = result if isinstance(result, int) else EXIT_OK
+        except click.UsageError as exc:
+            where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
+            code = _fail(f"{_one_line(exc.format_message())}{where}", EXIT_BAD_INPUT)
+        except click.ClickException as exc:
+            code = _fail(_one_line(exc.format_message()), exc.exit_code)
+        except (click.Abort, KeyboardInterrupt):
+            code = _fail("interrupted", EXIT_INTERRUPTED, prefix="ujstab: ")
+        except _FAILED_RUN as exc:
+            code = _fail(_one_line(exc), EXIT_FAILED)
+        except UjstabError as exc:
+            code = _fail(_one_line(exc), EXIT_BAD_INPUT)
+        except MemoryError:
+            code = _fail("out of memory; use a smaller grid or fewer elements", EXIT_FAILED)
+        except OSError as exc:
+            code = _fail(_one_line(f"{exc.filename or ''} {exc.strerror or exc}"), EXIT_FAILED)
+        except Exception as exc:  # a bug: still one line, unless debugging
+            if _debug():
+                raise
+            code = _fail(f"internal error ({type(exc).__name__}: {_one_line(exc)}); please "
+                         "report it (UJSTAB_DEBUG=1 shows the traceback)", EXIT_FAILED)
+        finally:
+            shutdown_workers()
+        sys.exit(code)
+
+
+def _debug():
+    import os
+
+    return os.environ.get("UJSTAB_DEBUG", "") not in ("", "0")
+
+
+def _fail(message, code, prefix="Error: "):
+    click.echo(f"{prefix}{message}", err=True)
+    return code
 
 
 def json_text(obj):
@@ -42,23 +118,29 @@ def json_text(obj):
 
 
 def _load(config_path):
+    if config_path == "":
+        raise InputError("argument 'CONFIG': empty path; give a config file (ujstab init "
+                         "writes one)")
     try:
         return cfg.load_config(config_path) if config_path else cfg.default_config()
     except UjstabError as exc:
         raise InputError(str(exc)) from None
 
 
+def _check(parameter, value, option):
+    """``value`` checked by the one validator (ujstab/ranges.py), named as ``option``."""
+    try:
+        return ranges.check(parameter, value)
+    except ConfigError as exc:
+        raise InputError(f"option '{option}': {exc.message}") from None
+
+
 def _check_alpha(alpha, option="--alpha"):
-    if not (math.isfinite(alpha) and 0.0 <= alpha < math.pi / 2):
-        raise InputError(f"option '{option}': the joint angle must satisfy 0 ≤ α < π/2 "
-                         f"(1.5708) rad, got {alpha:g}")
-    return alpha
+    return _check("alpha", alpha, option)
 
 
 def _check_omega(omega, option="--omega"):
-    if not (math.isfinite(omega) and omega > 0):
-        raise InputError(f"option '{option}': the speed Ω must be > 0, got {omega:g}")
-    return omega
+    return _check("omega", omega, option)
 
 
 def _model(config):
@@ -76,7 +158,7 @@ def _physical(config):
 config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="ujstab")
 def main():
     """Parametric torsional stability of two shafts linked by a U-joint.
@@ -90,7 +172,7 @@ def main():
 
 @main.command()
 @config_argument
-@click.option("--alpha", type=float, default=0.0, show_default=True,
+@click.option("--alpha", type=Ranged("alpha"), default=0.0, show_default=True,
               help="Joint angle [rad]; above 0, frequencies of the time-averaged system.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of tables.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
@@ -109,18 +191,14 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
     Example: ujstab frequencies configs/truck_driveshaft.toml --verbose
     """
     conf = _load(config)
-    _check_alpha(alpha)
     omegas = natural_frequencies(_model(conf), alpha)
     lines = resonance_lines(omegas, orders=(1, 2))
     physical = _physical(conf)
     rpm = None if physical is None else physical.rpm_from_omega(1.0)
     if out_dir is not None:
         _check_writable(out_dir)
-        try:
-            write_frequency_tables(omegas, lines, out_dir, rpm)
-        except OSError as exc:
-            raise click.ClickException(f"cannot write the tables into {out_dir}: {exc}") \
-                from None
+        with OutputSet(out_dir, "tables") as out:
+            write_frequency_tables(omegas, lines, out, rpm)
     if as_json:
         out = {
             "alpha": alpha,
@@ -233,11 +311,12 @@ def _resonance_table(lines, n_modes, rpm_per_omega=None):
 
 
 def _solver_options(fn):
-    fn = click.option("--resolution", type=float, default=None,
-                      help="Multiply the Magnus step count (error ∝ resolution⁻⁶).")(fn)
+    fn = click.option("--resolution", type=Ranged("resolution"), default=None,
+                      help="Multiply the Magnus step count, 1 to 16 (error ∝ resolution⁻⁶).")(fn)
     fn = click.option("--method", type=click.Choice(floquet.METHODS), default=None,
-                      help="Integrator: magnus6 (fast, |Δρ| ≤ 1e-8) or dop853 (slow reference).")(fn)
-    fn = click.option("--tolerance", type=float, default=None,
+                      help="Integrator: magnus6 (fast, |Δρ| ≤ 1e-8) or dop853 (slow reference; "
+                           "with --about orbit the shooting uses scipy's DOP853).")(fn)
+    fn = click.option("--tolerance", type=Ranged("tolerance"), default=None,
                       help="Unstable where max|ρ| > 1 + tolerance [default: config, 1e-6].")(fn)
     fn = click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
                       help="Linearize about the kinematic motion (the seed's method, default) "
@@ -247,12 +326,13 @@ def _solver_options(fn):
 
 @main.command()
 @config_argument
-@click.option("--omega", type=float, default=None,
+@click.option("--omega", type=Ranged("omega"), default=None,
               help="Dimensionless input speed Ω (or give --rpm).")
-@click.option("--rpm", type=float, default=None,
+@click.option("--rpm", type=Ranged("speed_rpm"), default=None,
               help="Input speed Ω0 [rpm] instead of --omega; needs a [physical] CONFIG.")
-@click.option("--alpha", type=float, default=None, help="Joint angle α [rad] (or --alpha-deg).")
-@click.option("--alpha-deg", "alpha_deg", type=float, default=None,
+@click.option("--alpha", type=Ranged("alpha"), default=None,
+              help="Joint angle α [rad] (or --alpha-deg).")
+@click.option("--alpha-deg", "alpha_deg", type=Ranged("alpha_deg"), default=None,
               help="Joint angle α [°] instead of --alpha.")
 @_solver_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
@@ -269,10 +349,6 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     physical = _physical(conf)
     omega = _point_speed(omega, rpm, physical)
     alpha = _point_angle(alpha, alpha_deg)
-    if tolerance is not None and not tolerance > 0:
-        raise InputError(f"option '--tolerance': must be > 0, got {tolerance:g}")
-    if resolution is not None and not resolution > 0:
-        raise InputError(f"option '--resolution': must be > 0, got {resolution:g}")
     conf = cfg.with_overrides(conf, tolerance=tolerance, method=method, resolution=resolution,
                               about=about)
     model = _model(conf)
@@ -281,9 +357,11 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         if conf.solver.about == "orbit":
             from . import exact
 
+            shooting = "dop853" if conf.solver.method == "dop853" else "rk8"
             orbit = result = exact.periodic_orbit(model, omega, alpha,
                                                   tolerance=conf.solver.tolerance,
-                                                  resolution=conf.solver.resolution)
+                                                  resolution=conf.solver.resolution,
+                                                  method=shooting)
         else:
             result = floquet.analyze_point(model, omega, alpha, conf.solver.tolerance,
                                            conf.solver.resolution, conf.solver.method)
@@ -321,7 +399,8 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         click.echo(f"about the exact periodic orbit: {orbit.message}; peak twist "
                    f"{orbit.peak_twist[0]:.4g} rad (shaft 1), {orbit.peak_twist[1]:.4g} rad "
                    "(shaft 2)")
-    method = "rk8 shooting" if orbit is not None else conf.solver.method
+    method = conf.solver.method if orbit is None else \
+        ("dop853 shooting" if conf.solver.method == "dop853" else "rk8 shooting")
     click.echo(f"tolerance {result.tolerance:g}, method {method}, "
                f"{result.steps} steps per period")
     click.echo(f"{'multiplier ρ':>34}  {'|ρ|':>12}  {'arg ρ / π':>10}")
@@ -338,9 +417,7 @@ def _point_speed(omega, rpm, physical):
         if physical is None:
             raise InputError("option '--rpm': needs a [physical] CONFIG (the rpm scale comes "
                              "from the shaft data); give the dimensionless --omega instead")
-        if not (math.isfinite(rpm) and rpm > 0):
-            raise InputError(f"option '--rpm': the speed must be > 0 rpm, got {rpm:g}")
-        return float(physical.omega_from_rpm(rpm))
+        return _check("omega", float(physical.omega_from_rpm(rpm)), "--rpm")
     if omega is None:
         raise InputError("option '--omega': missing; give --omega (dimensionless) or --rpm "
                          "(with a [physical] CONFIG)")
@@ -352,10 +429,7 @@ def _point_angle(alpha, alpha_deg):
     if alpha is not None and alpha_deg is not None:
         raise InputError("option '--alpha-deg': give either --alpha or --alpha-deg, not both")
     if alpha_deg is not None:
-        if not (math.isfinite(alpha_deg) and 0.0 <= alpha_deg < 90.0):
-            raise InputError(f"option '--alpha-deg': the joint angle must satisfy 0 ≤ α < 90°, "
-                             f"got {alpha_deg:g}")
-        return math.radians(alpha_deg)
+        return _check("alpha", math.radians(alpha_deg), "--alpha-deg")
     if alpha is None:
         raise InputError("option '--alpha': missing; give --alpha [rad] or --alpha-deg [°]")
     return _check_alpha(alpha)
@@ -363,6 +437,9 @@ def _point_angle(alpha, alpha_deg):
 
 def _check_writable(directory):
     """Create ``directory`` if needed and prove it writable, before any long computation."""
+    if str(directory) == "":
+        raise InputError("option '--out': empty path; give a directory ('.' for the current "
+                         "one)")
     path = Path(directory)
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -379,8 +456,8 @@ def _parse_grid(text):
     except ValueError:
         raise InputError(f"option '--grid': must look like 200x100 (NX x NY), got {text!r}") \
             from None
-    if nx < 2 or ny < 2:
-        raise InputError(f"option '--grid': both counts must be ≥ 2, got {text!r}")
+    for n in (nx, ny):
+        _check("num", n, "--grid")
     return nx, ny
 
 
@@ -412,8 +489,11 @@ def _grid_options(out_help):
         fn = click.option("--grid", default=None, metavar="NXxNY",
                           help="Override the number of Ω and y points, e.g. 100x50 for a "
                                "quick preview.")(fn)
-        fn = click.option("--jobs", type=int, default=2, show_default=True,
-                          help="Parallel workers.")(fn)
+        fn = click.option("--force", is_flag=True,
+                          help="Run even if the estimated time is beyond the limit "
+                               f"({resources.TIME_LIMIT / 60:.0f} min).")(fn)
+        fn = click.option("--jobs", type=Ranged("jobs"), default=2, show_default=True,
+                          help="Parallel workers (at most the number of cores).")(fn)
         fn = click.option("--out", "out_dir", type=click.Path(file_okay=False),
                           default="outputs", show_default=True, help=out_help)(fn)
         return click.argument("config", type=click.Path(dir_okay=False))(fn)
@@ -426,7 +506,7 @@ def _grid_options(out_help):
 @click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
               help="Linearize about the kinematic motion (the seed's method) or the exact "
                    "periodic orbit (MODEL.md §10) [default: config, kinematic].")
-def sweep(config, out_dir, jobs, grid, about):
+def sweep(config, out_dir, jobs, grid, force, about):
     """Compute a stability chart over the grid of CONFIG's [sweep] table.
 
     Writes into --out: NAME.png (the chart with Eq. 26 lines and zone labels), NAME_grid.csv
@@ -441,18 +521,16 @@ def sweep(config, out_dir, jobs, grid, about):
 
     Example: ujstab sweep configs/fig2.toml --grid 200x100
     """
-    conf = _sweep_config(config, jobs, grid, out_dir, about=about)
-    result = run_sweep(conf, jobs=jobs, progress=_Progress())
-    try:
-        written = write_sweep_outputs(conf, result, out_dir)
-    except OSError as exc:
-        raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
+    conf, jobs = _sweep_config(config, jobs, grid, out_dir, force, about=about)
+    with OutputSet(out_dir, conf.name) as out:  # locks the name before computing
+        result = run_sweep(conf, jobs=jobs, progress=_Progress())
+        written = write_sweep_outputs(conf, result, out)
     click.echo(_summary(conf.name, result, jobs, written[0]))
 
 
 @main.command()
 @_grid_options("Directory for NAME_compare.png and NAME_compare.csv.")
-def compare(config, out_dir, jobs, grid):
+def compare(config, out_dir, jobs, grid, force):
     """Compare the seed's linearization with the exact-orbit analysis on one grid.
 
     Runs CONFIG's sweep twice, about the kinematic motion (MODEL.md §5) and about the exact
@@ -463,14 +541,12 @@ def compare(config, out_dir, jobs, grid):
 
     Example: ujstab compare configs/fig2.toml --grid 100x50
     """
-    conf = _sweep_config(config, jobs, grid, out_dir)
+    conf, jobs = _sweep_config(config, jobs, grid, out_dir, force, about="orbit")
     progress = _Progress()
-    kinematic = run_sweep(cfg.with_overrides(conf, about="kinematic"), jobs=jobs)
-    orbit = run_sweep(cfg.with_overrides(conf, about="orbit"), jobs=jobs, progress=progress)
-    try:
-        written, disagree = write_compare_outputs(conf, kinematic, orbit, out_dir)
-    except OSError as exc:
-        raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
+    with OutputSet(out_dir, f"{conf.name}_compare") as out:
+        kinematic = run_sweep(cfg.with_overrides(conf, about="kinematic"), jobs=jobs)
+        orbit = run_sweep(conf, jobs=jobs, progress=progress)
+        written, disagree = write_compare_outputs(conf, kinematic, orbit, out)
     ny, nx = kinematic.shape
     click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}); verdicts disagree at "
                f"{100 * disagree:.1f}% of the points with an orbit "
@@ -479,26 +555,35 @@ def compare(config, out_dir, jobs, grid):
                f"{kinematic.seconds + orbit.seconds:.1f} s → {written[0]}")
 
 
-def _sweep_config(config, jobs, grid, out_dir, **solver):
-    """Load and check everything a sweep needs before any computation starts."""
+def _sweep_config(config, jobs, grid, out_dir, force, **solver):
+    """Load and check everything a sweep needs before any computation starts: the config,
+    the grid, the step limits, the estimated time, the output directory. Returns the config
+    and the number of jobs (capped at the number of cores, with a warning)."""
     conf = _load(config)
     if conf.sweep is None:
         raise InputError(f"{config}: key 'sweep': missing; a sweep needs a [sweep] table")
     if conf.name is None:
         raise InputError(f"{config}: key 'name': missing; it names every output file")
-    if jobs < 1:
-        raise InputError(f"option '--jobs': must be ≥ 1, got {jobs}")
+    cores = resources.cpu_count()
+    if jobs > cores:
+        click.echo(f"ujstab: warning: --jobs {jobs} is more than the {cores} cores available; "
+                   f"using {cores}", err=True)
+        jobs = cores
     if grid is not None:
         nx, ny = _parse_grid(grid)
+        _check("grid_points", nx * ny, "--grid")
         conf = cfg.with_grid(conf, nx, ny)
     conf = cfg.with_overrides(conf, **solver)
     _model(conf)
     try:
         check_grid(conf)
-    except UjstabError as exc:
+        resources.check_sweep(conf, jobs, force)
+    except (floquet.SolverRangeError, resources.ResourceError) as exc:
         raise InputError(f"{config}: key 'sweep': {exc}") from None
+    except UjstabError as exc:
+        raise InputError(str(exc)) from None
     _check_writable(out_dir)
-    return conf
+    return conf, jobs
 
 
 def _summary(name, result, jobs, path):
@@ -526,15 +611,18 @@ def init(path, physical, force):
 
     Example: ujstab init my_driveline.toml --physical
     """
+    if path == "":
+        raise InputError("argument 'PATH': empty path; give a file name such as ujstab.toml")
     try:
-        written = write_template(path, physical=physical, force=force)
+        written, name = write_template(path, physical=physical, force=force)
     except OutputExistsError as exc:
         raise InputError(str(exc)) from None
     except OSError as exc:
         raise InputError(f"{path}: cannot write into {Path(path).parent or '.'} "
                          f"({exc.strerror})") from None
     kind = "physical (SI units)" if physical else "dimensionless"
-    click.echo(f"wrote {written} ({kind} template); run: ujstab sweep {written}")
+    click.echo(f"wrote {shell_quote(written)} ({kind} template, name = {json.dumps(name)}); "
+               f"run: ujstab sweep {shell_quote(written)}")
 
 
 from .cli_verify import simulate, verify  # noqa: E402  (they import helpers defined above)

@@ -11,24 +11,21 @@ import click
 import numpy as np
 
 from . import exact, floquet
+from .cli_types import Ranged
 
 config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
 
 
 def _point_inputs(config, omega, alpha, tolerance):
     """Config, model and the checked point; bad input raises the CLI's one-line error."""
-    from .cli import InputError, _check_alpha, _check_omega, _load
+    from .cli import InputError, _load
     from .errors import UjstabError
-    from .resonance import natural_frequencies
 
     conf = _load(config)
-    _check_omega(omega)
-    _check_alpha(alpha)
-    if tolerance is not None and not tolerance > 0:
-        raise InputError(f"option '--tolerance': must be > 0, got {tolerance:g}")
     try:
         model = conf.model.model()
-        exact.step_count(omega, alpha, natural_frequencies(model)[-1])
+        omega_max, damping = floquet.model_rates(model)
+        exact.step_count(omega, alpha, omega_max, conf.solver.resolution, damping)
     except UjstabError as exc:
         raise InputError(f"options '--omega', '--alpha': {exc}" if isinstance(
             exc, floquet.SolverRangeError) else str(exc)) from None
@@ -47,9 +44,9 @@ def _complex_pairs(values):
 
 @click.command()
 @config_argument
-@click.option("--omega", type=float, required=True, help="Dimensionless input speed Ω.")
-@click.option("--alpha", type=float, required=True, help="Joint angle α [rad].")
-@click.option("--tolerance", type=float, default=None,
+@click.option("--omega", type=Ranged("omega"), required=True, help="Dimensionless input speed Ω.")
+@click.option("--alpha", type=Ranged("alpha"), required=True, help="Joint angle α [rad].")
+@click.option("--tolerance", type=Ranged("tolerance"), default=None,
               help="Unstable where max|ρ| > 1 + tolerance [default: config, 1e-6].")
 @click.option("--reference", is_flag=True,
               help="Shoot with scipy's DOP853 (rtol 1e-12) instead of the fast RK8 (slow).")
@@ -119,11 +116,12 @@ def verify(config, omega, alpha, tolerance, reference, as_json):
 
 @click.command()
 @config_argument
-@click.option("--omega", type=float, required=True, help="Dimensionless input speed Ω.")
-@click.option("--alpha", type=float, required=True, help="Joint angle α [rad].")
-@click.option("--periods", type=int, default=30, show_default=True,
-              help="Periods of π to integrate (two per revolution of the input shaft).")
-@click.option("--perturbation", type=float, default=1e-3, show_default=True,
+@click.option("--omega", type=Ranged("omega"), required=True, help="Dimensionless input speed Ω.")
+@click.option("--alpha", type=Ranged("alpha"), required=True, help="Joint angle α [rad].")
+@click.option("--periods", type=Ranged("periods"), default=30, show_default=True,
+              help="Periods of π to integrate (two per revolution of the input shaft); the "
+                   f"growth per period is estimated from {exact.MIN_GROWTH_PERIODS} or more.")
+@click.option("--perturbation", type=Ranged("perturbation"), default=1e-3, show_default=True,
               help="Added to every angle [rad] and speed of the start state.")
 @click.option("--start", type=click.Choice(("kinematic", "orbit")), default="kinematic",
               show_default=True,
@@ -144,30 +142,40 @@ def simulate(config, omega, alpha, periods, perturbation, start, out_dir):
 
     Example: ujstab simulate --omega 2.55 --alpha 0.8 --periods 30
     """
-    from .cli import InputError, _check_writable
-    from .report import AtomicOutputs
+    from .cli import InputError, RunError, _check_writable
+    from .outputs import OutputSet
+    from .resources import ResourceError, check_simulation
 
     conf, model, tol = _point_inputs(config, omega, alpha, None)
     _check_writable(out_dir)
-    if periods < 1:
-        raise InputError(f"option '--periods': must be ≥ 1, got {periods}")
-    if not (np.isfinite(perturbation) and abs(perturbation) < 1.0):
-        raise InputError(f"option '--perturbation': must be finite and below 1 in size, "
-                         f"got {perturbation:g}")
-    orbit = exact.periodic_orbit(model, omega, alpha, tolerance=tol)
-    if start == "orbit" and not orbit.success:
-        raise click.ClickException(f"--start orbit: no periodic orbit at this point "
-                                   f"({orbit.message}); use --start kinematic")
-    initial = orbit.initial_state if start == "orbit" else None
-    sim = exact.simulate(model, omega, alpha, periods, perturbation, initial, orbit)
+    if perturbation == 0:
+        raise InputError("option '--perturbation': must not be 0 (nothing would grow)")
+    system = exact.exact_system(model)
+    steps = int(exact.step_count(omega, alpha, system.omega_max, conf.solver.resolution,
+                                 system.damping_rate))
+    try:
+        check_simulation(steps, periods)
+    except ResourceError as exc:
+        raise InputError(f"option '--periods': {exc}") from None
     stem = f"{conf.name or 'seed'}_sim_omega{omega:g}_alpha{alpha:g}"
-    with AtomicOutputs(out_dir) as out:
+    with OutputSet(out_dir, stem) as out:
+        orbit = exact.periodic_orbit(model, omega, alpha, tolerance=tol,
+                                     resolution=conf.solver.resolution, system=system)
+        if start == "orbit" and not orbit.success:
+            raise RunError(f"--start orbit: no periodic orbit at this point "
+                           f"({orbit.message}); use --start kinematic")
+        initial = orbit.initial_state if start == "orbit" else None
+        sim = exact.simulate(model, omega, alpha, periods, perturbation, initial, orbit,
+                             resolution=conf.solver.resolution, system=system)
         _write_history_csv(model, sim, out.path(f"{stem}.csv"))
         _simulation_figure(sim).savefig(out.path(f"{stem}.png"), format="png", dpi=150)
     if orbit.success:
-        growth = sim.growth_per_period()
+        growth, spread = sim.growth_estimate()
+        measured = (f"measured growth per period {growth:.6f} (±1σ factor {spread:.4f})"
+                    if np.isfinite(growth) else
+                    f"no measured growth: it needs --periods ≥ {exact.MIN_GROWTH_PERIODS}")
         summary = (f"exact max|ρ| = {orbit.rho_max:.6f} ({_verdict(orbit.stable, orbit.zone)}), "
-                   f"measured growth per period {growth:.6f}")
+                   f"{measured}")
     else:
         summary = f"no periodic orbit ({orbit.message}), no growth prediction"
     click.echo(f"Ω = {omega:g}, α = {alpha:g} rad: {sim.message}; {summary}")

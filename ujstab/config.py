@@ -19,6 +19,7 @@ import tomllib
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
+from . import ranges
 from .errors import ConfigError
 from .floquet import DEFAULT_RESOLUTION, DEFAULT_TOLERANCE, METHODS
 from .model import Model
@@ -57,7 +58,7 @@ ABOUT = ("kinematic", "orbit")
 """[solver] about: linearize about the kinematic motion (MODEL.md §5) or the exact orbit (§10)."""
 _TOP_KEYS = ("name", "title", "model", "physical", "sweep", "solver", "plot")
 _SWEEP_KEYS = ("omega", "speed_rpm", "alpha", "alpha_deg", "length_ratio")
-HALF_PI = math.pi / 2
+HALF_PI = ranges.HALF_PI
 
 
 @dataclass(frozen=True)
@@ -226,36 +227,24 @@ class _Reader:
             self.fail(key, f"must be a table ([{key}]), got {type(value).__name__}")
         return value
 
-    def number(self, table, key, prefix, default, *, minimum=None, positive=False, below=None):
-        value = table.get(key, default)
-        name = prefix + key
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(name, f"must be a number, got {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            self.fail(name, f"must be finite, got {value}")
-        if positive and value <= 0:
-            self.fail(name, f"must be > 0, got {value:g}")
-        if minimum is not None and value < minimum:
-            self.fail(name, f"must be ≥ {minimum:g}, got {value:g}")
-        if below is not None and value >= below:
-            bound = {HALF_PI: "π/2 (1.5708) rad", 90.0: "90°"}.get(below, f"{below:.6g}")
-            self.fail(name, f"must be < {bound}, got {value:g}")
-        return value
+    def number(self, table, key, prefix, default, parameter=None):
+        """table[key] (or ``default``) checked against ``RANGES[parameter or key]``."""
+        if key not in table and default is None:
+            self.fail(prefix + key, "missing")
+        return ranges.check(parameter or key, table.get(key, default), key=prefix + key,
+                            path=self.path)
 
-    def axis(self, value, name, *, minimum=None, positive=False, below=None):
+    def axis(self, value, name, parameter):
+        """A [start, stop, num] range whose ends lie in ``RANGES[parameter]``."""
         if not (isinstance(value, list) and len(value) == 3):
             self.fail(name, f"must be [start, stop, num], got {value!r}")
         holder = {"start": value[0], "stop": value[1]}
-        start = self.number(holder, "start", name + ".", None, minimum=minimum,
-                            positive=positive, below=below)
-        stop = self.number(holder, "stop", name + ".", None, minimum=minimum,
-                           positive=positive, below=below)
+        start = self.number(holder, "start", name + ".", None, parameter)
+        stop = self.number(holder, "stop", name + ".", None, parameter)
         num = value[2]
         if isinstance(num, bool) or not isinstance(num, int):
             self.fail(name, f"num (the third entry) must be a whole number, got {num!r}")
-        if num < 2:
-            self.fail(name, f"num (the third entry) must be ≥ 2, got {num}")
+        num = ranges.check("num", num, key=name, path=self.path)
         if not stop > start:
             self.fail(name, f"stop ({stop:g}) must be greater than start ({start:g})")
         return Axis(start, stop, num)
@@ -269,8 +258,8 @@ def _read_model(reader, data):
     if not (isinstance(elements, list) and len(elements) == 2
             and all(isinstance(e, int) and not isinstance(e, bool) for e in elements)):
         reader.fail("model.elements", f"must be [p, q], two whole numbers, got {elements!r}")
-    if min(elements) < 1:
-        reader.fail("model.elements", f"must be ≥ 1 element per shaft, got {elements}")
+    for e in elements:
+        ranges.check("elements", e, key="model.elements", path=reader.path)
     has_ratio = "length_ratio" in table
     for key in ("gamma2", "mu2"):
         if has_ratio and key in table:
@@ -285,13 +274,10 @@ def _read_model(reader, data):
 
     return ModelSpec(
         elements=tuple(elements),
-        gamma2=num("gamma2", positive=True), mu2=num("mu2", positive=True),
-        lam=num("lambda", minimum=0.0), zeta=num("zeta", minimum=0.0),
-        nu1=num("nu1", minimum=0.0), nu2=num("nu2", minimum=0.0),
-        theta2=num("theta2", minimum=0.0),
-        length_ratio=num("length_ratio", positive=True) if has_ratio else None,
-        inertia_ratio=num("inertia_ratio", positive=True),
-        rigidity_ratio=num("rigidity_ratio", positive=True),
+        gamma2=num("gamma2"), mu2=num("mu2"), lam=num("lambda"), zeta=num("zeta"),
+        nu1=num("nu1"), nu2=num("nu2"), theta2=num("theta2"),
+        length_ratio=num("length_ratio") if has_ratio else None,
+        inertia_ratio=num("inertia_ratio"), rigidity_ratio=num("rigidity_ratio"),
     )
 
 
@@ -313,9 +299,8 @@ def _read_shaft(reader, table, which):
                         f"[{SHAFT_UNITS[key]}] of {which}")
         if key == "elements":
             elements = shaft.get(key, default)
-            if isinstance(elements, bool) or not isinstance(elements, int):
-                reader.fail(prefix + key, f"must be a whole number, got {elements!r}")
-            values[key] = elements
+            values[key] = ranges.check("elements", elements, key=prefix + key,
+                                       path=reader.path)
         else:
             values[key] = reader.number(shaft, key, prefix, default)
     return Shaft(**values)
@@ -356,14 +341,14 @@ def _read_speed(reader, table, model_spec):
         if not isinstance(model_spec, PhysicalSpec):
             reader.fail("sweep.speed_rpm", "needs a [physical] table (the rpm scale comes from "
                         "the shaft data); give the dimensionless sweep.omega instead")
-        rpm = reader.axis(table["speed_rpm"], "sweep.speed_rpm", positive=True)
+        rpm = reader.axis(table["speed_rpm"], "sweep.speed_rpm", "speed_rpm")
         omega = Axis(model_spec.omega_from_rpm(rpm.start), model_spec.omega_from_rpm(rpm.stop),
                      rpm.num)
         return omega, rpm
     if "omega" not in table:
         reader.fail("sweep.omega", "missing: give the Ω range as [start, stop, num] (or "
                     "speed_rpm with a [physical] model)")
-    return reader.axis(table["omega"], "sweep.omega", positive=True), None
+    return reader.axis(table["omega"], "sweep.omega", "omega"), None
 
 
 def _read_sweep(reader, data, model_spec):
@@ -376,22 +361,22 @@ def _read_sweep(reader, data, model_spec):
         reader.fail("sweep.alpha_deg", "give either sweep.alpha [rad] or sweep.alpha_deg [°], "
                     "not both")
     angle = "alpha_deg" if "alpha_deg" in table else "alpha"
-    key, below = f"sweep.{angle}", (90.0 if angle == "alpha_deg" else HALF_PI)
-    ranges = [k for k in (angle, "length_ratio") if isinstance(table.get(k), list)]
-    if len(ranges) != 1:
+    key = f"sweep.{angle}"
+    given_axes = [k for k in (angle, "length_ratio") if isinstance(table.get(k), list)]
+    if len(given_axes) != 1:
         reader.fail(key, f"exactly one of {key} and sweep.length_ratio must be a "
-                    f"range [start, stop, num]; got {len(ranges)}")
-    if ranges == [angle]:
-        given = reader.axis(table[angle], key, minimum=0.0, below=below)
+                    f"range [start, stop, num]; got {len(given_axes)}")
+    if given_axes == [angle]:
+        given = reader.axis(table[angle], key, angle)
         ratio = None
         if "length_ratio" in table:
-            ratio = reader.number(table, "length_ratio", "sweep.", None, positive=True)
+            ratio = reader.number(table, "length_ratio", "sweep.", None)
     else:
-        ratio = reader.axis(table["length_ratio"], "sweep.length_ratio", positive=True)
+        ratio = reader.axis(table["length_ratio"], "sweep.length_ratio", "length_ratio")
         if angle not in table:
             reader.fail("sweep.alpha", "missing: give the joint angle [rad] (or alpha_deg [°]) "
                         "of an l2/l1 sweep")
-        given = reader.number(table, angle, "sweep.", None, minimum=0.0, below=below)
+        given = reader.number(table, angle, "sweep.", None)
     alpha, alpha_deg = given, None
     if angle == "alpha_deg":
         alpha_deg = given
@@ -402,6 +387,15 @@ def _read_sweep(reader, data, model_spec):
                                                  or model_spec.mu2 != 1.0):
         reader.fail("sweep.length_ratio", "the model is given by gamma2/mu2; give "
                     "model.length_ratio (with inertia_ratio, rigidity_ratio) to vary l2/l1")
+    rows = (alpha if isinstance(alpha, Axis) else ratio).num
+    ranges.check("grid_points", omega.num * rows, key="sweep", path=reader.path)
+    if speed_rpm is not None:  # the rpm axis must map into the accepted Ω range
+        for end, rpm in (("start", speed_rpm.start), ("stop", speed_rpm.stop)):
+            try:
+                ranges.check("omega", model_spec.omega_from_rpm(rpm))
+            except ConfigError as exc:
+                reader.fail(f"sweep.speed_rpm.{end}", f"{rpm:g} rpm is Ω = "
+                            f"{model_spec.omega_from_rpm(rpm):.4g}, which {exc.message}")
     return SweepSpec(omega, alpha, ratio, speed_rpm, alpha_deg)
 
 
@@ -416,9 +410,9 @@ def _read_solver(reader, data):
     if about not in ABOUT:
         reader.fail("solver.about", f"must be one of {', '.join(ABOUT)}, got {about!r}")
     return SolverSpec(
-        tolerance=reader.number(table, "tolerance", "solver.", d["tolerance"], positive=True),
+        tolerance=reader.number(table, "tolerance", "solver.", d["tolerance"]),
         method=method,
-        resolution=reader.number(table, "resolution", "solver.", d["resolution"], positive=True),
+        resolution=reader.number(table, "resolution", "solver.", d["resolution"]),
         about=about,
     )
 
@@ -452,16 +446,41 @@ def _read_plot(reader, data):
     return PlotSpec(tuple(kinds), tuple(orders), **choices)
 
 
+NAME_MAX_BYTES = 160
+"""Longest accepted name in UTF-8 bytes: the longest file made from it (a simulation's
+``NAME_sim_omegaW_alphaA.csv`` and the staging directories of ujstab/outputs.py) stays
+within the 255-byte limit of common file systems."""
+
+
+def name_problem(name):
+    """Why ``name`` cannot name output files, or None if it can."""
+    if not isinstance(name, str) or not name:
+        return "must be a non-empty string"
+    if any(c in name for c in "/\\") or name.startswith(".") or not name.isprintable():
+        return "must be a plain file basename (printable, no slashes, not starting with '.')"
+    if name.strip() != name:
+        return "must not start or end with a space"
+    size = len(name.encode("utf-8"))
+    if size > NAME_MAX_BYTES:
+        return f"must be at most {NAME_MAX_BYTES} bytes in UTF-8, got {size}"
+    return None
+
+
+def check_name(name, path=None):
+    """Raise :class:`ConfigError` (key ``name``) unless ``name`` can name output files."""
+    problem = name_problem(name)
+    if problem is not None:
+        raise ConfigError(f"{problem}; got {name!r}"[:300], path=path, key="name")
+    return name
+
+
 def parse_config(data, path=None):
     """Validate a TOML-decoded dict; ``path`` only labels the error messages."""
     reader = _Reader(path)
     reader.check_keys(data, list(_TOP_KEYS))
     name = data.get("name")
     if name is not None:
-        if not isinstance(name, str) or not name or any(c in name for c in "/\\") \
-                or name.startswith(".") or not name.isprintable() or len(name) > 100:
-            reader.fail("name", "must be a plain file basename (printable, no slashes, not "
-                        f"starting with '.', at most 100 characters), got {name!r}")
+        check_name(name, path)
     title = data.get("title")
     if title is not None and not (isinstance(title, str) and title.isprintable()):
         reader.fail("title", f"must be a one-line string, got {title!r}")
@@ -472,15 +491,35 @@ def parse_config(data, path=None):
                   _read_plot(reader, data), None if path is None else str(path))
 
 
+CONFIG_MAX_BYTES = 1 << 20
+"""Largest config file accepted [bytes]; real configs are a few kB."""
+
+
 def load_config(path):
-    """Read and validate a TOML config file; raises :class:`ConfigError` on any problem."""
+    """Read and validate a TOML config file; raises :class:`ConfigError` on any problem.
+
+    Refused before parsing: a directory, a file over :data:`CONFIG_MAX_BYTES` (also an
+    endless stream such as /dev/urandom), text that is not UTF-8. A UTF-8 byte-order mark at
+    the start (as some Windows editors write) is accepted and ignored.
+    """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        if path.is_dir():
+            raise ConfigError("is a directory; give a config file", path=path)
+        with open(path, "rb") as fh:
+            raw = fh.read(CONFIG_MAX_BYTES + 1)
     except OSError as exc:
-        raise ConfigError(f"cannot read the file ({exc.strerror})", path=path) from None
+        raise ConfigError(f"cannot read the file ({exc.strerror or exc})", path=path) from None
+    if len(raw) > CONFIG_MAX_BYTES:
+        raise ConfigError(f"larger than {CONFIG_MAX_BYTES // 1024} kB; not a ujstab config",
+                          path=path)
+    try:
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"not UTF-8 text (byte {exc.start})", path=path) from None
+        raise ConfigError(f"not UTF-8 text (byte {exc.start}); not a ujstab config",
+                          path=path) from None
+    if "\x00" in text:
+        raise ConfigError("contains NUL bytes; not a text file", path=path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -26,3 +26,23 @@ class ConfigError(UjstabError):
 
 class OutputExistsError(UjstabError):
     """A file to be written exists already and overwriting it was not asked for."""
+
+
+class OutputError(UjstabError):
+    """A set of output files could not be put in place; the old files are unchanged."""
+
+
+class OutputLockedError(UjstabError):
+    """Another live process is writing outputs of the same name into the same directory."""
+
+
+class ParameterError(ConfigError, ValueError):
+    """A parameter is outside its accepted range (ujstab/ranges.py); names the parameter.
+
+    ``key`` names it as the caller gave it (config key, option or argument), ``value`` is the
+    refused value.
+    """
+
+    def __init__(self, message, path=None, key=None, value=None):
+        super().__init__(message, path=path, key=key)
+        self.value = value

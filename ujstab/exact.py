@@ -40,6 +40,8 @@ from scipy.integrate._ivp import dop853_coefficients as _dop853
 from . import floquet
 from . import model as mdl
 
+MIN_GROWTH_PERIODS = 6
+"""Fewest simulated periods from which a growth per period is estimated."""
 DEFAULT_RESIDUAL = 1e-10
 DEFAULT_MAX_ITERATIONS = 12
 DEFAULT_RESOLUTION = 1.0
@@ -70,6 +72,10 @@ _RK_C = _dop853.C[:_dop853.N_STAGES]
 _STEPS_BASE = 8.0
 _STEPS_PER_RADIAN = 1.9
 _STEPS_JOINT = 14.0
+# Heavy damping: an explicit method needs h·c_max below its stability limit (about 6 for this
+# tableau, along the negative real axis) and well below for accuracy: one step per unit of
+# π c_max / Ω (c_max from floquet.model_rates, docs/theory.md §14).
+_STEPS_DAMPED = 1.0
 
 # Newton gives up when an iterate is this far from the starting guess in any component
 # [rad, -] (the orbit would be on another branch, if any) or its residual grew this much.
@@ -93,6 +99,7 @@ class ExactSystem:
         (Woodbury): (Jᵀ Mf J)⁻¹ = I0 + I1/Δ + I2 β/Δ with β = g01 + 1/η, Δ = a·d − β² for
         ``inverse_constants`` (g01, a, d); ``inverse_terms`` is (I0, I1, I2), (3, n, n).
     omega_max : highest natural frequency at α = 0 (sets the step count).
+    damping_rate : largest damping rate c_max at α = 0 (floquet.model_rates; sets it too).
     reversible : ζ = 0, so the equations are time-reversible.
     """
 
@@ -111,6 +118,7 @@ class ExactSystem:
     inverse_constants: tuple
     omega_max: float
     reversible: bool
+    damping_rate: float = 0.0
 
 
 def exact_system(model):
@@ -143,7 +151,8 @@ def exact_system(model):
                        np.hstack([zeros, damping[np.ix_(rows, free)]]),
                        stiffness[rows, phi0], damping[rows, phi0], mass[rows, phi0],
                        m, m00, inverse_terms, (float(g01), float(a), float(g11)),
-                       float(natural_frequencies(model)[-1]), not model.damped)
+                       float(natural_frequencies(model)[-1]), not model.damped,
+                       floquet.model_rates(model)[1])
 
 
 def _system_for(model, system):
@@ -277,19 +286,22 @@ def _speed_offset(n_free, p):
     return offset
 
 
-def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION):
+def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION, damping_rate=0.0):
     """Runge–Kutta steps over one period for the points (Ω, α), on a coarse ladder.
 
     omega : dimensionless input speed Ω, scalar or array. [-]
     alpha : joint angle, same shape. [rad]
     omega_max : highest natural frequency of the model at α = 0. [-]
     resolution : multiplies the count; the error falls roughly as resolution⁻⁸.
+    damping_rate : c_max of :func:`ujstab.floquet.model_rates` (0 without damping). [-]
     Returns whole numbers from the ladder 16, 20, 24, 28, 32, 40, 48, 56, 64, 80, … (four
     per octave, so a batch of points falls into few groups; all even, so half periods work).
     """
-    phase = np.pi * omega_max / np.asarray(omega, dtype=float)
-    raw = resolution * (_STEPS_BASE + _STEPS_PER_RADIAN * phase ** (9.0 / 8.0)
-                        + _STEPS_JOINT * (1.0 / np.cos(alpha) - 1.0))
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        phase = np.pi * omega_max / np.asarray(omega, dtype=float)
+        raw = resolution * (_STEPS_BASE + _STEPS_PER_RADIAN * phase ** (9.0 / 8.0)
+                            + _STEPS_JOINT * (1.0 / np.cos(alpha) - 1.0)
+                            + _STEPS_DAMPED * np.pi * damping_rate / np.asarray(omega, float))
     if np.any(~(raw <= floquet.MAX_STEPS)):  # also catches inf/NaN from Ω → 0
         raise floquet.SolverRangeError(
             f"Ω = {float(np.min(omega)):g} at α = {float(np.max(alpha)):g} rad needs more than "
@@ -528,7 +540,7 @@ def _shoot_rk8(system, start, omegas, alphas, residual_tolerance, max_iterations
     n = system.n
     d = 2 * n
     batch = len(omegas)
-    steps = step_count(omegas, alphas, system.omega_max, resolution)
+    steps = step_count(omegas, alphas, system.omega_max, resolution, system.damping_rate)
     symmetric = system.reversible
     z0 = start.copy()
     if symmetric:
@@ -709,14 +721,27 @@ class Simulation:
     def growth_per_period(self, skip=None):
         """Measured growth of the distance from the orbit per period: exp of the least-squares
         slope of log(deviation) at τ = kπ over periods k ≥ ``skip`` (default: a third of them,
-        once the dominant Floquet mode has taken over). Compare with ``orbit.rho_max``. [-]"""
+        once the dominant Floquet mode has taken over). Compare with ``orbit.rho_max``. NaN
+        with fewer than :data:`MIN_GROWTH_PERIODS` periods: the transient of the other Floquet
+        modes then dominates (1 period of the seed at Ω = 2.55, α = 0.8 gives 2.08 against
+        the exact 1.181). [-]"""
+        return self.growth_estimate(skip)[0]
+
+    def growth_estimate(self, skip=None):
+        """(growth, spread): :meth:`growth_per_period` and the factor exp(s) of one standard
+        error s of the fitted slope (growth ÷ spread … growth × spread is a ±1σ band; 1.0
+        where the fit is exact, NaN where no estimate is possible). [-]"""
         strobe = self.strobe_deviation()
         k = np.arange(len(strobe))
         skip = len(strobe) // 3 if skip is None else skip
         use = (k >= skip) & np.isfinite(strobe) & (strobe > 0)
-        if use.sum() < 2:
-            return np.nan
-        return float(np.exp(np.polyfit(k[use], np.log(strobe[use]), 1)[0]))
+        if len(strobe) - 1 < MIN_GROWTH_PERIODS or use.sum() < 3:
+            return np.nan, np.nan
+        x, y = k[use], np.log(strobe[use])
+        slope, intercept = np.polyfit(x, y, 1)
+        residual = y - (slope * x + intercept)
+        se = np.sqrt(np.sum(residual**2) / (len(x) - 2) / np.sum((x - x.mean()) ** 2))
+        return float(np.exp(slope)), float(np.exp(se))
 
 
 def simulate(model, omega, alpha, periods=30, perturbation=1e-3, initial=None, orbit=None,
@@ -746,7 +771,7 @@ def simulate(model, omega, alpha, periods=30, perturbation=1e-3, initial=None, o
         orbit = periodic_orbit(model, omega, alpha, resolution=resolution, system=system)
     start = kinematic_state(model, alpha) if initial is None else np.asarray(initial, float)
     start = start + np.broadcast_to(np.asarray(perturbation, dtype=float), start.shape) - offset
-    steps = int(step_count(omega, alpha, system.omega_max, resolution))
+    steps = int(step_count(omega, alpha, system.omega_max, resolution, system.damping_rate))
     mesh = floquet.step_mesh(np.array([alpha]), steps, mdl.PERIOD)[0]
 
     # March the perturbed start and the orbit together, one period at a time.
@@ -756,7 +781,8 @@ def simulate(model, omega, alpha, periods=30, perturbation=1e-3, initial=None, o
                          + [[periods * mdl.PERIOD]])
     history = np.full((batch, len(tau), 2 * n), np.nan)
     history[:, 0] = states
-    success, message = True, f"integrated {periods} periods with {steps} steps each"
+    success = True
+    message = f"integrated {periods} period{'s' if periods != 1 else ''} with {steps} steps each"
     for k in range(periods):
         with np.errstate(all="ignore"):
             states, _, path = _integrate(system, states, np.full(batch, float(omega)),

@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import model as mdl
-from .errors import UjstabError
+from . import ranges
+from .errors import ParameterError, UjstabError
 
 DEFAULT_TOLERANCE = 1e-6
 DEFAULT_RESOLUTION = 1.0
@@ -36,13 +37,20 @@ ZONES = ("harmonic", "subharmonic", "combination")
 _GAUSS3 = np.array([0.5 - np.sqrt(15) / 10, 0.5, 0.5 + np.sqrt(15) / 10])
 
 # Step-count rule, calibrated by benchmarks/calibrate_steps.py for |Δ max|ρ|| ≤ 1e-8:
-# steps over one period = base + per_radian · (π ω_max / Ω) + joint · (1/cos α − 1).
+# steps over one period = base + per_radian · (π ω_max / Ω) + joint · (1/cos α − 1)
+#                         + damped · (π c_max / Ω)^(3/4) · (1 + joint_damped · sin α),
+# where c_max is the largest damping rate of the model (docs/theory.md §14).
 _STEPS_BASE = 12
 _STEPS_PER_RADIAN = 1.6
 _STEPS_JOINT = 40.0
+_STEPS_DAMPED = 1.5
+_STEPS_DAMPED_JOINT = 2.0
+_DAMPED_POWER = 0.75
 MAX_STEPS = 50000
-"""Largest step count accepted for one point; beyond it :class:`SolverRangeError` is raised."""
-_MAX_BATCH = 20000  # matrices per vectorized chunk; bounds memory per worker
+"""Largest step count accepted for one point of the seed's size (8 states); beyond it
+:class:`SolverRangeError` is raised. Larger models get fewer (:func:`max_steps`)."""
+_MAX_MESH_ENTRIES = MAX_STEPS * 64  # steps × d² of one mesh: bounds its memory (about 1 GB)
+_MAX_BATCH = 20000 * 64  # matrix entries (matrices × d²) per vectorized chunk (10 MB)
 _POLYNOMIAL_MIN_POINTS = 8  # below this many points per mesh, commutators per point are cheaper
 
 
@@ -74,24 +82,61 @@ class FloquetResult:
     monodromy: np.ndarray = field(repr=False)
 
 
-def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION):
+def model_rates(model):
+    """(ω_max, c_max) of ``model`` at α = 0, the two rates that set the step count. [-]
+
+    ω_max is the highest natural frequency and c_max the largest eigenvalue of M⁻¹(Ω·C), the
+    damping rate of the most heavily damped mode (both in units of √(k1/J1)). In τ the state
+    matrix then has eigenvalues of modulus up to about max(ω_max, c_max)/Ω: stiffness-
+    proportional damping gives c ≈ 2ζ ω², so heavy damping of a stiff model is the fast rate.
+    """
+    import scipy.linalg
+
+    from .resonance import natural_frequencies
+
+    omega_max = float(natural_frequencies(model)[-1])
+    if not model.damped:
+        return omega_max, 0.0
+    co = mdl.coefficients(model, [0.0], 0.0)
+    rates = scipy.linalg.eigh(co.damping[0], co.mass[0], eigvals_only=True)
+    return omega_max, float(max(rates.max(), 0.0))
+
+
+def max_steps(states=8):
+    """Largest accepted step count per period for a model of ``states`` = 2n states: the
+    memory of one step mesh grows as steps × states², so it is bounded, not the steps."""
+    return int(min(MAX_STEPS, _MAX_MESH_ENTRIES // states**2))
+
+
+def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION, damping_rate=0.0,
+               states=8):
     """Magnus steps over one period for the point (Ω, α); a multiple of 8.
 
     omega : dimensionless input speed Ω, scalar or array. [-]
     alpha : joint angle. [rad]
     omega_max : highest natural frequency of the model at α = 0 (same unit as Ω). [-]
     resolution : multiplies the count; error falls roughly as resolution⁻⁶.
+    damping_rate : c_max of :func:`model_rates` (0 without damping). [-]
+    states : state size 2n of the model; sets the limit :func:`max_steps`.
+    Raises :class:`SolverRangeError` where a point needs more than that limit.
     """
-    phase = np.pi * omega_max / np.asarray(omega, dtype=float)
-    raw = resolution * (_STEPS_BASE + _STEPS_PER_RADIAN * phase
-                        + _STEPS_JOINT * (1.0 / np.cos(alpha) - 1.0))
-    too_many = ~(raw <= MAX_STEPS)  # also catches inf/NaN from Ω → 0
+    omega = np.asarray(omega, dtype=float)
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        phase = np.pi * omega_max / omega
+        damped = (np.pi * damping_rate / omega) ** _DAMPED_POWER
+        raw = resolution * (_STEPS_BASE + _STEPS_PER_RADIAN * phase
+                            + _STEPS_JOINT * (1.0 / np.cos(alpha) - 1.0)
+                            + _STEPS_DAMPED * damped
+                            * (1.0 + _STEPS_DAMPED_JOINT * np.sin(alpha)))
+    limit = max_steps(states)
+    too_many = ~(raw <= limit)  # also catches inf/NaN from Ω → 0
     if np.any(too_many):
         worst = np.flatnonzero(np.broadcast_to(too_many, np.shape(raw)).ravel())[0]
-        w = np.broadcast_to(np.asarray(omega, dtype=float), np.shape(raw)).ravel()[worst]
+        w = np.broadcast_to(omega, np.shape(raw)).ravel()[worst]
         raise SolverRangeError(
-            f"Ω = {w:g} at α = {float(np.max(alpha)):g} rad needs more than {MAX_STEPS} Magnus "
-            "steps per period: Ω is too small, or α too close to π/2, for this model")
+            f"Ω = {w:g} at α = {float(np.max(alpha)):g} rad needs more than {limit} Magnus "
+            f"steps per period (the limit for {states} states): Ω is too small for this "
+            "model's stiffness, damping or number of elements")
     # Round up to a ladder (multiples of 8 to 64, then quarter octaves) so that the points of a
     # row share few distinct meshes, whose per-mesh work is then amortized.
     ladder = 8 * np.ceil(2.0 ** (np.ceil(4 * np.log2(np.maximum(raw, 64) / 8)) / 4))
@@ -267,7 +312,7 @@ def _canonical_monodromies(model, omegas, alpha, steps):
     else:
         a, x = _MatrixPolynomial(pieces[[0, 2]]), 1.0 / omegas**2
     out = np.empty((len(omegas), d, d))
-    chunk = max(1, _MAX_BATCH // mesh_steps)
+    chunk = max(1, _MAX_BATCH // (mesh_steps * d * d))
     if len(omegas) < _POLYNOMIAL_MIN_POINTS:  # too few points to amortize the coefficients
         for lo in range(0, len(omegas), chunk):
             generators = magnus6_generators(a.evaluate(x[lo : lo + chunk]), h)
@@ -315,21 +360,28 @@ def monodromies(model, omegas, alpha, resolution=DEFAULT_RESOLUTION, method="mag
     Returns ``(phi, steps)``: phi has shape (len(omegas), 2n, 2n) in the state z = [x; x'],
     steps the Magnus steps used per point. Points with equal step counts are batched.
     """
-    omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
+    _check_model(model)
+    omegas = np.atleast_1d(ranges.check_array("omega", omegas, key="omegas"))
+    alpha = ranges.check("alpha", alpha, key="alpha")
+    resolution = ranges.check("resolution", resolution, key="resolution")
+    ranges.check_choice(method, METHODS, "method")
     d = 2 * model.n_free
     if method == "dop853":
         phi = np.array([dop853_monodromy(model, w, alpha) for w in omegas]).reshape(-1, d, d)
         return phi, np.zeros(len(omegas), dtype=int)
-    if method != "magnus6":
-        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    from .resonance import natural_frequencies  # frequencies set the step count
-
-    steps = step_count(omegas, alpha, natural_frequencies(model)[-1], resolution)
+    omega_max, damping_rate = model_rates(model)
+    steps = step_count(omegas, alpha, omega_max, resolution, damping_rate, d)
     canonical = np.empty((len(omegas), d, d))
     for count in np.unique(steps):
         where = np.flatnonzero(steps == count)
         canonical[where] = _canonical_monodromies(model, omegas[where], alpha, int(count))
     return _to_state_coordinates(model, alpha, canonical), steps
+
+
+def _check_model(model):
+    if not isinstance(model, mdl.Model):
+        raise ParameterError(f"must be a ujstab.model.Model, got {type(model).__name__}",
+                             key="model")
 
 
 def classify(multipliers, tolerance=DEFAULT_TOLERANCE):
@@ -356,7 +408,13 @@ def sorted_multipliers(phi):
 
 def analyze_point(model, omega, alpha, tolerance=DEFAULT_TOLERANCE,
                   resolution=DEFAULT_RESOLUTION, method="magnus6"):
-    """Floquet analysis of one operating point (Ω, α); returns a :class:`FloquetResult`."""
+    """Floquet analysis of one operating point (Ω, α); returns a :class:`FloquetResult`.
+
+    Every argument is checked against ujstab/ranges.py first (a :class:`ParameterError`
+    names the argument): Ω in (0, 1000], 0 ≤ α < π/2, ….
+    """
+    omega = ranges.check("omega", omega, key="omega")
+    tolerance = ranges.check("tolerance", tolerance, key="tolerance")
     phi, steps = monodromies(model, [omega], alpha, resolution, method)
     rho = sorted_multipliers(phi[0])
     stable, zone = classify(rho, tolerance)

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ConfigError
+from . import ranges
+from .errors import ParameterError
 
 # MODEL.md §3: the 3-node quadratic torsion element of a unit shaft (before the 1/n, n scaling).
 _ELEMENT_MASS = np.array([[4.0, 2.0, -1.0], [2.0, 16.0, 2.0], [-1.0, 2.0, 4.0]]) / 30.0
@@ -49,18 +50,16 @@ class Model:
     theta2: float = 1.0
 
     def __post_init__(self):
-        p, q = self.elements
-        for key, value in (("elements", p), ("elements", q)):
-            if int(value) != value or value < 1:
-                raise ConfigError(f"must be whole numbers ≥ 1, got {list(self.elements)}", key=key)
-        for key in ("gamma2", "mu2"):
-            if not getattr(self, key) > 0:
-                raise ConfigError(f"must be > 0, got {getattr(self, key)}", key=key)
-        for key, name in (("lam", "lambda"), ("zeta", "zeta"), ("nu1", "nu1"), ("nu2", "nu2"),
+        # The accepted ranges are those of ujstab/ranges.py (one table for config, CLI, API).
+        if not (isinstance(self.elements, (tuple, list)) and len(self.elements) == 2):
+            raise ParameterError(f"must be (p, q), two whole numbers, got {self.elements!r}",
+                                 key="elements")
+        for value in self.elements:
+            ranges.check("elements", value, key="elements")
+        for key, name in (("gamma2", "gamma2"), ("mu2", "mu2"), ("lam", "lambda"),
+                          ("zeta", "zeta"), ("nu1", "nu1"), ("nu2", "nu2"),
                           ("theta2", "theta2")):
-            value = getattr(self, key)
-            if not (np.isfinite(value) and value >= 0):
-                raise ConfigError(f"must be ≥ 0, got {value}", key=name)
+            ranges.check(name, getattr(self, key), key=key)
 
     @property
     def n_free(self):

@@ -19,7 +19,8 @@ b_i K_i) gives ζ = b1 k1 / (2 √(k1 J1)), ϑ2 = b2/b1, ν1 = a1 J1/(b1 k1), ν
 import math
 from dataclasses import dataclass, replace
 
-from .errors import ConfigError
+from . import ranges
+from .errors import ConfigError, ParameterError
 from .model import Model
 
 RPM = 2.0 * math.pi / 60.0
@@ -32,17 +33,24 @@ SEED_DAMPING_KEYS = ("zeta", "nu1", "nu2", "theta2")
 RAYLEIGH_KEYS = ("a1", "a2", "b1", "b2")
 
 
+# The derived dimensionless group of each Model argument, and the [physical] keys it comes from.
+_DERIVED_SOURCES = {
+    "gamma2": ("physical.shaft2", "γ2 = J2/J1"), "mu2": ("physical.shaft2", "μ2 = k2/k1"),
+    "lam": ("physical.yoke_inertia", "λ = J_d/J1"),
+    "zeta": ("physical.b1", "ζ = b1 k1/(2√(k1 J1))"), "nu1": ("physical.a1", "ν1 = a1 J1/(b1 k1)"),
+    "nu2": ("physical.a2", "ν2 = a2 J2/(b2 k2)"), "theta2": ("physical.b2", "ϑ2 = b2/b1"),
+    "elements": ("physical.shaft1.elements", "elements"),
+}
+
+
 def _fail(key, message):
     raise ConfigError(message, key=key)
 
 
-def _check(key, value, unit, *, positive=False, minimum=None):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        _fail(key, f"must be a finite number [{unit}], got {value!r}")
-    if positive and not value > 0:
-        _fail(key, f"must be > 0 [{unit}], got {value:g}")
-    if minimum is not None and value < minimum:
-        _fail(key, f"must be ≥ {minimum:g} [{unit}], got {value:g}")
+def _check(key, value, parameter=None):
+    """``value`` checked against the accepted range of ``parameter`` (default: the last part
+    of ``key``), ujstab/ranges.py."""
+    return ranges.check(parameter or key.rsplit(".", 1)[-1], value, key=key)
 
 
 @dataclass(frozen=True)
@@ -66,17 +74,12 @@ class Shaft:
 
     def validate(self, prefix):
         """Raise :class:`ConfigError` naming ``prefix + key`` for the first bad value."""
-        _check(prefix + "length", self.length, "m", positive=True)
-        _check(prefix + "outer_diameter", self.outer_diameter, "m", positive=True)
-        _check(prefix + "inner_diameter", self.inner_diameter, "m", minimum=0.0)
+        for key in ("length", "outer_diameter", "inner_diameter", "shear_modulus", "density"):
+            _check(prefix + key, getattr(self, key))
         if self.inner_diameter >= self.outer_diameter:
             _fail(prefix + "inner_diameter", f"must be smaller than outer_diameter "
                   f"({self.outer_diameter:g} m), got {self.inner_diameter:g} m")
-        _check(prefix + "shear_modulus", self.shear_modulus, "Pa", positive=True)
-        _check(prefix + "density", self.density, "kg/m³", positive=True)
-        e = self.elements
-        if isinstance(e, bool) or not isinstance(e, int) or e < 1:
-            _fail(prefix + "elements", f"must be a whole number ≥ 1, got {e!r}")
+        _check(prefix + "elements", self.elements)
 
     @property
     def polar_moment(self):
@@ -113,7 +116,7 @@ class SeedDamping:
 
     def validate(self, prefix):
         for key in SEED_DAMPING_KEYS:
-            _check(prefix + key, getattr(self, key), "-", minimum=0.0)
+            _check(prefix + key, getattr(self, key))
 
     def dimensionless(self, shaft1, shaft2):
         return self.zeta, self.nu1, self.nu2, self.theta2
@@ -139,8 +142,8 @@ class RayleighDamping:
     b2: float = 0.0
 
     def validate(self, prefix):
-        for key, unit in zip(RAYLEIGH_KEYS, ("1/s", "1/s", "s", "s")):
-            _check(prefix + key, getattr(self, key), unit, minimum=0.0)
+        for key in RAYLEIGH_KEYS:
+            _check(prefix + key, getattr(self, key))
         if self.b1 == 0 and (self.a1 or self.a2 or self.b2):
             _fail(prefix + "b1", "must be > 0 when other Rayleigh coefficients are given: the "
                   "dimensionless model scales all damping by ζ = b1 k1 / (2 √(k1 J1))")
@@ -212,13 +215,12 @@ class PhysicalSpec:
     def __post_init__(self):
         self.shaft1.validate("physical.shaft1.")
         self.shaft2.validate("physical.shaft2.")
-        _check("physical.yoke_inertia", self.yoke_inertia, "kg·m²", minimum=0.0)
+        _check("physical.yoke_inertia", self.yoke_inertia)
         self.damping.validate("physical.")
 
     def with_length_ratio(self, length_ratio):
         """The same driveline with shaft 2 of length ``length_ratio`` · l1."""
-        if not (math.isfinite(length_ratio) and length_ratio > 0):
-            _fail("sweep.length_ratio", f"must be > 0, got {length_ratio:g}")
+        _check("sweep.length_ratio", length_ratio, "length_ratio")
         return replace(self, shaft2=replace(self.shaft2,
                                             length=length_ratio * self.shaft1.length))
 
@@ -228,9 +230,15 @@ class PhysicalSpec:
         s1, s2 = spec.shaft1, spec.shaft2
         j1, k1 = s1.inertia, s1.stiffness
         zeta, nu1, nu2, theta2 = spec.damping.dimensionless(s1, s2)
-        model = Model((s1.elements, s2.elements), gamma2=s2.inertia / j1,
-                      mu2=s2.stiffness / k1, lam=spec.yoke_inertia / j1, zeta=zeta, nu1=nu1,
-                      nu2=nu2, theta2=theta2)
+        try:
+            model = Model((s1.elements, s2.elements), gamma2=s2.inertia / j1,
+                          mu2=s2.stiffness / k1, lam=spec.yoke_inertia / j1, zeta=zeta,
+                          nu1=nu1, nu2=nu2, theta2=theta2)
+        except ParameterError as exc:  # name what the user wrote, not the derived group
+            where, what = _DERIVED_SOURCES[exc.key]
+            value = exc.value if isinstance(exc.value, (int, float)) else float("nan")
+            raise ParameterError(f"gives {what} = {value:.4g}, which {exc.message}",
+                                 key=where, value=exc.value) from None
         return Derived(s1.polar_moment, s2.polar_moment, j1, s2.inertia, k1, s2.stiffness,
                        math.sqrt(k1 / j1), s2.length / s1.length, model)
 

@@ -1,12 +1,13 @@
 """CSV tables and PNG charts from computed results. Consumes result objects; computes nothing
 but derived tables (zone intervals, line positions). Uses matplotlib's Figure API only.
 
-Every file is written under a temporary name and renamed only when all of a job's files are
-complete (:class:`AtomicOutputs`), so an interrupted run leaves nothing half-written.
+Every set of files is written through :class:`ujstab.outputs.OutputSet`: it appears complete or
+not at all. The writers take either a directory or an open OutputSet (to write into the set of
+a caller that holds it, e.g. a sweep that locked its name before computing).
 """
 
 import csv
-import os
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.transforms import blended_transform_factory
 
+from .outputs import OutputSet
 from .resonance import RESONANCE_TYPES, natural_frequencies, resonance_lines
 
 GRID_COLUMNS = ("omega", "alpha", "length_ratio", "rho_max", "stable", "zone")
@@ -45,46 +47,17 @@ _LINE_STYLE = {
 }
 
 
-class AtomicOutputs:
-    """Collects files written under temporary names; renames them all on success.
+AtomicOutputs = OutputSet  # the former name, kept for callers written against it
 
-    Use as a context manager: ``with AtomicOutputs(dir) as out: write(out.path("a.csv"))``.
-    On any exception (KeyboardInterrupt included) the temporary files are removed.
-    """
 
-    def __init__(self, directory):
-        self.directory = Path(directory)
-        self._pending = []
+def _output_set(target, name):
+    """``target`` itself if it is an open :class:`OutputSet` (the caller commits it), else a
+    new set for the directory ``target``, committed when the writer's ``with`` block ends."""
+    return nullcontext(target) if isinstance(target, OutputSet) else OutputSet(target, name)
 
-    def path(self, filename):
-        final = self.directory / filename
-        temp = self.directory / f".{filename}.tmp{os.getpid()}"
-        self._pending.append((temp, final))
-        return temp
 
-    def __enter__(self):
-        self.directory.mkdir(parents=True, exist_ok=True)
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            try:
-                for temp, final in self._pending:
-                    os.replace(temp, final)
-            except OSError:
-                self._discard()
-                raise
-            self.written = [final for _, final in self._pending]
-        else:
-            self._discard()
-        return False
-
-    def _discard(self):
-        for temp, _ in self._pending:
-            try:
-                temp.unlink(missing_ok=True)
-            except OSError:
-                pass
+def _final_paths(out, filenames):
+    return [out.directory / f for f in filenames]
 
 
 def _fmt(x, digits=7):
@@ -236,7 +209,7 @@ def write_frequency_tables(frequencies, lines, directory, rpm_per_omega=None):
     """table1.csv (mode, omega: the seed's Table I) and table2.csv (Eq. 26, the seed's Table
     II in long form) in ``directory``. With ``rpm_per_omega`` [rpm at Ω = 1] table1 also has
     the frequencies in Hz and table2 the critical speeds in rpm."""
-    with AtomicOutputs(directory) as out:
+    with _output_set(directory, "tables") as out:
         with open(out.path("table1.csv"), "w", newline="") as fh:
             writer = csv.writer(fh)
             if rpm_per_omega is None:
@@ -247,7 +220,7 @@ def write_frequency_tables(frequencies, lines, directory, rpm_per_omega=None):
                 writer.writerows((i + 1, _fmt(w), _fmt(w * rpm_per_omega / 60.0))
                                  for i, w in enumerate(frequencies))
         write_resonance_csv(lines, out.path("table2.csv"), rpm_per_omega)
-    return out.written
+    return _final_paths(out, ("table1.csv", "table2.csv"))
 
 
 def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False):
@@ -456,21 +429,24 @@ def write_chart(fig, path):
 
 
 def write_sweep_outputs(config, result, directory):
-    """Write the five outputs of a sweep into ``directory``; returns the final paths."""
+    """Write the five outputs of a sweep into ``directory`` (a path or an open OutputSet);
+    returns the final paths."""
     name = config.name
     lines = row_lines(config, result)
     ratio = config.sweep.length_ratio if result.y_name == "alpha" else None
     table = resonance_lines(natural_frequencies(config.model.model(ratio)), RESONANCE_TYPES,
                             config.plot.orders)
     found = zones(result, lines)
-    with AtomicOutputs(directory) as out:
+    files = (f"{name}.png", f"{name}_grid.csv", f"{name}_resonances.csv", f"{name}_zones.csv",
+             f"{name}.toml")
+    with _output_set(directory, name) as out:
         write_chart(chart(config, result, lines, config.title, found), out.path(f"{name}.png"))
         write_grid_csv(result, out.path(f"{name}_grid.csv"))
         write_resonance_csv(table, out.path(f"{name}_resonances.csv"), result.rpm_per_omega)
         write_zones_csv(found, out.path(f"{name}_zones.csv"),
                         result.rpm_per_omega, result.degrees)
         write_config_toml(config, out.path(f"{name}.toml"))
-    return out.written
+    return _final_paths(out, files)
 
 
 COMPARE_CLASSES = ("stable in both", "unstable in both", "unstable only kinematic",
@@ -518,9 +494,11 @@ def compare_chart(config, kinematic, orbit, codes, disagree):
 
 
 def write_compare_outputs(config, kinematic, orbit, directory):
-    """``<name>_compare.png`` and ``<name>_compare.csv``; returns (paths, disagreement)."""
+    """``<name>_compare.png`` and ``<name>_compare.csv`` into ``directory`` (a path or an open
+    OutputSet); returns (paths, disagreement)."""
     codes, disagree = compare_classes(kinematic, orbit)
-    with AtomicOutputs(directory) as out:
+    files = (f"{config.name}_compare.png", f"{config.name}_compare.csv")
+    with _output_set(directory, f"{config.name}_compare") as out:
         write_chart(compare_chart(config, kinematic, orbit, codes, disagree),
                     out.path(f"{config.name}_compare.png"))
         with open(out.path(f"{config.name}_compare.csv"), "w", newline="") as fh:
@@ -533,4 +511,4 @@ def write_compare_outputs(config, kinematic, orbit, directory):
                     writer.writerow((_fmt(w), a, r, f"{kinematic.rho_max[row, col]:.10g}",
                                      "" if np.isnan(rho) else f"{rho:.10g}",
                                      COMPARE_CLASSES[codes[row, col]]))
-    return out.written, disagree
+    return _final_paths(out, files), disagree

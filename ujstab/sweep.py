@@ -7,14 +7,54 @@ whatever the chunking, so results do not depend on the number of jobs.
 """
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import joblib
 import numpy as np
 
 from . import floquet
-from .resonance import natural_frequencies
+from .errors import UjstabError
 from .physical import PhysicalSpec
+
+class WorkerError(UjstabError):
+    """A worker process died (killed, out of memory) or the pool broke; nothing was written."""
+
+
+def shutdown_workers():
+    """Stop joblib's worker processes now instead of leaving them idle for reuse.
+
+    Called by the CLI on every exit path (also after Ctrl-C and SIGTERM), so no worker or
+    resource tracker outlives the command. Harmless when no pool was started.
+    """
+    try:
+        from joblib.externals.loky import reusable_executor
+    except ImportError:  # pragma: no cover (another joblib layout)
+        return
+    executor = getattr(reusable_executor, "_executor", None)
+    if executor is not None:
+        try:
+            executor.shutdown(wait=True, kill_workers=True)
+        except Exception:  # pragma: no cover (already broken: nothing left to stop)
+            pass
+
+
+def _worker_death(exc):
+    """A one-line :class:`WorkerError` for a pool failure, or None for other exceptions."""
+    try:
+        from joblib.externals.loky.process_executor import (BrokenProcessPool,
+                                                            TerminatedWorkerError)
+    except ImportError:  # pragma: no cover
+        return None
+    if isinstance(exc, TerminatedWorkerError):
+        return WorkerError("a worker process died (killed, or out of memory); no output was "
+                           "written; run again, with --jobs 1 or a smaller grid if memory is "
+                           "short")
+    if isinstance(exc, BrokenProcessPool):
+        return WorkerError("the pool of worker processes broke; no output was written; run "
+                           "again")
+    return None
+
 
 _ROWS_PER_TASK = 2  # small tasks keep both workers busy and the progress bar moving
 _ORBIT_TASKS = 4  # orbit sweeps: rows of one task are shot together, so few large tasks
@@ -108,13 +148,15 @@ def check_grid(config):
     needs more steps than the solver allows (the smallest Ω of each row decides)."""
     omega_min = float(config.sweep.omega.values().min())
     for alpha, length_ratio in grid_rows(config):
-        omega_max = natural_frequencies(config.model.model(length_ratio))[-1]
+        model = config.model.model(length_ratio)
+        omega_max, damping = floquet.model_rates(model)
         if config.solver.about == "orbit":
             from . import exact
 
-            exact.step_count(omega_min, alpha, omega_max, config.solver.resolution)
+            exact.step_count(omega_min, alpha, omega_max, config.solver.resolution, damping)
         elif config.solver.method == "magnus6":
-            floquet.step_count(omega_min, alpha, omega_max, config.solver.resolution)
+            floquet.step_count(omega_min, alpha, omega_max, config.solver.resolution, damping,
+                               2 * model.n_free)
 
 
 def compute_row(model_spec, solver, omegas, alpha, length_ratio):
@@ -167,10 +209,14 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
 
 
 def _compute_rows(model_spec, solver, omegas, rows):
-    if solver.about == "orbit":
-        return compute_orbit_rows(model_spec, solver, omegas, rows)
-    return [compute_row(model_spec, solver, omegas, a, r) + (np.ones(len(omegas), bool),)
-            for a, r in rows]
+    # Overflow in a strongly unstable monodromy is handled by the finiteness check below, not
+    # by warnings printed from a worker process.
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        if solver.about == "orbit":
+            return compute_orbit_rows(model_spec, solver, omegas, rows)
+        return [compute_row(model_spec, solver, omegas, a, r) + (np.ones(len(omegas), bool),)
+                for a, r in rows]
 
 
 def run_sweep(config, jobs=2, progress=None):
@@ -196,11 +242,20 @@ def run_sweep(config, jobs=2, progress=None):
             joblib.delayed(_compute_rows)(config.model, config.solver, omegas, chunk)
             for chunk in reversed(chunks))
     computed, done = [], 0
-    for out in outputs:
-        computed.append(out)
-        done += len(out) * len(omegas)
-        if progress is not None:
-            progress(done, total)
+    try:
+        for out in outputs:
+            computed.append(out)
+            done += len(out) * len(omegas)
+            if progress is not None:
+                progress(done, total)
+    except Exception as exc:
+        death = _worker_death(exc)
+        if death is None:
+            raise
+        raise death from None
+    except BaseException:  # Ctrl-C, SIGTERM: stop the workers before unwinding further
+        shutdown_workers()
+        raise
     if jobs != 1:
         computed.reverse()
     computed = [row for chunk in computed for row in chunk]

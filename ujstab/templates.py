@@ -4,8 +4,9 @@ Both run as they are (``ujstab sweep FILE`` in a few seconds) and name every key
 default and meaning, so a new user edits rather than writes. The tests load and sweep both.
 """
 
+import json
 import os
-import re
+import shlex
 import string
 import tempfile
 from pathlib import Path
@@ -18,7 +19,7 @@ DIMENSIONLESS = string.Template('''\
 #           ujstab frequencies $path      (natural frequencies and Eq. 26 lines)
 # Every value below is the default unless marked otherwise; delete what you do not need.
 
-name = "$name"                    # basename of every output file (required for a sweep)
+name = $name                    # basename of every output file (required for a sweep)
 title = "Two equal shafts, undamped (the seed's Fig. 2 model)"   # optional chart title
 
 # The dimensionless model (MODEL.md §2). For SI units use a [physical] table instead:
@@ -62,7 +63,7 @@ PHYSICAL = string.Template('''\
 # Every shaft value without a default is required. ujstab converts this table to the
 # dimensionless model of MODEL.md §2: I = π(D⁴ − d⁴)/32, J = ρ I l, k = G I / l.
 
-name = "$name"                    # basename of every output file (required for a sweep)
+name = $name                    # basename of every output file (required for a sweep)
 title = "Steel tube driveshaft 1.2 m + 1.0 m, 90 × 3 mm"   # optional chart title
 
 [physical]
@@ -106,19 +107,43 @@ shade = "growth"          # or "binary": unstable points in one grey
 ''')
 
 
+def shell_quote(path):
+    """``path`` as one shell word that can also stand in a TOML comment (one line): quoted
+    with ``shlex`` where printable, else as a bash ``$'…'`` string with escapes."""
+    text = str(path)
+    if text.isprintable():
+        return shlex.quote(text)
+    escaped = "".join(c if c.isprintable() and c not in "'\\" else
+                      ("\\" + c if c in "'\\" else repr(c)[1:-1]) for c in text)
+    return f"$'{escaped}'"
+
+
+def template_name(path):
+    """The config name for a template at ``path``: the file's stem where it is a valid name
+    (config.name_problem), else the stem with offending characters replaced by "_"."""
+    from .config import NAME_MAX_BYTES, name_problem
+
+    stem = Path(path).stem
+    if name_problem(stem) is None:
+        return stem
+    cleaned = "".join(c if c.isprintable() and c not in "/\\" else "_" for c in stem)
+    cleaned = cleaned.strip().lstrip(".").strip()
+    while len(cleaned.encode("utf-8")) > NAME_MAX_BYTES:
+        cleaned = cleaned[:-1]
+    return cleaned if name_problem(cleaned) is None else "ujstab"
+
+
 def template(path, physical=False):
     """The template text for a config file at ``path`` (its stem becomes ``name``)."""
-    path = Path(path)
-    stem = path.stem
-    # the stem becomes a TOML string that must pass config's name rules; else a safe default
-    plain = re.fullmatch(r"[A-Za-z0-9_\-+.]{1,100}", stem) and not stem.startswith(".")
-    name = stem if plain else "ujstab"
     text = PHYSICAL if physical else DIMENSIONLESS
-    return text.substitute(name=name, path=path)
+    # json.dumps writes a valid TOML basic string (the same escapes) on one line
+    return text.substitute(name=json.dumps(template_name(path), ensure_ascii=False),
+                           path=shell_quote(path))
 
 
 def write_template(path, physical=False, force=False):
     """Write :func:`template` to ``path`` atomically; refuse to replace a file unless ``force``.
+    Returns ``(path, name)``, name being the config's name (:func:`template_name`).
 
     The text goes to a temporary file in the same directory first, then is linked (no
     overwrite) or renamed (``force``) into place, so ``path`` is never half-written.
@@ -134,7 +159,7 @@ def write_template(path, physical=False, force=False):
         os.chmod(temp, 0o644)  # mkstemp makes it private; a config is an ordinary file
         if force:
             os.replace(temp, path)
-            return path
+            return path, template_name(path)
         try:
             os.link(temp, path)  # fails if path appeared meanwhile: never clobber
         except FileExistsError:
@@ -146,4 +171,4 @@ def write_template(path, physical=False, force=False):
             os.replace(temp, path)
     finally:
         Path(temp).unlink(missing_ok=True)
-    return path
+    return path, template_name(path)
