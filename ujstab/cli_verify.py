@@ -197,7 +197,7 @@ def _write_history_csv(model, sim, path):
         writer = csv.writer(fh)
         writer.writerow(header)
         for row in columns:
-            writer.writerow(["" if np.isnan(v) else f"{v:.10g}" for v in row])
+            writer.writerow(["" if np.isnan(v) else repr(float(v)) for v in row])
 
 
 def _simulation_figure(sim):

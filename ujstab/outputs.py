@@ -14,8 +14,8 @@ How. Files are written into a staging directory ``.NAME.stage.XXXX/`` inside the
 directory (same file system, so renames are atomic). The commit first checks that nothing
 but regular files (or symlinks) stands where the outputs go, writes a journal of the planned
 moves, then moves each existing output aside into the staging directory and the new one into
-place. SIGINT and SIGTERM are blocked during the commit and the clean-up (a few renames), so
-they are delivered only afterwards; any error during the commit rolls every file back to the
+place. SIGINT and SIGTERM are held back during the commit and the clean-up (a few renames),
+so they take effect only afterwards; any error during the commit rolls every file back to the
 old one. A process that dies where no signal can be blocked (SIGKILL, power loss) leaves its
 staging directory with its journal: the next run that takes the same lock finds it and
 finishes the roll-back (:func:`recover`), so the set is old again and nothing piles up.
@@ -53,15 +53,28 @@ _DEFERRED = (signal.SIGINT, signal.SIGTERM)
 
 @contextmanager
 def deferred_signals():
-    """Block SIGINT and SIGTERM in this thread for the body; pending ones arrive after it."""
+    """Hold back SIGINT and SIGTERM for the body; any that arrive are re-raised after it.
+
+    The Python-level handlers are swapped (a mask would not do: with worker threads alive,
+    the kernel hands the signal to another thread and Python still interrupts the main one).
+    Only possible in the main thread; elsewhere the body runs unprotected.
+    """
     if threading.current_thread() is not threading.main_thread():
-        yield  # signals are delivered to the main thread only
+        yield
         return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _DEFERRED)
+    pending = []
+
+    def hold(signum, frame):
+        pending.append(signum)
+
+    previous = {s: signal.signal(s, hold) for s in _DEFERRED}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        for s in dict.fromkeys(pending):
+            signal.raise_signal(s)
 
 
 def _stage_prefix(name):

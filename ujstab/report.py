@@ -60,8 +60,13 @@ def _final_paths(out, filenames):
     return [out.directory / f for f in filenames]
 
 
-def _fmt(x, digits=7):
-    return "" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.{digits}g}"
+def _fmt(x):
+    """A CSV cell: the shortest text that reads back as the same float (repr), "" for no
+    value. Distinct grid points therefore never print alike."""
+    if x is None:
+        return ""
+    x = float(x)
+    return "" if np.isnan(x) else repr(x)
 
 
 def _sampled(frequencies_at, ys):
@@ -188,7 +193,7 @@ def write_grid_csv(result, path):
                 if failed[row, col]:
                     verdict = ("", "", "")
                 else:
-                    verdict = (f"{result.rho_max[row, col]:.10g}",
+                    verdict = (_fmt(result.rho_max[row, col]),
                                "true" if stable[row, col] else "false", result.zone[row, col])
                 status = (("failed" if failed[row, col] else "converged"),) if orbit else ()
                 writer.writerow((_fmt(w), a, r) + verdict + extra + extra_row + status)
@@ -233,7 +238,7 @@ def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False):
         writer.writerow(columns)
         for z in zone_list:
             row = (_fmt(z.alpha), _fmt(z.length_ratio), _fmt(z.omega_start),
-                   _fmt(z.omega_end), _fmt(z.omega_peak), f"{z.rho_peak:.10g}",
+                   _fmt(z.omega_end), _fmt(z.omega_peak), _fmt(z.rho_peak),
                    z.zone, z.line, _fmt(z.line_omega), z.label)
             if rpm_per_omega is not None:
                 row += tuple(_fmt(w * rpm_per_omega) for w in
@@ -508,7 +513,7 @@ def write_compare_outputs(config, kinematic, orbit, directory):
                 a, r = _fmt(kinematic.alpha[row]), _fmt(kinematic.length_ratio[row])
                 for col, w in enumerate(kinematic.omega):
                     rho = orbit.rho_max[row, col]
-                    writer.writerow((_fmt(w), a, r, f"{kinematic.rho_max[row, col]:.10g}",
-                                     "" if np.isnan(rho) else f"{rho:.10g}",
+                    writer.writerow((_fmt(w), a, r, _fmt(kinematic.rho_max[row, col]),
+                                     _fmt(rho),
                                      COMPARE_CLASSES[codes[row, col]]))
     return _final_paths(out, files), disagree
