@@ -399,6 +399,28 @@ def _read_sweep(reader, data, model_spec):
     return SweepSpec(omega, alpha, ratio, speed_rpm, alpha_deg)
 
 
+def _check_models(reader, spec, sweep):
+    """Build the model of every length ratio the config uses (the given one and the ends of
+    an l2/l1 sweep; γ2 and μ2 are monotone in l2/l1 between them), so derived groups out of
+    their range (ujstab/ranges.py) are refused now, naming what the user wrote."""
+    ratios = [(None, None)]
+    if sweep is not None and sweep.length_ratio is not None:
+        r = sweep.length_ratio
+        ratios += [(v, "sweep.length_ratio") for v in
+                   ((r.start, r.stop) if isinstance(r, Axis) else (r,))]
+    for ratio, key in ratios:
+        try:
+            spec.model(ratio)
+        except ConfigError as exc:
+            if isinstance(spec, PhysicalSpec):
+                reader.fail(exc.key, exc.message)
+            given = key or ("model.length_ratio" if spec.length_ratio is not None else
+                            f"model.{ {'lam': 'lambda'}.get(exc.key, exc.key) }")
+            what = "" if ratio is None and spec.length_ratio is None else \
+                f"l2/l1 = {ratio if ratio is not None else spec.length_ratio:g} gives "
+            reader.fail(given, f"{what}{exc.key} {exc.message}" if what else exc.message)
+
+
 def _read_solver(reader, data):
     table = reader.table(data, "solver")
     d = DEFAULTS["solver"]
@@ -487,6 +509,7 @@ def parse_config(data, path=None):
     model_spec = _read_physical(reader, data) if "physical" in data else \
         _read_model(reader, data)
     sweep = _read_sweep(reader, data, model_spec)
+    _check_models(reader, model_spec, sweep)
     return Config(name, title, model_spec, sweep, _read_solver(reader, data),
                   _read_plot(reader, data), None if path is None else str(path))
 

@@ -35,11 +35,13 @@ RAYLEIGH_KEYS = ("a1", "a2", "b1", "b2")
 
 # The derived dimensionless group of each Model argument, and the [physical] keys it comes from.
 _DERIVED_SOURCES = {
-    "gamma2": ("physical.shaft2", "γ2 = J2/J1"), "mu2": ("physical.shaft2", "μ2 = k2/k1"),
-    "lam": ("physical.yoke_inertia", "λ = J_d/J1"),
-    "zeta": ("physical.b1", "ζ = b1 k1/(2√(k1 J1))"), "nu1": ("physical.a1", "ν1 = a1 J1/(b1 k1)"),
-    "nu2": ("physical.a2", "ν2 = a2 J2/(b2 k2)"), "theta2": ("physical.b2", "ϑ2 = b2/b1"),
-    "elements": ("physical.shaft1.elements", "elements"),
+    "gamma2": ("physical.shaft2", "γ2 = J2/J1", "gamma2"),
+    "mu2": ("physical.shaft2", "μ2 = k2/k1", "mu2"),
+    "lam": ("physical.yoke_inertia", "λ = J_d/J1", "lambda"),
+    "zeta": ("physical.b1", "ζ = b1 k1/(2√(k1 J1))", "zeta"),
+    "nu1": ("physical.a1", "ν1 = a1 J1/(b1 k1)", "nu1"),
+    "nu2": ("physical.a2", "ν2 = a2 J2/(b2 k2)", "nu2"),
+    "theta2": ("physical.b2", "ϑ2 = b2/b1", "theta2"),
 }
 
 
@@ -235,10 +237,10 @@ class PhysicalSpec:
                           mu2=s2.stiffness / k1, lam=spec.yoke_inertia / j1, zeta=zeta,
                           nu1=nu1, nu2=nu2, theta2=theta2)
         except ParameterError as exc:  # name what the user wrote, not the derived group
-            where, what = _DERIVED_SOURCES[exc.key]
-            value = exc.value if isinstance(exc.value, (int, float)) else float("nan")
-            raise ParameterError(f"gives {what} = {value:.4g}, which {exc.message}",
-                                 key=where, value=exc.value) from None
+            where, what, parameter = _DERIVED_SOURCES[exc.key]
+            raise ParameterError(f"gives {what} = {exc.value:.4g}, outside the accepted "
+                                 f"{ranges.RANGES[parameter].text()}", key=where,
+                                 value=exc.value) from None
         return Derived(s1.polar_moment, s2.polar_moment, j1, s2.inertia, k1, s2.stiffness,
                        math.sqrt(k1 / j1), s2.length / s1.length, model)
 

@@ -1,0 +1,437 @@
+"""Hostile inputs and faults, by class (issue 11). Every case: one line, the documented exit
+code (2 bad input, 1 failed run, 130 interrupt, 143 SIGTERM), no traceback, nothing written.
+
+The classes: out-of-range config values, unreadable or non-config files, bad options (the
+same validator as the config), accepted extremes (must run cleanly), failed runs, the init
+template, option combinations, and signals/worker deaths (subprocesses, few and targeted).
+"""
+
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+import tomli_w
+from click.testing import CliRunner
+
+from ujstab import floquet, ranges
+from ujstab.cli import main
+from ujstab.config import NAME_MAX_BYTES, load_config
+from ujstab.errors import ParameterError, UjstabError
+from ujstab.model import Model
+from ujstab.outputs import OutputLock
+
+ROOT = Path(__file__).resolve().parents[1]
+SWEEP = {"omega": [0.5, 3.0, 6], "alpha": [0.0, 0.8, 3]}
+SHAFT = {"length": 1.0, "outer_diameter": 0.09, "inner_diameter": 0.084,
+         "shear_modulus": 80e9, "density": 7850.0}
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def assert_one_line(result, code, *needles):
+    text = result.output.strip()
+    assert result.exit_code == code, text
+    assert "Traceback" not in text and "Warning" not in text, text
+    lines = text.splitlines()
+    assert len(lines) == 1, text
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+    return lines[0]
+
+
+def config_file(tmp_path, **tables):
+    data = {"name": "h"}
+    data.update({"sweep": SWEEP} if "sweep" not in tables else {})
+    data.update(tables)
+    path = tmp_path / "h.toml"
+    path.write_bytes(tomli_w.dumps(data).encode())
+    return path
+
+
+def physical(**shaft1):
+    return {"shaft1": {**SHAFT, **shaft1}, "shaft2": dict(SHAFT)}
+
+
+# --- 1. Config values out of their physical range: exit 2, naming the file and the key -------
+
+BAD_VALUES = {
+    "zeta 10": ({"model": {"zeta": 10.0}}, "model.zeta"),
+    "zeta 1.01": ({"model": {"zeta": 1.01}}, "model.zeta"),
+    "zeta nan": ({"model": {"zeta": math.nan}}, "model.zeta"),
+    "lambda 1e9": ({"model": {"lambda": 1e9}}, "model.lambda"),
+    "gamma2 tiny, mu2 huge": ({"model": {"gamma2": 1e-300, "mu2": 1e300}}, "model.gamma2"),
+    "length_ratio 1e-300": ({"model": {"length_ratio": 1e-300}}, "model.length_ratio"),
+    "length_ratio 1e300": ({"model": {"length_ratio": 1e300}}, "model.length_ratio"),
+    "elements 10000": ({"model": {"elements": [10000, 1]}}, "model.elements"),
+    "elements 0": ({"model": {"elements": [0, 1]}}, "model.elements"),
+    "shaft length 1e300": ({"physical": physical(length=1e300)}, "physical.shaft1.length"),
+    "shaft length 1e-300": ({"physical": physical(length=1e-300)}, "physical.shaft1.length"),
+    "density 1e300": ({"physical": physical(density=1e300)}, "physical.shaft1.density"),
+    "inner ≥ outer": ({"physical": physical(inner_diameter=0.1)},
+                      "physical.shaft1.inner_diameter"),
+    "Rayleigh b1 → ζ > 1": ({"physical": {**physical(), "b1": 0.5}}, "physical.b1"),
+    "omega num 1e11": ({"sweep": {"omega": [0.1, 2.0, 99999999999], "alpha": [0, 1, 3]}},
+                       "sweep.omega"),
+    "omega stop 1e300": ({"sweep": {"omega": [0.1, 1e300, 10], "alpha": [0, 1, 3]}},
+                         "sweep.omega.stop"),
+    "alpha π/2": ({"sweep": {"omega": [0.1, 2.0, 5], "alpha": [0, 1.5708, 3]}},
+                  "sweep.alpha.stop"),
+    "alpha 1.45": ({"sweep": {"omega": [0.1, 2.0, 5], "alpha": [0, 1.45, 3]}},
+                   "sweep.alpha.stop"),
+    "alpha_deg 89": ({"sweep": {"omega": [0.1, 2.0, 5], "alpha_deg": [0, 89, 3]}},
+                     "sweep.alpha_deg.stop"),
+    "grid 5000 × 5000": ({"sweep": {"omega": [0.1, 2.0, 5000], "alpha": [0, 1, 5000]}},
+                         "'sweep'"),
+    "rpm beyond Ω range": ({"physical": physical(length=5.0),
+                            "sweep": {"speed_rpm": [1e3, 9e6, 5], "alpha_deg": [0, 10, 3]}},
+                           "sweep.speed_rpm.stop"),
+    "resolution 0.01": ({"solver": {"resolution": 0.01}}, "solver.resolution"),
+    "resolution 1e-300": ({"solver": {"resolution": 1e-300}}, "solver.resolution"),
+    "tolerance inf": ({"solver": {"tolerance": math.inf}}, "solver.tolerance"),
+    "tolerance 0": ({"solver": {"tolerance": 0.0}}, "solver.tolerance"),
+    "name 300 bytes": ({"name": "é" * 150}, "'name'"),
+    "name newline": ({"name": "a\nb"}, "'name'"),
+    "name dot": ({"name": ".hidden"}, "'name'"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_VALUES))
+def test_out_of_range_config_values(tmp_path, case):
+    tables, key = BAD_VALUES[case]
+    path = config_file(tmp_path, **tables)
+    out = tmp_path / "out"
+    result = run("sweep", path, "--out", out, "--jobs", 1)
+    assert_one_line(result, 2, str(path), key)
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_name_limit_is_in_bytes(tmp_path):
+    fits = "é" * (NAME_MAX_BYTES // 2)
+    path = config_file(tmp_path, name=fits, sweep={"omega": [0.5, 1.0, 2], "alpha": [0, .1, 2]})
+    out = tmp_path / "out"
+    result = run("sweep", path, "--out", out, "--jobs", 1)
+    assert result.exit_code == 0, result.output
+    assert (out / f"{fits}_resonances.csv").exists()
+
+
+# --- 2. Files that are not configs ------------------------------------------------------------
+
+def test_bom_is_accepted(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf[model]\nzeta = 0.01\n")
+    assert load_config(path).model.zeta == 0.01
+    assert run("frequencies", path).exit_code == 0
+
+
+BAD_FILES = {
+    "binary": (lambda p: p.write_bytes(bytes(range(256)) * 4), "not UTF-8"),
+    "NUL": (lambda p: p.write_bytes(b"[model]\x00\n"), "NUL"),
+    "huge": (lambda p: p.write_bytes(b"# " + b"x" * (1 << 20) + b"\n"), "larger than"),
+    "directory": (lambda p: p.mkdir(), "directory"),
+    "missing": (lambda p: None, "No such file"),
+    "bad TOML": (lambda p: p.write_text("[model\n"), "not valid TOML"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILES))
+@pytest.mark.parametrize("command", ["frequencies", "sweep"])
+def test_files_that_are_not_configs(tmp_path, case, command):
+    make, needle = BAD_FILES[case]
+    path = tmp_path / "c.toml"
+    make(path)
+    assert_one_line(run(command, path, *(["--out", tmp_path / "o"] if command == "sweep"
+                                         else [])), 2, needle)
+
+
+def test_an_endless_stream_is_refused():
+    assert_one_line(run("frequencies", "/dev/urandom"), 2, "/dev/urandom")
+
+
+@pytest.mark.parametrize("args, needle", [
+    (("sweep", ""), "CONFIG"), (("point", "", "--omega", 1, "--alpha", 0), "CONFIG"),
+    (("sweep", ROOT / "configs" / "fig2.toml", "--out", ""), "--out"),
+    (("init", ""), "PATH"),
+])
+def test_empty_paths_say_what_is_wrong(args, needle):
+    assert_one_line(run(*args), 2, needle, "empty")
+
+
+# --- 3. Options: the same validator as the config ---------------------------------------------
+
+BAD_OPTIONS = [
+    ("point", "--omega", 1, "--alpha", 0.3, "--tolerance", "inf"),
+    ("point", "--omega", 1, "--alpha", 0.3, "--tolerance", "nan"),
+    ("point", "--omega", 1, "--alpha", 0.3, "--tolerance", 0),
+    ("point", "--omega", 1, "--alpha", 0.3, "--resolution", "1e-300"),
+    ("point", "--omega", 1, "--alpha", 0.3, "--resolution", 100),
+    ("point", "--omega", "1e300", "--alpha", 0.3),
+    ("point", "--omega", -1, "--alpha", 0.3),
+    ("point", "--omega", "abc", "--alpha", 0.3),
+    ("point", "--omega", 1, "--alpha", "nan"),
+    ("point", "--omega", 1, "--alpha", 1.5708),
+    ("point", "--omega", 1, "--alpha-deg", 95),
+    ("point", "--rpm", 1000, "--alpha", 0.1),
+    ("point", "--omega", 1, "--alpha", 0.3, "--method", "rk4"),
+    ("point", "--omega", 1, "--alpha", 0.3, "--bogus"),
+    ("verify", "--omega", 0, "--alpha", 0.3),
+    ("simulate", "--omega", 2.55, "--alpha", 0.8, "--periods", "1e9"),
+    ("simulate", "--omega", 2.55, "--alpha", 0.8, "--periods", 0),
+    ("simulate", "--omega", 2.55, "--alpha", 0.8, "--periods", 5001),
+    ("simulate", "--omega", 0.05, "--alpha", 0.8, "--periods", 1000),  # history too long
+    ("simulate", "--omega", 2.55, "--alpha", 0.8, "--perturbation", 0),
+    ("simulate", "--omega", 2.55, "--alpha", 0.8, "--perturbation", 2),
+    ("frequencies", "--alpha", 2),
+    ("sweep",),
+    ("sweep", ROOT / "configs" / "fig2.toml", "--jobs", "abc"),
+    ("sweep", ROOT / "configs" / "fig2.toml", "--jobs", 0),
+    ("sweep", ROOT / "configs" / "fig2.toml", "--jobs", 1000),
+    ("sweep", ROOT / "configs" / "fig2.toml", "--grid", "100000x100000"),
+    ("sweep", ROOT / "configs" / "fig2.toml", "--grid", "1x5"),
+    ("sweep", ROOT / "configs" / "fig2.toml", "--grid", "big"),
+    ("sweep", ROOT / "configs", "--out", "/tmp"),
+    ("sweep", ROOT / "configs" / "fig2.toml", "--out", ROOT / "README.md"),
+    ("nonsense",),
+]
+
+
+@pytest.mark.parametrize("args", BAD_OPTIONS, ids=lambda a: " ".join(map(str, a))[-50:])
+def test_bad_options_are_one_line_exit_2(tmp_path, args):
+    assert_one_line(run(*args), 2)
+
+
+def test_option_and_config_refuse_the_same_values(tmp_path):
+    for parameter, option, values in (("tolerance", "--tolerance", (math.inf, 0.0, 0.9)),
+                                      ("resolution", "--resolution", (0.5, 1e-300, 17.0))):
+        for value in values:
+            with pytest.raises(ParameterError):
+                ranges.check(parameter, value)
+            result = run("point", "--omega", 1, "--alpha", 0.3, option, value)
+            assert result.exit_code == 2
+            path = config_file(tmp_path, solver={parameter: value})
+            assert run("point", path, "--omega", 1, "--alpha", 0.3).exit_code == 2
+
+
+def test_jobs_above_the_core_count_is_capped_with_a_warning(tmp_path):
+    path = config_file(tmp_path, sweep={"omega": [0.5, 1.0, 3], "alpha": [0, 0.2, 2]})
+    result = run("sweep", path, "--out", tmp_path / "o", "--jobs", os.cpu_count() + 3)
+    assert result.exit_code == 0
+    assert "warning: --jobs" in result.stderr and "Traceback" not in result.output
+
+
+# --- 4. The library validates its arguments ---------------------------------------------------
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: floquet.analyze_point(Model(), -1.0, 0.3), "omega"),
+    (lambda: floquet.analyze_point(Model(), 1.0, math.nan), "alpha"),
+    (lambda: floquet.analyze_point(Model(), 1.0, math.pi / 2), "alpha"),
+    (lambda: floquet.analyze_point(Model(), 1.0, 0.3, tolerance=math.inf), "tolerance"),
+    (lambda: floquet.analyze_point(Model(), 1.0, 0.3, resolution=0.01), "resolution"),
+    (lambda: floquet.analyze_point(Model(), 1.0, 0.3, method="rk4"), "method"),
+    (lambda: floquet.monodromies(Model(), [1.0, math.inf], 0.3), "omegas"),
+    (lambda: Model(zeta=10.0), "zeta"),
+    (lambda: Model(gamma2=-1.0), "gamma2"),
+    (lambda: Model(elements=(1, 10000)), "elements"),
+    (lambda: Model(lam=math.nan), "lam"),
+])
+def test_library_entry_points_name_the_argument(call, name):
+    with pytest.raises(ParameterError, match=f"'{name}'") as err:
+        call()
+    assert isinstance(err.value, UjstabError) and isinstance(err.value, ValueError)
+
+
+# --- 5. Extremes that are accepted must run cleanly (no warning, no crash) --------------------
+
+@pytest.mark.parametrize("tables, args", [
+    ({}, ("point", "--omega", 1000, "--alpha", 1.4, "--json")),
+    ({}, ("point", "--omega", 0.05, "--alpha", 1.4, "--json")),
+    ({"model": {"gamma2": 1e-3, "mu2": 1e3}}, ("frequencies", "--json")),
+    ({"model": {"zeta": 1.0, "nu1": 100.0, "nu2": 100.0}},
+     ("point", "--omega", 3.0, "--alpha", 0.8, "--json")),
+    ({"physical": physical(length=1e-3, outer_diameter=1e-4, inner_diameter=0.0)},
+     ("frequencies", "--json")),
+    ({"physical": physical(length=100.0, outer_diameter=10.0, inner_diameter=0.0)},
+     ("frequencies", "--json")),
+])
+def test_accepted_extremes_run_cleanly(tmp_path, tables, args):
+    path = config_file(tmp_path, **tables)
+    result = run(args[0], path, *args[1:])
+    text = result.output
+    assert "Traceback" not in text and "Warning" not in text
+    if result.exit_code == 2:  # refused up front (e.g. the step limit): one line
+        assert_one_line(result, 2)
+        return
+    assert result.exit_code == 0, text
+    values = json.loads(result.stdout)
+    numbers = [values["rho_max"]] if "rho_max" in values else values["frequencies"]
+    assert all(math.isfinite(v) for v in numbers)
+
+
+# --- 6. Failed runs: exit 1, one line, the old outputs untouched ------------------------------
+
+def small_sweep(tmp_path):
+    return config_file(tmp_path, name="s", sweep={"omega": [0.5, 2.0, 4], "alpha": [0, .5, 2]})
+
+
+def test_a_second_sweep_of_the_same_name_is_refused(tmp_path):
+    path, out = small_sweep(tmp_path), tmp_path / "out"
+    out.mkdir()
+    with OutputLock(out, "s"):
+        assert_one_line(run("sweep", path, "--out", out, "--jobs", 1), 1, "another ujstab run",
+                        f"PID {os.getpid()}")
+    assert run("sweep", path, "--out", out, "--jobs", 1).exit_code == 0
+
+
+def test_a_directory_in_the_way_leaves_the_old_set(tmp_path):
+    path, out = small_sweep(tmp_path), tmp_path / "out"
+    assert run("sweep", path, "--out", out, "--jobs", 1).exit_code == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    (out / "s_zones.csv").unlink()
+    (out / "s_zones.csv").mkdir()
+    path.write_text(path.read_text().replace("0.5, 2.0", "0.6, 2.0"))
+    assert_one_line(run("sweep", path, "--out", out, "--jobs", 1), 1, "in the way")
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert after == {k: v for k, v in before.items() if k != "s_zones.csv"}
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+
+
+def test_simulate_start_orbit_without_an_orbit_is_a_failed_run(tmp_path):
+    result = run("simulate", "--omega", 1.1976, "--alpha", 0.8, "--start", "orbit",
+                 "--periods", 2, "--out", tmp_path)
+    assert_one_line(result, 1, "no periodic orbit")
+    assert list(tmp_path.iterdir()) == []
+
+
+# --- 7. init: any path gives valid TOML that runs, named as documented ------------------------
+
+@pytest.mark.parametrize("filename, name", [("new\nline.toml", "new_line"),
+                                            ("my drive line.toml", "my drive line"),
+                                            ("ünï cødé.toml", "ünï cødé"),
+                                            ('q"uote\\.toml', 'q"uote_')])
+def test_init_any_path_gives_a_valid_named_config(tmp_path, filename, name):
+    path = tmp_path / filename
+    result = run("init", path)
+    assert result.exit_code == 0, result.output
+    assert len(result.output.strip().splitlines()) == 1
+    conf = load_config(path)
+    assert conf.name == name and conf.sweep is not None
+
+
+# --- 8. Option combinations and honest reports ------------------------------------------------
+
+def test_point_about_orbit_honours_dop853():
+    args = ("point", "--omega", 2.55, "--alpha", 0.8, "--about", "orbit", "--json")
+    rk8 = json.loads(run(*args).stdout)
+    dop = json.loads(run(*args, "--method", "dop853").stdout)
+    assert dop["solver"]["method"] == "dop853" and rk8["solver"]["method"] == "magnus6"
+    assert dop["rho_max"] == pytest.approx(rk8["rho_max"], abs=1e-8)  # MODEL.md §10: 1.181
+    text = run(*args[:-1], "--method", "dop853").output
+    assert "dop853 shooting" in text
+
+
+@pytest.mark.parametrize("periods, needle", [(1, "no measured growth"), (12, "±1σ")])
+def test_simulate_growth_needs_enough_periods(tmp_path, periods, needle):
+    result = run("simulate", "--omega", 2.55, "--alpha", 0.8, "--start", "orbit",
+                 "--periods", periods, "--out", tmp_path)
+    assert result.exit_code == 0, result.output
+    assert needle in result.output
+    assert f"{periods} period{'s' if periods > 1 else ''} " in result.output
+
+
+def test_csv_coordinates_round_trip(tmp_path):
+    omega = [1.0, 1.0000001, 3]  # 7 significant digits would print 1 three times
+    path = config_file(tmp_path, name="p", sweep={"omega": omega, "alpha": [0.1, 0.1000001, 2]})
+    assert run("sweep", path, "--out", tmp_path / "o", "--jobs", 1).exit_code == 0
+    conf = load_config(path)
+    rows = list(csv.DictReader(open(tmp_path / "o" / "p_grid.csv")))
+    assert [float(r["omega"]) for r in rows[:3]] == list(conf.sweep.omega.values())
+    assert len({(r["omega"], r["alpha"]) for r in rows}) == 6
+    assert {float(r["alpha"]) for r in rows} == set(conf.sweep.alpha.values())
+
+
+# --- 9. Signals and dead workers (subprocesses: the real console script) -----------------------
+
+def start(args, tmp_path):
+    """The ujstab console script in its own process group, marked for finding its children."""
+    mark = uuid.uuid4().hex
+    env = {**os.environ, "UJSTAB_TEST_MARK": mark}
+    script = Path(sys.executable).with_name("ujstab")
+    proc = subprocess.Popen([str(script), *map(str, args)], cwd=tmp_path, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return proc, mark
+
+
+def marked(mark):
+    """PIDs and command lines of live processes whose environment carries ``mark``."""
+    found = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            if f"UJSTAB_TEST_MARK={mark}".encode() in (entry / "environ").read_bytes():
+                found[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ")
+        except OSError:
+            continue
+    return found
+
+
+def wait_for_workers(proc, mark, timeout=60):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        workers = [p for p, cmd in marked(mark).items() if p != proc.pid and b"loky" in cmd
+                   and b"resource_tracker" not in cmd]
+        if workers:
+            return workers
+        time.sleep(0.1)
+    pytest.fail("no worker processes started")
+
+
+def finish(proc, timeout=60):
+    out, err = proc.communicate(timeout=timeout)
+    return proc.returncode, out, err
+
+
+FIG2 = ROOT / "configs" / "fig2.toml"
+
+
+def test_ctrl_c_at_start_exits_130_in_one_line(tmp_path):
+    proc, _ = start(["sweep", FIG2, "--out", tmp_path / "o"], tmp_path)
+    time.sleep(0.15)  # while numpy and friends are being imported
+    proc.send_signal(signal.SIGINT)
+    code, out, err = finish(proc)
+    assert code == 130 and "Traceback" not in err
+    assert err.strip().splitlines() == ["ujstab: interrupted"]
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_sigterm_stops_the_pool_and_writes_nothing(tmp_path):
+    proc, mark = start(["sweep", FIG2, "--out", tmp_path / "o", "--grid", "400x200"], tmp_path)
+    wait_for_workers(proc, mark)
+    proc.send_signal(signal.SIGTERM)
+    code, out, err = finish(proc)
+    assert code == 143 and "Traceback" not in err, err
+    assert err.strip().splitlines()[-1] == "ujstab: terminated (SIGTERM)"
+    assert list((tmp_path / "o").iterdir()) == []
+    end = time.monotonic() + 10
+    while marked(mark) and time.monotonic() < end:
+        time.sleep(0.2)
+    assert marked(mark) == {}, "workers or resource trackers outlived the command"
+
+
+def test_a_killed_worker_is_one_line_exit_1(tmp_path):
+    proc, mark = start(["sweep", FIG2, "--out", tmp_path / "o", "--grid", "400x200"], tmp_path)
+    os.kill(wait_for_workers(proc, mark)[0], signal.SIGKILL)
+    code, out, err = finish(proc)
+    assert code == 1 and "Traceback" not in err, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "worker process died" in lines[0]
+    assert list((tmp_path / "o").iterdir()) == []
