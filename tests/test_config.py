@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ujstab.ranges import RANGES
 from ujstab.config import ConfigError, load_config, parse_config, with_grid
+from ujstab.ranges import RANGES
 
 
 def write(tmp_path, text, name="c.toml"):

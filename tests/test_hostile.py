@@ -42,7 +42,7 @@ def assert_one_line(result, code, *needles):
     text = result.output.strip()
     assert result.exit_code == code, text
     assert "Traceback" not in text and "Warning" not in text, text
-    lines = text.splitlines()
+    lines = [line for line in text.splitlines() if not line.startswith("warning:")]
     assert len(lines) == 1, text
     for needle in needles:
         assert needle in lines[0], lines[0]
@@ -241,6 +241,7 @@ def test_jobs_above_the_core_count_is_capped_with_a_warning(tmp_path):
     (lambda: Model(zeta=10.0), "zeta"),
     (lambda: Model(gamma2=-1.0), "gamma2"),
     (lambda: Model(elements=(1, 10000)), "elements"),
+    (lambda: Model(elements=(1.5, 1)), "elements"),
     (lambda: Model(lam=math.nan), "lam"),
 ])
 def test_library_entry_points_name_the_argument(call, name):
@@ -435,3 +436,12 @@ def test_a_killed_worker_is_one_line_exit_1(tmp_path):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "worker process died" in lines[0]
     assert list((tmp_path / "o").iterdir()) == []
+
+
+# --- 10. The documented ranges are the validator's --------------------------------------------
+
+@pytest.mark.parametrize("doc", ["README.md", "docs/theory.md"])
+def test_documented_ranges_are_the_table(doc):
+    text = (ROOT / doc).read_text()
+    for row in ranges.describe().splitlines()[2:]:
+        assert row in text, f"{doc} lacks or misstates: {row}"

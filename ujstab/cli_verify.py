@@ -22,6 +22,10 @@ def _point_inputs(config, omega, alpha, tolerance):
     from .errors import UjstabError
 
     conf = _load(config)
+    if conf.model.modes is not None:
+        from .reduction import EXACT_REFUSAL
+
+        raise InputError(f"{config}: key '{conf.model.table}.modes': {EXACT_REFUSAL}")
     try:
         model = conf.model.model()
         omega_max, damping = floquet.model_rates(model)

@@ -47,9 +47,8 @@ _STEPS_DAMPED = 1.5
 _STEPS_DAMPED_JOINT = 2.0
 _DAMPED_POWER = 0.75
 MAX_STEPS = 50000
-"""Largest step count accepted for one point of the seed's size (8 states); beyond it
-:class:`SolverRangeError` is raised. Larger models get fewer (:func:`max_steps`)."""
-_MAX_MESH_ENTRIES = MAX_STEPS * 64  # steps × d² of one mesh: bounds its memory (about 1 GB)
+"""Largest step count accepted for one point; beyond it :class:`SolverRangeError` is raised."""
+_MAX_MESH_ENTRIES = MAX_STEPS * 64  # steps × d² of one slab of a mesh: bounds its memory
 _MAX_BATCH = 20000 * 64  # matrix entries (matrices × d²) per vectorized chunk (10 MB)
 _POLYNOMIAL_MIN_POINTS = 8  # below this many points per mesh, commutators per point are cheaper
 
@@ -102,12 +101,6 @@ def model_rates(model):
     return omega_max, float(max(rates.max(), 0.0))
 
 
-def max_steps(states=8):
-    """Largest accepted step count per period for a model of ``states`` = 2n states: the
-    memory of one step mesh grows as steps × states², so it is bounded, not the steps."""
-    return int(min(MAX_STEPS, _MAX_MESH_ENTRIES // states**2))
-
-
 def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION, damping_rate=0.0,
                states=8):
     """Magnus steps over one period for the point (Ω, α); a multiple of 8.
@@ -117,8 +110,8 @@ def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION, damping_r
     omega_max : highest natural frequency of the model at α = 0 (same unit as Ω). [-]
     resolution : multiplies the count; error falls roughly as resolution⁻⁶.
     damping_rate : c_max of :func:`model_rates` (0 without damping). [-]
-    states : state size 2n of the model; sets the limit :func:`max_steps`.
-    Raises :class:`SolverRangeError` where a point needs more than that limit.
+    states : state size 2n of the model (named in the message).
+    Raises :class:`SolverRangeError` where a point needs more than :data:`MAX_STEPS`.
     """
     omega = np.asarray(omega, dtype=float)
     with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
@@ -128,15 +121,15 @@ def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION, damping_r
                             + _STEPS_JOINT * (1.0 / np.cos(alpha) - 1.0)
                             + _STEPS_DAMPED * damped
                             * (1.0 + _STEPS_DAMPED_JOINT * np.sin(alpha)))
-    limit = max_steps(states)
+    limit = MAX_STEPS
     too_many = ~(raw <= limit)  # also catches inf/NaN from Ω → 0
     if np.any(too_many):
         worst = np.flatnonzero(np.broadcast_to(too_many, np.shape(raw)).ravel())[0]
         w = np.broadcast_to(omega, np.shape(raw)).ravel()[worst]
         raise SolverRangeError(
             f"Ω = {w:g} at α = {float(np.max(alpha)):g} rad needs more than {limit} Magnus "
-            f"steps per period (the limit for {states} states): Ω is too small for this "
-            "model's stiffness, damping or number of elements")
+            f"steps per period ({states} states): Ω is too small for this model's "
+            "stiffness, damping or number of elements")
     # Round up to a ladder (multiples of 8 to 64, then quarter octaves) so that the points of a
     # row share few distinct meshes, whose per-mesh work is then amortized.
     ladder = 8 * np.ceil(2.0 ** (np.ceil(4 * np.log2(np.maximum(raw, 64) / 8)) / 4))
@@ -269,7 +262,8 @@ def chain_product(steps):
     """
     while steps.shape[-3] > 1:
         if steps.shape[-3] % 2:
-            eye = np.broadcast_to(np.eye(steps.shape[-1]), steps.shape[:-3] + (1,) + steps.shape[-2:])
+            eye = np.broadcast_to(np.eye(steps.shape[-1]),
+                                  steps.shape[:-3] + (1,) + steps.shape[-2:])
             steps = np.concatenate([steps, eye], axis=-3)
         steps = steps[..., 1::2, :, :] @ steps[..., 0::2, :, :]
     return steps[..., 0, :, :]
@@ -295,37 +289,59 @@ def reversal(n):
 
 
 def _canonical_monodromies(model, omegas, alpha, steps):
-    """Monodromies in canonical coordinates for all ``omegas`` sharing one step count."""
+    """Monodromies in canonical coordinates for all ``omegas`` sharing one step count.
+
+    The mesh is processed in slabs of at most :func:`slab_steps` steps (their propagators
+    multiplied in order), so memory stays bounded however many steps a large model needs.
+    Models of the seed's size never need more than one slab.
+    """
     n = model.n_free
     d = 2 * n
     reversible = not model.damped
     stop = mdl.PERIOD / 2 if reversible else mdl.PERIOD
     mesh_steps = steps // 2 if reversible else steps
     tau = step_mesh(alpha, mesh_steps, stop)
+    omegas = np.asarray(omegas, dtype=float)
+    # A = P0 + P1/Ω + P2/Ω²: a polynomial in 1/Ω, or in 1/Ω² when undamped (P1 = 0).
+    x = 1.0 / omegas if model.damped else 1.0 / omegas**2
+    slab = slab_steps(d)
+    out = None
+    for lo in range(0, mesh_steps, slab):
+        part = _slab_propagators(model, alpha, tau[lo : lo + slab + 1], x)
+        out = part if out is None else part @ out
+    if reversible:
+        # Φ(π) = Φ(π, π/2) Φ(π/2, 0) and Φ(π, π/2) = R Φ(π/2, 0)⁻¹ R (period + reversibility).
+        r = reversal(n)
+        out = r @ np.linalg.inv(out) @ r @ out
+    return out
+
+
+def slab_steps(states):
+    """Most Magnus steps whose pieces are held in memory at once for ``states`` = 2n states
+    (about 1 GB at the peak): 50000 for the seed's 8 states."""
+    return max(1, _MAX_MESH_ENTRIES // states**2)
+
+
+def _slab_propagators(model, alpha, tau, x):
+    """Product of the step propagators over the mesh points ``tau`` for every x = 1/Ω (or
+    1/Ω²): shape (len(x), d, d)."""
+    d = 2 * model.n_free
+    mesh_steps = len(tau) - 1
     h = np.diff(tau)
     nodes = (tau[:-1, None] + _GAUSS3[None] * h[:, None]).ravel()
     pieces = mdl.canonical_pieces(model, alpha, nodes).reshape(3, mesh_steps, 3, d, d)
-    # A = P0 + P1/Ω + P2/Ω²: a polynomial in 1/Ω, or in 1/Ω² when undamped (P1 = 0).
-    omegas = np.asarray(omegas, dtype=float)
-    if model.damped:
-        a, x = _MatrixPolynomial(pieces), 1.0 / omegas
-    else:
-        a, x = _MatrixPolynomial(pieces[[0, 2]]), 1.0 / omegas**2
-    out = np.empty((len(omegas), d, d))
+    a = _MatrixPolynomial(pieces if model.damped else pieces[[0, 2]])
+    out = np.empty((len(x), d, d))
     chunk = max(1, _MAX_BATCH // (mesh_steps * d * d))
-    if len(omegas) < _POLYNOMIAL_MIN_POINTS:  # too few points to amortize the coefficients
-        for lo in range(0, len(omegas), chunk):
+    if len(x) < _POLYNOMIAL_MIN_POINTS:  # too few points to amortize the coefficients
+        for lo in range(0, len(x), chunk):
             generators = magnus6_generators(a.evaluate(x[lo : lo + chunk]), h)
             out[lo : lo + chunk] = chain_product(expm_batch(generators))
     else:
         nodes = [_MatrixPolynomial(a.coef[:, :, i]) for i in range(3)]
         generator = _magnus6(*nodes, h[:, None, None], _MatrixPolynomial.commutator)
-        for lo in range(0, len(omegas), chunk):
+        for lo in range(0, len(x), chunk):
             out[lo : lo + chunk] = chain_product(expm_batch(generator.evaluate(x[lo : lo + chunk])))
-    if reversible:
-        # Φ(π) = Φ(π, π/2) Φ(π/2, 0) and Φ(π, π/2) = R Φ(π/2, 0)⁻¹ R (period + reversibility).
-        r = reversal(n)
-        out = r @ np.linalg.inv(out) @ r @ out
     return out
 
 
@@ -372,14 +388,57 @@ def monodromies(model, omegas, alpha, resolution=DEFAULT_RESOLUTION, method="mag
     omega_max, damping_rate = model_rates(model)
     steps = step_count(omegas, alpha, omega_max, resolution, damping_rate, d)
     canonical = np.empty((len(omegas), d, d))
+    steps = steps.copy()
     for count in np.unique(steps):
         where = np.flatnonzero(steps == count)
-        canonical[where] = _canonical_monodromies(model, omegas[where], alpha, int(count))
+        group = omegas[where]
+        phi = _canonical_monodromies(model, group, alpha, int(count))
+        if _damping_dominated(group.min(), alpha, omega_max, damping_rate):
+            count, phi = _self_checked(model, group, alpha, int(count), phi, d)
+        canonical[where] = phi
+        steps[where] = count
     return _to_state_coordinates(model, alpha, canonical), steps
 
 
+_SELF_CHECK_SHARE = 0.25  # check by step doubling where damping sets this share of the steps
+_SELF_CHECK_AGREEMENT = 1e-9  # |Δ max|ρ|| between S and 2S steps accepted (error ≈ Δ/63)
+
+
+def _damping_dominated(omega, alpha, omega_max, damping_rate):
+    """Whether the damping term of the step rule is at least :data:`_SELF_CHECK_SHARE` of it:
+    the heavy-damping regime, where the rule is an empirical fit (docs/theory.md §14)."""
+    if damping_rate <= 0:
+        return False
+    damped = _STEPS_DAMPED * (np.pi * damping_rate / omega) ** _DAMPED_POWER \
+        * (1.0 + _STEPS_DAMPED_JOINT * np.sin(alpha))
+    rest = _STEPS_BASE + _STEPS_PER_RADIAN * np.pi * omega_max / omega \
+        + _STEPS_JOINT * (1.0 / np.cos(alpha) - 1.0)
+    return damped >= _SELF_CHECK_SHARE * (damped + rest)
+
+
+def _self_checked(model, omegas, alpha, steps, phi, states):
+    """Step doubling on the hardest point (lowest Ω) of a mesh group: while max|ρ| with twice
+    the steps differs by more than :data:`_SELF_CHECK_AGREEMENT`, the whole group is
+    recomputed with twice the steps. Returns (steps, monodromies); raises SolverRangeError
+    if the agreement needs more than MAX_STEPS."""
+    probe = int(np.argmin(omegas))
+    while True:
+        if 2 * steps > MAX_STEPS:
+            raise SolverRangeError(
+                f"Ω = {omegas[probe]:g} at α = {alpha:g} rad: the step-doubling check of this "
+                f"heavily damped model does not agree within {MAX_STEPS} steps ({states} "
+                "states); the damping is too heavy for this speed")
+        fine = _canonical_monodromies(model, omegas[probe : probe + 1], alpha, 2 * steps)
+        coarse_rho = np.max(np.abs(np.linalg.eigvals(phi[probe])))
+        fine_rho = np.max(np.abs(np.linalg.eigvals(fine[0])))
+        if abs(fine_rho - coarse_rho) <= _SELF_CHECK_AGREEMENT * max(1.0, fine_rho):
+            return steps, phi
+        steps *= 2
+        phi = _canonical_monodromies(model, omegas, alpha, steps)
+
+
 def _check_model(model):
-    if not isinstance(model, mdl.Model):
+    if not (isinstance(model, mdl.Model) or hasattr(model, "coefficients")):
         raise ParameterError(f"must be a ujstab.model.Model, got {type(model).__name__}",
                              key="model")
 

@@ -55,7 +55,7 @@ class Model:
             raise ParameterError(f"must be (p, q), two whole numbers, got {self.elements!r}",
                                  key="elements")
         for value in self.elements:
-            ranges.check("elements", value, key="elements")
+            ranges.check("model_elements", value, key="elements")
         for key, name in (("gamma2", "gamma2"), ("mu2", "mu2"), ("lam", "lambda"),
                           ("zeta", "zeta"), ("nu1", "nu1"), ("nu2", "nu2"),
                           ("theta2", "theta2")):
@@ -204,7 +204,11 @@ def coefficients(model, tau, alpha, full=None):
     """Evaluate the Ω-independent pieces of M, C, K (MODEL.md §5) at each τ in ``tau``.
 
     ``full`` may pass precomputed :func:`full_matrices` (for callers evaluating many times).
+    A reduced model (docs/theory.md §12, :mod:`ujstab.reduction`) supplies its own projected
+    coefficients, so every consumer of these pieces works on it unchanged.
     """
+    if hasattr(model, "coefficients"):
+        return model.coefficients(tau, alpha)
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
     full = full_matrices(model) if full is None else full
     eta, eta1, eta2 = speed_ratio(tau, alpha)

@@ -62,7 +62,10 @@ RANGES = {
     "alpha_deg": Range(0.0, 80.0, "°", "joint angle α"),
     "speed_rpm": Range(0.0, 1e7, "rpm", "input speed Ω0", low_open=True),
     # The dimensionless model (MODEL.md §2).
-    "elements": Range(1, 12, "-", "quadratic finite elements per shaft", integer=True),
+    "elements": Range(1, 16, "-", "quadratic finite elements per shaft", integer=True),
+    # Model objects also serve as internal reference meshes (ujstab/mesh.py: 4× finer).
+    "model_elements": Range(1, 64, "-", "quadratic finite elements per shaft of a Model",
+                            integer=True),
     "gamma2": Range(1e-3, 1e3, "-", "γ2 = J2/J1"),
     "mu2": Range(1e-3, 1e3, "-", "μ2 = k2/k1"),
     "length_ratio": Range(0.03, 30.0, "-", "l2/l1"),
@@ -166,5 +169,6 @@ def _is_real(value):
 def describe():
     """The table as Markdown rows (parameter, accepted range, meaning), for the docs."""
     rows = ["| parameter | accepted | meaning |", "| --- | --- | --- |"]
-    rows += [f"| `{name}` | {spec.text()} | {spec.meaning} |" for name, spec in RANGES.items()]
+    rows += [f"| `{name}` | {spec.text()} | {spec.meaning.replace('|', chr(92) + '|')} |"
+             for name, spec in RANGES.items()]
     return "\n".join(rows)

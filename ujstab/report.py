@@ -9,7 +9,6 @@ a caller that holds it, e.g. a sweep that locked its name before computing).
 import csv
 from contextlib import nullcontext
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import tomli_w

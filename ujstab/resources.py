@@ -85,6 +85,28 @@ def check_sweep(config, jobs, force=False):
     return seconds
 
 
+POINT_TIME_LIMIT = 600.0
+"""A single operating point estimated to take longer than this [s] is refused."""
+
+
+def check_point(model, omega, alpha, solver):
+    """Raise :class:`ResourceError` if one point of ``model`` would take longer than
+    :data:`POINT_TIME_LIMIT` (a fine nodal mesh: give [model] modes to reduce it)."""
+    d = 2 * model.n_free
+    omega_max, damping = floquet.model_rates(model)
+    steps = int(floquet.step_count(omega, alpha, omega_max, solver.resolution, damping, d))
+    seconds = steps * (d / 8.0) ** _STATE_POWER * _STEP_SECONDS
+    if solver.about == "orbit":
+        seconds *= _ORBIT_FACTOR
+    elif solver.method == "dop853":
+        seconds *= 300.0
+    if seconds > POINT_TIME_LIMIT:
+        raise ResourceError(f"this point of a model with {d} states is estimated to take "
+                            f"{_duration(seconds)} (the limit is {_duration(POINT_TIME_LIMIT)}); "
+                            "use fewer elements or reduce the model ([model] modes)")
+    return seconds
+
+
 def check_simulation(steps_per_period, periods):
     """Raise :class:`ResourceError` if a simulated history would exceed
     :data:`HISTORY_LIMIT` steps."""

@@ -17,6 +17,7 @@ from . import floquet
 from .errors import UjstabError
 from .physical import PhysicalSpec
 
+
 class WorkerError(UjstabError):
     """A worker process died (killed, out of memory) or the pool broke; nothing was written."""
 
@@ -42,8 +43,7 @@ def shutdown_workers():
 def _worker_death(exc):
     """A one-line :class:`WorkerError` for a pool failure, or None for other exceptions."""
     try:
-        from joblib.externals.loky.process_executor import (BrokenProcessPool,
-                                                            TerminatedWorkerError)
+        from joblib.externals.loky.process_executor import BrokenProcessPool, TerminatedWorkerError
     except ImportError:  # pragma: no cover
         return None
     if isinstance(exc, TerminatedWorkerError):
