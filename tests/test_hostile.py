@@ -404,12 +404,30 @@ def finish(proc, timeout=60):
 FIG2 = ROOT / "configs" / "fig2.toml"
 
 
-def test_ctrl_c_at_start_exits_130_in_one_line(tmp_path):
+def _catches_sigterm(pid):
+    """Whether ``pid`` has a SIGTERM handler: ujstab/__main__.py installs one as the first thing
+    ujstab's code does (the interpreter itself leaves SIGTERM alone)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    caught = int(next(line.split()[1] for line in status.splitlines()
+                      if line.startswith("SigCgt:")), 16)
+    return bool(caught >> (signal.SIGTERM - 1) & 1)
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.1])
+def test_ctrl_c_at_start_exits_130_in_one_line(tmp_path, delay):
+    # From the first instant ujstab's code runs (then numpy and friends are being imported):
+    # before it, during the interpreter's own start-up, SIGINT has its default action.
     proc, _ = start(["sweep", FIG2, "--out", tmp_path / "o"], tmp_path)
-    time.sleep(0.15)  # while numpy and friends are being imported
+    end = time.monotonic() + 30
+    while not _catches_sigterm(proc.pid) and time.monotonic() < end:
+        time.sleep(0.002)
+    time.sleep(delay)
     proc.send_signal(signal.SIGINT)
     code, out, err = finish(proc)
-    assert code == 130 and "Traceback" not in err
+    assert code == 130 and "Traceback" not in err, err
     assert err.strip().splitlines() == ["ujstab: interrupted"]
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
 
@@ -433,8 +451,8 @@ def test_a_killed_worker_is_one_line_exit_1(tmp_path):
     os.kill(wait_for_workers(proc, mark)[0], signal.SIGKILL)
     code, out, err = finish(proc)
     assert code == 1 and "Traceback" not in err, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and "worker process died" in lines[0]
+    lines = [line for line in err.strip().splitlines() if not line.startswith("warning:")]
+    assert len(lines) == 1 and "worker process died" in lines[0], err
     assert list((tmp_path / "o").iterdir()) == []
 
 

@@ -69,6 +69,9 @@ def verify(config, omega, alpha, tolerance, reference, as_json):
     from .cli import json_text
 
     conf, model, tol = _point_inputs(config, omega, alpha, tolerance)
+    if getattr(conf.model, "joints", None) is not None:
+        _verify_chain(conf, model, omega, alpha, tol, as_json)
+        return
     linear = floquet.analyze_point(model, omega, alpha, tol, conf.solver.resolution,
                                    conf.solver.method)
     orbit = exact.periodic_orbit(model, omega, alpha, tolerance=tol,
@@ -118,6 +121,58 @@ def verify(config, omega, alpha, tolerance, reference, as_json):
                    f"{b.real:>14.9f} {b.imag:+14.9f}i {abs(b):>10.7f}")
 
 
+def _verify_chain(conf, chain, omega, alpha, tol, as_json):
+    """verify for a chain of shafts (docs/theory.md §13.5): the exact chain equations, their
+    periodic orbit by Newton shooting with DOP853 (rtol 1e-12), against the linearization."""
+    from . import chain_exact
+    from .cli import json_text
+
+    sweep = conf.sweep
+    chain = chain.with_axis((sweep.joint if sweep is not None else None) or "all")
+    linear = floquet.analyze_point(chain, omega, alpha, tol, conf.solver.resolution,
+                                   conf.solver.method)
+    orbit = chain_exact.periodic_orbit(chain, omega, alpha, tolerance=tol)
+    agree = None if orbit.stable is None else bool(orbit.stable == linear.stable)
+    angles = [float(a) for a in chain.angles(alpha)]
+    if as_json:
+        click.echo(json_text({
+            "omega": omega, "alpha": alpha, "joint_alpha": angles,
+            "joint_phase": [float(p) for p in chain.phase], "model": conf.model.to_toml(),
+            "tolerance": tol,
+            "linearized": {"multipliers": _complex_pairs(linear.multipliers),
+                           "rho_max": linear.rho_max, "stable": bool(linear.stable),
+                           "zone": linear.zone},
+            "orbit": {"success": orbit.success, "message": orbit.message,
+                      "residual": orbit.residual, "iterations": orbit.iterations,
+                      "method": "dop853",
+                      "multipliers": _complex_pairs(orbit.multipliers) if orbit.success else None,
+                      "rho_max": orbit.rho_max if orbit.success else None,
+                      "stable": orbit.stable, "zone": orbit.zone,
+                      "peak_twist": list(orbit.peak_twist) if orbit.success else None},
+            "agree": agree,
+        }))
+        return
+    click.echo(f"Ω = {omega:g}, joints α = " + ", ".join(f"{a:g}" for a in angles)
+               + " rad, ψ = " + ", ".join(f"{p:g}" for p in chain.phase)
+               + f" rad   (tolerance {tol:g})")
+    click.echo(f"{'':<10}{'linearized (§13.3)':>30}  {'exact orbit (§13.5)':>30}")
+    exact_rho = f"{orbit.rho_max:.10f}" if orbit.success else "—"
+    click.echo(f"{'max|ρ|':<10}{linear.rho_max:>30.10f}  {exact_rho:>30}")
+    click.echo(f"{'verdict':<10}{_verdict(linear.stable, linear.zone):>30}  "
+               f"{_verdict(orbit.stable, orbit.zone):>30}")
+    if agree is None:
+        click.echo(f"verdicts: cannot compare — no periodic orbit found: {orbit.message}")
+        return
+    click.echo("verdicts agree" if agree else "verdicts DISAGREE: the orbit's forced twist "
+               "changes the stability; trust the exact orbit")
+    click.echo(f"orbit: {orbit.message}; peak twist per shaft "
+               + ", ".join(f"{t:.4g}" for t in orbit.peak_twist) + " rad")
+    click.echo(f"{'linearized ρ':>30} {'|ρ|':>10}   {'exact-orbit ρ':>30} {'|ρ|':>10}")
+    for a, b in zip(linear.multipliers, orbit.multipliers):
+        click.echo(f"{a.real:>14.9f} {a.imag:+14.9f}i {abs(a):>10.7f}   "
+                   f"{b.real:>14.9f} {b.imag:+14.9f}i {abs(b):>10.7f}")
+
+
 @click.command()
 @config_argument
 @click.option("--omega", type=Ranged("omega"), required=True, help="Dimensionless input speed Ω.")
@@ -154,6 +209,9 @@ def simulate(config, omega, alpha, periods, perturbation, start, out_dir):
     _check_writable(out_dir)
     if perturbation == 0:
         raise InputError("option '--perturbation': must not be 0 (nothing would grow)")
+    if getattr(conf.model, "joints", None) is not None:
+        _simulate_chain(conf, model, omega, alpha, tol, periods, perturbation, start, out_dir)
+        return
     system = exact.exact_system(model)
     steps = int(exact.step_count(omega, alpha, system.omega_max, conf.solver.resolution,
                                  system.damping_rate))
@@ -209,16 +267,18 @@ def _simulation_figure(sim):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(9, 9), layout="constrained")
+    shafts = sim.twist.shape[1]  # 2, or more for a chain (docs/theory.md §13)
+    fig = Figure(figsize=(9, 9 + 1.8 * (shafts - 2)), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(4, 1, sharex=True)
+    axes = fig.subplots(shafts + 2, 1, sharex=True)
     x = sim.revolutions
     orbit = sim.orbit
     rho = orbit.rho_max if orbit.success else np.nan
-    signals = [(sim.twist[:, 0], sim.orbit_twist[:, 0], "twist of shaft 1 [rad]"),
-               (sim.twist[:, 1], sim.orbit_twist[:, 1], "twist of shaft 2 [rad]"),
-               (sim.speed_fluctuation, sim.orbit_speed_fluctuation,
-                "output speed fluctuation Φ'_2q − 1 [-]")]
+    output = "output speed fluctuation Φ'_2q − 1 [-]" if shafts == 2 else \
+        f"speed fluctuation of shaft {shafts}'s free end [-]"
+    signals = [(sim.twist[:, s], sim.orbit_twist[:, s], f"twist of shaft {s + 1} [rad]")
+               for s in range(shafts)]
+    signals.append((sim.speed_fluctuation, sim.orbit_speed_fluctuation, output))
     first = sim.tau <= np.pi
     for ax, (signal, periodic, label) in zip(axes, signals):
         ax.plot(x, signal, color="tab:blue", linewidth=0.8, label="simulation")
@@ -234,7 +294,7 @@ def _simulation_figure(sim):
             ax.set_ylim(low - pad, high + pad)
         ax.set_ylabel(label, fontsize=8)
     axes[0].legend(fontsize=7, loc="upper left")
-    ax = axes[3]
+    ax = axes[-1]
     if orbit.success:
         strobe = sim.strobe_deviation()
         k = np.arange(len(strobe))
@@ -254,3 +314,49 @@ def _simulation_figure(sim):
     fig.suptitle(f"Exact equations, Ω = {sim.omega:g}, α = {sim.alpha:g} rad: {verdict}"
                  + ("" if sim.success else f"\n{sim.message}"), fontsize=10)
     return fig
+
+
+def _simulate_chain(conf, chain, omega, alpha, tol, periods, perturbation, start, out_dir):
+    """simulate for a chain of shafts: the exact chain equations (docs/theory.md §13.5)."""
+    from . import chain_exact
+    from .cli import RunError
+    from .outputs import OutputSet
+
+    sweep = conf.sweep
+    chain = chain.with_axis((sweep.joint if sweep is not None else None) or "all")
+    stem = f"{conf.name or 'chain'}_sim_omega{omega:g}_alpha{alpha:g}"
+    with OutputSet(out_dir, stem) as out:
+        orbit = chain_exact.periodic_orbit(chain, omega, alpha, tolerance=tol)
+        if start == "orbit" and not orbit.success:
+            raise RunError(f"--start orbit: no periodic orbit at this point "
+                           f"({orbit.message}); use --start kinematic")
+        initial = orbit.initial_state if start == "orbit" else None
+        sim = chain_exact.simulate(chain, omega, alpha, periods, perturbation, initial, orbit)
+        _write_chain_history_csv(sim, out.path(f"{stem}.csv"))
+        _simulation_figure(sim).savefig(out.path(f"{stem}.png"), format="png", dpi=150)
+    if orbit.success:
+        summary = (f"exact max|ρ| = {orbit.rho_max:.6f} ({_verdict(orbit.stable, orbit.zone)}), "
+                   f"measured growth per period {sim.growth_per_period():.6f}")
+    else:
+        summary = f"no periodic orbit ({orbit.message}), no growth prediction"
+    click.echo(f"Ω = {omega:g}, α = {alpha:g} rad: {sim.message}; {summary}")
+    if not sim.success:
+        click.echo("the history stops where the motion left the range of the equations")
+    click.echo(f"wrote {out.written[1]} and {out.written[0]}")
+
+
+def _write_chain_history_csv(sim, path):
+    shafts = sim.twist.shape[1]
+    n = sim.state.shape[1] // 2
+    header = (["tau", "revolutions"] + [f"twist_shaft{s + 1}" for s in range(shafts)]
+              + ["speed_fluctuation"] + [f"orbit_twist_shaft{s + 1}" for s in range(shafts)]
+              + ["orbit_speed_fluctuation", "deviation"] + [f"u{i + 1}" for i in range(n)]
+              + [f"du{i + 1}" for i in range(n)])
+    columns = np.column_stack([sim.tau, sim.revolutions, sim.twist, sim.speed_fluctuation,
+                               sim.orbit_twist, sim.orbit_speed_fluctuation, sim.deviation,
+                               sim.state])
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        for row in columns:
+            writer.writerow(["" if np.isnan(v) else f"{v:.10g}" for v in row])

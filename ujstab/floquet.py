@@ -297,10 +297,10 @@ def _canonical_monodromies(model, omegas, alpha, steps):
     """
     n = model.n_free
     d = 2 * n
-    reversible = not model.damped
+    reversible = _reversible(model, alpha)
     stop = mdl.PERIOD / 2 if reversible else mdl.PERIOD
     mesh_steps = steps // 2 if reversible else steps
-    tau = step_mesh(alpha, mesh_steps, stop)
+    tau = _mesh(model, alpha, mesh_steps, stop)
     omegas = np.asarray(omegas, dtype=float)
     # A = P0 + P1/Ω + P2/Ω²: a polynomial in 1/Ω, or in 1/Ω² when undamped (P1 = 0).
     x = 1.0 / omegas if model.damped else 1.0 / omegas**2
@@ -345,6 +345,23 @@ def _slab_propagators(model, alpha, tau, x):
     return out
 
 
+def _reversible(model, alpha):
+    """Undamped two-shaft models are time-reversible; a chain (:mod:`ujstab.chain`) says."""
+    return model.reversible(alpha) if hasattr(model, "reversible") else not model.damped
+
+
+def _mesh(model, alpha, steps, stop):
+    """:func:`step_mesh`, or the chain's own mesh (docs/theory.md §13)."""
+    if hasattr(model, "step_mesh"):
+        return model.step_mesh(alpha, steps, stop)
+    return step_mesh(alpha, steps, stop)
+
+
+def step_angle(model, alpha):
+    """The joint angle that sets the step count: α, or a chain's equivalent angle."""
+    return model.step_alpha(alpha) if hasattr(model, "step_alpha") else alpha
+
+
 def _to_state_coordinates(model, alpha, canonical):
     """Φ_z = S(0)⁻¹ Φ_w S(0): same multipliers, expressed for z = [x; x'] of MODEL.md §5."""
     s = mdl.canonical_transform(model, alpha, 0.0)
@@ -359,7 +376,7 @@ def dop853_monodromy(model, omega, alpha, rtol=1e-12):
     from scipy.integrate import solve_ivp  # only the reference needs it (slow to import)
 
     d = 2 * model.n_free
-    full = mdl.full_matrices(model)
+    full = None if hasattr(model, "coefficients") else mdl.full_matrices(model)
 
     def rhs(tau, y):
         a = mdl.first_order_matrix(model, omega, alpha, [tau], full)[0]
@@ -386,14 +403,15 @@ def monodromies(model, omegas, alpha, resolution=DEFAULT_RESOLUTION, method="mag
         phi = np.array([dop853_monodromy(model, w, alpha) for w in omegas]).reshape(-1, d, d)
         return phi, np.zeros(len(omegas), dtype=int)
     omega_max, damping_rate = model_rates(model)
-    steps = step_count(omegas, alpha, omega_max, resolution, damping_rate, d)
+    step_alpha = step_angle(model, alpha)
+    steps = step_count(omegas, step_alpha, omega_max, resolution, damping_rate, d)
     canonical = np.empty((len(omegas), d, d))
     steps = steps.copy()
     for count in np.unique(steps):
         where = np.flatnonzero(steps == count)
         group = omegas[where]
         phi = _canonical_monodromies(model, group, alpha, int(count))
-        if _damping_dominated(group.min(), alpha, omega_max, damping_rate):
+        if _damping_dominated(group.min(), step_alpha, omega_max, damping_rate):
             count, phi = _self_checked(model, group, alpha, int(count), phi, d)
         canonical[where] = phi
         steps[where] = count

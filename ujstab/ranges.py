@@ -49,6 +49,8 @@ class Range:
 def _num(x):
     if x == math.pi / 2:
         return "π/2 (1.5708)"
+    if abs(x) == 2 * math.pi:
+        return f"{'-' if x < 0 else ''}2π ({x:.5g})"
     return f"{x:g}"
 
 
@@ -60,12 +62,15 @@ RANGES = {
                    low_open=True),
     "alpha": Range(0.0, 1.4, "rad", "joint angle α (80.2°)"),
     "alpha_deg": Range(0.0, 80.0, "°", "joint angle α"),
+    "phase": Range(-2 * math.pi, 2 * math.pi, "rad", "phase ψ of a joint's yoke (chains)"),
+    "phase_deg": Range(-360.0, 360.0, "°", "phase ψ of a joint's yoke (chains)"),
     "speed_rpm": Range(0.0, 1e7, "rpm", "input speed Ω0", low_open=True),
     # The dimensionless model (MODEL.md §2).
     "elements": Range(1, 16, "-", "quadratic finite elements per shaft", integer=True),
     # Model objects also serve as internal reference meshes (ujstab/mesh.py: 4× finer).
     "model_elements": Range(1, 64, "-", "quadratic finite elements per shaft of a Model",
                             integer=True),
+    "shafts": Range(2, 8, "-", "shafts of a chain (docs/theory.md §13)", integer=True),
     "gamma2": Range(1e-3, 1e3, "-", "γ2 = J2/J1"),
     "mu2": Range(1e-3, 1e3, "-", "μ2 = k2/k1"),
     "length_ratio": Range(0.03, 30.0, "-", "l2/l1"),
