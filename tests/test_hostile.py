@@ -10,6 +10,7 @@ import csv
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -34,6 +35,9 @@ SHAFT = {"length": 1.0, "outer_diameter": 0.09, "inner_diameter": 0.084,
          "shear_modulus": 80e9, "density": 7850.0}
 
 
+PROGRESS = re.compile(r"\d+/\d+ points")  # plain progress lines off a terminal
+
+
 def run(*args):
     return CliRunner().invoke(main, [str(a) for a in args])
 
@@ -42,7 +46,8 @@ def assert_one_line(result, code, *needles):
     text = result.output.strip()
     assert result.exit_code == code, text
     assert "Traceback" not in text and "Warning" not in text, text
-    lines = [line for line in text.splitlines() if not line.startswith("warning:")]
+    lines = [line for line in text.splitlines()
+             if not line.startswith("warning:") and not PROGRESS.match(line)]
     assert len(lines) == 1, text
     for needle in needles:
         assert needle in lines[0], lines[0]
@@ -56,6 +61,21 @@ def config_file(tmp_path, **tables):
     path = tmp_path / "h.toml"
     path.write_bytes(tomli_w.dumps(data).encode())
     return path
+
+
+def chain(index=None, joint=None, **changes):
+    """A three-shaft chain table with ``changes`` applied to shaft ``index`` (1-based) and
+    ``joint = (j, values)`` to joint j."""
+    shafts = [{"elements": 1}, {"elements": 1, "gamma": 1.0, "mu": 1.0},
+              {"elements": 1, "gamma": 1.0, "mu": 1.0}]
+    joints = [{"alpha": 0.1}, {"alpha": 0.1, "phase": 1.5708}]
+    if index is not None:
+        shafts[index - 1] = {k: v for k, v in shafts[index - 1].items()
+                             if not ("length_ratio" in changes and k in ("gamma", "mu"))}
+        shafts[index - 1].update(changes)
+    if joint is not None:
+        joints[joint[0] - 1] = {**joints[joint[0] - 1], **joint[1]}
+    return {"shaft": shafts, "joint": joints}
 
 
 def physical(**shaft1):
@@ -99,6 +119,37 @@ BAD_VALUES = {
     "resolution 1e-300": ({"solver": {"resolution": 1e-300}}, "solver.resolution"),
     "tolerance inf": ({"solver": {"tolerance": math.inf}}, "solver.tolerance"),
     "tolerance 0": ({"solver": {"tolerance": 0.0}}, "solver.tolerance"),
+    "modes negative": ({"model": {"modes": [-1, 2]}}, "model.modes"),
+    "modes text": ({"model": {"modes": "many"}}, "model.modes"),
+    # chains of shafts ([[model.shaft]], [[model.joint]]; docs/theory.md §13)
+    "chain gamma 1e300": ({"model": chain(2, gamma=1e300)}, "model.shaft[2].gamma"),
+    "chain elements 10000": ({"model": chain(1, elements=10000)}, "model.shaft[1].elements"),
+    "chain length_ratio 1e-300": ({"model": chain(3, length_ratio=1e-300)},
+                                  "model.shaft[3].length_ratio"),
+    "chain length_ratio gives γ < 1e-3": ({"model": chain(2, length_ratio=0.03,
+                                                          inertia_ratio=0.03)},
+                                          "model.shaft[2].length_ratio"),
+    "chain nu 1e9": ({"model": chain(1, nu=1e9)}, "model.shaft[1].nu"),
+    "chain zeta 10": ({"model": {**chain(), "zeta": 10.0}}, "model.zeta"),
+    "chain lambda 1e9": ({"model": chain(joint=(1, {"lambda": 1e9}))}, "model.joint[1].lambda"),
+    "chain phase 1e300": ({"model": chain(joint=(2, {"phase": 1e300}))},
+                          "model.joint[2].phase"),
+    "chain alpha π/2": ({"model": chain(joint=(2, {"alpha": 1.5708}))},
+                        "model.joint[2].alpha"),
+    "chain 9 shafts": ({"model": {"shaft": [{"elements": 1}] * 9,
+                                  "joint": [{"alpha": 0.1}] * 8}}, "model.shaft"),
+    "chain phase axis 1e300": ({"model": chain(), "sweep": {"omega": [0.5, 3.0, 4],
+                                                            "phase": [0, 1e300, 3]}},
+                               "sweep.phase.stop"),
+    "chain length axis gives γ < 1e-3": ({"model": chain(3, length_ratio=1.0,
+                                                         inertia_ratio=0.03),
+                                         "sweep": {"omega": [0.5, 3.0, 4], "shaft": 3,
+                                                   "length_ratio": [0.03, 1.0, 3]}},
+                                        "sweep.length_ratio"),
+    "physical chain length 1e300": ({"physical": {"shaft": [dict(SHAFT, length=1e300),
+                                                            dict(SHAFT)],
+                                                  "joint": [{"alpha_deg": 5.0}]}},
+                                    "physical.shaft[1].length"),
     "name 300 bytes": ({"name": "é" * 150}, "'name'"),
     "name newline": ({"name": "a\nb"}, "'name'"),
     "name dot": ({"name": ".hidden"}, "'name'"),
@@ -194,7 +245,7 @@ BAD_OPTIONS = [
     ("sweep",),
     ("sweep", ROOT / "configs" / "fig2.toml", "--jobs", "abc"),
     ("sweep", ROOT / "configs" / "fig2.toml", "--jobs", 0),
-    ("sweep", ROOT / "configs" / "fig2.toml", "--jobs", 1000),
+    ("sweep", ROOT / "configs" / "fig2.toml", "--jobs", -1000),
     ("sweep", ROOT / "configs" / "fig2.toml", "--grid", "100000x100000"),
     ("sweep", ROOT / "configs" / "fig2.toml", "--grid", "1x5"),
     ("sweep", ROOT / "configs" / "fig2.toml", "--grid", "big"),
@@ -248,6 +299,57 @@ def test_library_entry_points_name_the_argument(call, name):
     with pytest.raises(ParameterError, match=f"'{name}'") as err:
         call()
     assert isinstance(err.value, UjstabError) and isinstance(err.value, ValueError)
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda api: api.Model(zeta=10.0), "zeta"),
+    (lambda api: api.Model(length_ratio=1e300), "length_ratio"),
+    (lambda api: api.Model(elements=(10000, 1)), "elements"),
+    (lambda api: api.Model(modes=(-1, 2)), "modes"),
+    (lambda api: api.Model.chain([{}, {"gamma": 1e300}], [{"alpha": 0.1}]), "shafts"),
+    (lambda api: api.Model.chain([{}, {}], [{"phase": math.inf}]), "joints"),
+    (lambda api: api.Model.chain([{}] * 9, [{}] * 8), "shafts"),
+    (lambda api: api.analyze_point(api.Model(), 1e300, 0.3), "omega"),
+    (lambda api: api.analyze_point(api.Model(), 1.0, 0.3, tolerance=math.inf), "tolerance"),
+    (lambda api: api.analyze_point(api.Model(), 1.0, 0.3, resolution=1e-300), "resolution"),
+    (lambda api: api.analyze_point(api.Model.chain([{}, {}], [{}]), 1.0, 2.0), "alpha"),
+    (lambda api: api.sweep(api.Model(), omega=(0.1, 2.0, 99999999999), alpha=(0, 1, 3)),
+     "omega"),
+    (lambda api: api.sweep(api.Model(), omega=(0.1, 2.0, 5000), alpha=(0, 1, 5000)), "sweep"),
+    (lambda api: api.sweep(api.Model(), omega=(0.1, 2, 4), alpha=(0, 1, 3), jobs=-1000),
+     "jobs"),
+])
+def test_the_public_api_names_the_argument(call, name):
+    """ujstab.api (``import ujstab``): the same ranges, raised as ArgumentError naming the
+    argument (a UjstabError and a ValueError), before anything is computed."""
+    from ujstab import api
+    from ujstab.errors import ArgumentError
+
+    with pytest.raises((ArgumentError, ParameterError)) as err:
+        call(api)
+    assert name in str(err.value).split(":")[0] + str(getattr(err.value, "argument", ""))
+    assert isinstance(err.value, UjstabError) and isinstance(err.value, ValueError)
+
+
+def test_chain_and_reduced_commands_refuse_in_one_line(tmp_path):
+    """The chain and reduced-model paths of the commands give the same one-line errors."""
+    path = config_file(tmp_path, model=chain(2, gamma=1e300))
+    for args in (("point", path, "--omega", 1, "--alpha", 0.1), ("frequencies", path),
+                 ("simulate", path, "--omega", 1, "--alpha", 0.1, "--out", tmp_path / "o"),
+                 ("verify", path, "--omega", 1, "--alpha", 0.1)):
+        assert_one_line(run(*args), 2, "model.shaft[2].gamma")
+    good = config_file(tmp_path, model=chain())
+    assert_one_line(run("point", good, "--omega", 1e300, "--alpha", 0.1), 2, "--omega")
+    assert_one_line(run("point", good, "--omega", 1, "--alpha", 0.1, "--tolerance", "inf"), 2,
+                    "--tolerance")
+    assert_one_line(run("simulate", good, "--omega", 1, "--alpha", 0.1, "--periods", 0,
+                        "--out", tmp_path / "o"), 2, "--periods")
+    assert_one_line(run("converge", good, "--out", tmp_path / "o"), 2, "chains")
+    reduced = config_file(tmp_path, model={"elements": [2, 2], "modes": [2, 2]})
+    assert_one_line(run("verify", reduced, "--omega", 1, "--alpha", 0.1), 2, "model.modes")
+    assert_one_line(run("converge", reduced, "--elements", "1,100", "--out", tmp_path / "o"), 2,
+                    "--elements")
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
 
 
 # --- 5. Extremes that are accepted must run cleanly (no warning, no crash) --------------------

@@ -24,7 +24,7 @@ def _terminate(signum, frame):
 def main():
     signal.signal(signal.SIGTERM, _terminate)
     try:
-        from .cli import main as cli
+        from .cli_group import main as cli
 
         cli(prog_name="ujstab")
     except KeyboardInterrupt:

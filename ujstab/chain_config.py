@@ -277,6 +277,7 @@ def _count(reader, shafts, joints, prefix):
     if len(shafts) < 2:
         reader.fail(f"{prefix}.shaft", f"a chain needs at least 2 [[{prefix}.shaft]] tables, "
                     f"got {len(shafts)}")
+    ranges.check("shafts", len(shafts), key=f"{prefix}.shaft", path=reader.path)
     if len(joints) != len(shafts) - 1:
         reader.fail(f"{prefix}.joint", f"{len(shafts)} shafts need {len(shafts) - 1} "
                     f"[[{prefix}.joint]] tables (one between each pair), got {len(joints)}")

@@ -1,30 +1,34 @@
-"""The ujstab command line: the only module that prints, exits or reads argv."""
+"""The ujstab command line: the only module that prints, exits or reads argv.
+
+A thin layer over the Python API (:mod:`ujstab.api`, what ``import ujstab`` offers): options
+are parsed here, computed there, and the results printed or written here. The heavy modules
+(the report's matplotlib, the sweep's joblib, the exact equations' scipy.integrate) are
+imported by the commands that use them. The command group itself is ujstab/cli_group.py,
+which answers ``ujstab --help`` without importing this module.
+"""
 
 import json
 import math
 import sys
 import tempfile
 import time
-import warnings
 from pathlib import Path
 
 import click
 import numpy as np
 
+from . import api, floquet, mesh, ranges, resources
 from . import config as cfg
-from . import floquet, mesh, ranges, resources
+from .cli_group import EXIT_BAD_INPUT, EXIT_FAILED, main
+from .cli_options import chart_options
 from .cli_types import Ranged
-from .errors import ConfigError, OutputError, OutputExistsError, OutputLockedError, UjstabError
+from .errors import ArgumentError, ConfigError, OutputExistsError, UjstabError
 from .outputs import OutputSet
 from .reduction import EXACT_REFUSAL
-from .report import write_compare_outputs, write_frequency_tables, write_sweep_outputs
-from .resonance import natural_frequencies, resonance_lines
-from .sweep import WorkerError, check_grid, run_sweep, shutdown_workers
 from .templates import shell_quote, write_template
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
-"""Exit codes: 2 bad input (nothing computed), 1 a failed run (computation, workers, writing
-the outputs, another run holding the name), 130 Ctrl-C (143 for SIGTERM, ujstab/__main__.py)."""
+# numpy's RuntimeWarnings never reach the user: results are checked for finiteness instead.
+np.seterr(all="ignore")
 
 
 class InputError(click.ClickException):
@@ -37,68 +41,6 @@ class RunError(click.ClickException):
     """A run that could not be completed: one line on stderr, exit code 1."""
 
     exit_code = EXIT_FAILED
-
-
-_FAILED_RUN = (OutputError, OutputLockedError, WorkerError, resources.ResourceError)
-
-
-def _one_line(text):
-    return " ".join(str(text).split()) or "unknown error"
-
-
-class _Group(click.Group):
-    """The command group; every way a command can end becomes one line and an exit code.
-
-    click's own usage errors (a bad option value, a missing argument, a file where a
-    directory belongs) lose their usage block; ujstab's errors are sorted into bad input (2)
-    and failed runs (1); Ctrl-C gives 130; numpy's RuntimeWarnings never reach the user (the
-    results are checked for finiteness instead). ``UJSTAB_DEBUG=1`` shows tracebacks.
-    """
-
-    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
-             **extra):
-        if not standalone_mode:
-            return super().main(args, prog_name, complete_var, False, **extra)
-        code = EXIT_OK
-        try:
-            with warnings.catch_warnings(), np.errstate(all="ignore"):
-                warnings.simplefilter("ignore", RuntimeWarning)
-                result = super().main(args, prog_name, complete_var, False, **extra)
-            code = result if isinstance(result, int) else EXIT_OK
-        except click.UsageError as exc:
-            where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
-            code = _fail(f"{_one_line(exc.format_message())}{where}", EXIT_BAD_INPUT)
-        except click.ClickException as exc:
-            code = _fail(_one_line(exc.format_message()), exc.exit_code)
-        except (click.Abort, KeyboardInterrupt):
-            code = _fail("interrupted", EXIT_INTERRUPTED, prefix="ujstab: ")
-        except _FAILED_RUN as exc:
-            code = _fail(_one_line(exc), EXIT_FAILED)
-        except UjstabError as exc:
-            code = _fail(_one_line(exc), EXIT_BAD_INPUT)
-        except MemoryError:
-            code = _fail("out of memory; use a smaller grid or fewer elements", EXIT_FAILED)
-        except OSError as exc:
-            code = _fail(_one_line(f"{exc.filename or ''} {exc.strerror or exc}"), EXIT_FAILED)
-        except Exception as exc:  # a bug: still one line, unless debugging
-            if _debug():
-                raise
-            code = _fail(f"internal error ({type(exc).__name__}: {_one_line(exc)}); please "
-                         "report it (UJSTAB_DEBUG=1 shows the traceback)", EXIT_FAILED)
-        finally:
-            shutdown_workers()
-        sys.exit(code)
-
-
-def _debug():
-    import os
-
-    return os.environ.get("UJSTAB_DEBUG", "") not in ("", "0")
-
-
-def _fail(message, code, prefix="Error: "):
-    click.echo(f"{prefix}{message}", err=True)
-    return code
 
 
 def json_text(obj):
@@ -114,6 +56,12 @@ def json_text(obj):
         return value
 
     return json.dumps(clean(obj), indent=2, allow_nan=False)
+
+
+def _option_error(exc):
+    """An :class:`ujstab.errors.ArgumentError` of the API as the CLI's one-line error naming
+    the option the argument came from (``alpha_deg`` → ``--alpha-deg``)."""
+    return InputError(f"option '--{exc.argument.replace('_', '-')}': {exc.message}")
 
 
 def _load(config_path):
@@ -164,6 +112,8 @@ def _chain_frequency_errors(chain):
     """mesh.frequency_errors for a chain: against the chain with REFINEMENT× the elements."""
     from dataclasses import replace
 
+    from .resonance import natural_frequencies
+
     fine = replace(chain, elements=tuple(mesh.REFINEMENT * n for n in chain.elements))
     coarse = natural_frequencies(chain)
     return coarse / natural_frequencies(fine)[: len(coarse)] - 1.0
@@ -178,19 +128,7 @@ def _refuse_chain_orbit(config, where):
 config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
 
 
-@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(package_name="ujstab")
-def main():
-    """Parametric torsional stability of two shafts linked by a U-joint.
-
-    Floquet analysis of the linearized driveline model (MODEL.md): natural frequencies,
-    single operating points and stability charts over speed and joint angle.
-
-    Example: ujstab frequencies
-    """
-
-
-@main.command()
+@main.command(short_help="Natural frequencies and the resonance speeds of Eq. 26.")
 @config_argument
 @click.option("--alpha", type=Ranged("alpha"), default=0.0, show_default=True,
               help="Joint angle [rad]; above 0, frequencies of the time-averaged system.")
@@ -212,12 +150,17 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
     """
     conf = _load(config)
     model = _model(conf)
-    omegas = natural_frequencies(model, alpha)
+    try:
+        omegas = api.natural_frequencies(conf, alpha)
+        lines = api.resonance_lines(conf, alpha=alpha, orders=(1, 2))
+    except ArgumentError as exc:
+        raise _option_error(exc) from None
     errors = _chain_frequency_errors(model) if _is_chain(conf) else mesh.frequency_errors(model)
-    lines = resonance_lines(omegas, orders=(1, 2))
     physical = _physical(conf)
     rpm = None if physical is None else physical.rpm_from_omega(1.0)
     if out_dir is not None:
+        from .report import write_frequency_tables
+
         _check_writable(out_dir)
         with OutputSet(out_dir, "tables") as out:
             write_frequency_tables(omegas, lines, out, rpm)
@@ -227,7 +170,7 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
             "frequencies": [float(w) for w in omegas],
             "frequency_error": [float(e) for e in errors],
             "resonances": [{"type": r.type, "i": r.i, "j": r.j, "k": r.k,
-                            "omega": float(r.omega)} for r in lines],
+                            "omega": float(r.omega), "label": r.label} for r in lines],
         }
         if physical is not None:
             out["frequencies_hz"] = [float(physical.hz_from_omega(w)) for w in omegas]
@@ -400,7 +343,7 @@ def _solver_options(fn):
     return fn
 
 
-@main.command()
+@main.command(short_help="Floquet multipliers and the verdict at one operating point.")
 @config_argument
 @click.option("--omega", type=Ranged("omega"), default=None,
               help="Dimensionless input speed Ω (or give --rpm).")
@@ -423,36 +366,46 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
     """
     conf = _load(config)
     physical = _physical(conf)
-    omega = _point_speed(omega, rpm, physical)
     chain = _is_chain(conf)
-    alpha = None if chain and alpha is None and alpha_deg is None else \
-        _point_angle(alpha, alpha_deg)
-    conf = cfg.with_overrides(conf, tolerance=tolerance, method=method, resolution=resolution,
-                              about=about)
-    _refuse_chain_orbit(conf, config or "point")
+    if chain and alpha is None and alpha_deg is None:  # the config's joint angles
+        omega, _ = _operating_point(conf, omega, rpm, 0.0, None)
+        alpha = None
+    else:
+        omega, alpha = _operating_point(conf, omega, rpm, alpha, alpha_deg)
+    try:
+        api.solver_settings(conf, tolerance=tolerance, resolution=resolution, method=method,
+                            about=about)
+    except ArgumentError as exc:
+        raise _option_error(exc) from None
+    _refuse_chain_orbit(cfg.with_overrides(conf, about=about), config or "point")
     conf = cfg.with_omega_range(conf, omega, omega)
     model = _model(conf)
-    if conf.solver.about == "orbit":
+    if (about or conf.solver.about) == "orbit":
         _refuse_reduced(conf, config)
     if chain:
         model, alpha = _chain_point(conf, model, alpha)
     _mesh_warning([model], omega, omega, point=True)
-    orbit = None
     try:
-        resources.check_point(model, omega, alpha, conf.solver)
-        if conf.solver.about == "orbit":
-            from . import exact
-
-            shooting = "dop853" if conf.solver.method == "dop853" else "rk8"
-            orbit = result = exact.periodic_orbit(model, omega, alpha,
-                                                  tolerance=conf.solver.tolerance,
-                                                  resolution=conf.solver.resolution,
-                                                  method=shooting)
+        resources.check_point(model, omega, alpha,
+                              cfg.with_overrides(conf, tolerance=tolerance, method=method,
+                                                 resolution=resolution, about=about).solver)
+        if chain:  # a chain's model is bound to the point above; the engine takes it as it is
+            solver = cfg.with_overrides(conf, tolerance=tolerance, method=method,
+                                        resolution=resolution).solver
+            result = floquet.analyze_point(model, omega, alpha, solver.tolerance,
+                                           solver.resolution, solver.method)
         else:
-            result = floquet.analyze_point(model, omega, alpha, conf.solver.tolerance,
-                                           conf.solver.resolution, conf.solver.method)
-    except (floquet.SolverRangeError, resources.ResourceError) as exc:
+            result = api.analyze_point(conf, omega, alpha, tolerance=tolerance,
+                                       resolution=resolution, method=method, about=about)
+    except floquet.SolverRangeError as exc:
         raise InputError(f"options '--omega', '--alpha': {exc}") from None
+    except ArgumentError as exc:
+        if exc.argument == "omega":  # the step limit depends on both
+            raise InputError(f"options '--omega', '--alpha': {exc.message}") from None
+        raise _option_error(exc) from None
+    conf = cfg.with_overrides(conf, tolerance=tolerance, method=method, resolution=resolution,
+                              about=about)
+    orbit = result if conf.solver.about == "orbit" else None
     if as_json:
         out = {"omega": omega, "alpha": alpha}
         if chain:
@@ -479,29 +432,34 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         click.echo(f"Ω = {omega:g}, α = {alpha:g} rad   no verdict: {orbit.message}")
         return
     verdict = "stable" if result.stable else f"UNSTABLE ({result.zone} type)"
-    where = f"Ω = {omega:g}, α = {alpha:g} rad"
-    if chain:
-        angles = model.angles(alpha)
-        where = (f"Ω = {omega:g}" + (f" ({physical.rpm_from_omega(omega):.6g} rpm)"
-                                     if physical is not None else "")
-                 + ", joints α = " + ", ".join(f"{math.degrees(a):.4g}°" for a in angles)
-                 + ", ψ = " + ", ".join(f"{math.degrees(p):.4g}°" for p in model.phase))
-    elif physical is not None:
-        where = (f"Ω = {omega:g} ({physical.rpm_from_omega(omega):.6g} rpm), "
-                 f"α = {alpha:g} rad ({math.degrees(alpha):.4g}°)")
-    click.echo(f"{where}   max|ρ| = {result.rho_max:.10f}   {verdict}")
+    click.echo(f"{_where(omega, alpha, conf, model if chain else None)}   "
+               f"max|ρ| = {result.rho_max:.10f}   {verdict}")
     if orbit is not None:
         click.echo(f"about the exact periodic orbit: {orbit.message}; peak twist "
                    f"{orbit.peak_twist[0]:.4g} rad (shaft 1), {orbit.peak_twist[1]:.4g} rad "
                    "(shaft 2)")
     method = conf.solver.method if orbit is None else \
-        ("dop853 shooting" if conf.solver.method == "dop853" else "rk8 shooting")
+        ("dop853" if conf.solver.method == "dop853" else "rk8") + " shooting"
     click.echo(f"tolerance {result.tolerance:g}, method {method}, "
                f"{result.steps} steps per period")
     click.echo(f"{'multiplier ρ':>34}  {'|ρ|':>12}  {'arg ρ / π':>10}")
     for rho in result.multipliers:
         click.echo(f"{rho.real:>16.10f} {rho.imag:+16.10f}i  {abs(rho):>12.10f}  "
                    f"{np.angle(rho) / np.pi:>10.6f}")
+
+
+def _where(omega, alpha, conf, chain=None):
+    """The operating point as printed: also in rpm and degrees for a [physical] config, and
+    every joint's angle and phase for a chain."""
+    physical = _physical(conf)
+    rpm = "" if physical is None else f" ({physical.rpm_from_omega(omega):.6g} rpm)"
+    if chain is not None:
+        return (f"Ω = {omega:g}{rpm}, joints α = "
+                + ", ".join(f"{math.degrees(a):.4g}°" for a in chain.angles(alpha))
+                + ", ψ = " + ", ".join(f"{math.degrees(p):.4g}°" for p in chain.phase))
+    if physical is None:
+        return f"Ω = {omega:g}, α = {alpha:g} rad"
+    return f"Ω = {omega:g}{rpm}, α = {alpha:g} rad ({math.degrees(alpha):.4g}°)"
 
 
 def _chain_point(conf, chain, alpha):
@@ -539,30 +497,17 @@ def _chart_models(conf):
     return [conf.model.model(float(r)) for r in ratios]
 
 
-def _point_speed(omega, rpm, physical):
-    """Ω from exactly one of --omega and --rpm (the latter through the physical model)."""
-    if omega is not None and rpm is not None:
-        raise InputError("option '--rpm': give either --omega or --rpm, not both")
-    if rpm is not None:
-        if physical is None:
-            raise InputError("option '--rpm': needs a [physical] CONFIG (the rpm scale comes "
-                             "from the shaft data); give the dimensionless --omega instead")
-        return _check("omega", float(physical.omega_from_rpm(rpm)), "--rpm")
-    if omega is None:
-        raise InputError("option '--omega': missing; give --omega (dimensionless) or --rpm "
-                         "(with a [physical] CONFIG)")
-    return _check_omega(omega)
-
-
-def _point_angle(alpha, alpha_deg):
-    """α [rad] from exactly one of --alpha [rad] and --alpha-deg [°]."""
-    if alpha is not None and alpha_deg is not None:
-        raise InputError("option '--alpha-deg': give either --alpha or --alpha-deg, not both")
-    if alpha_deg is not None:
-        return _check("alpha", math.radians(alpha_deg), "--alpha-deg")
-    if alpha is None:
-        raise InputError("option '--alpha': missing; give --alpha [rad] or --alpha-deg [°]")
-    return _check_alpha(alpha)
+def _operating_point(conf, omega, rpm, alpha, alpha_deg):
+    """(Ω, α) from exactly one of --omega and --rpm (through a [physical] CONFIG) and one of
+    --alpha [rad] and --alpha-deg [°], checked by the API."""
+    try:
+        return api.operating_point(conf, omega, alpha, rpm=rpm, alpha_deg=alpha_deg)
+    except ArgumentError as exc:
+        message = exc.message.replace("omega or rpm", "--omega or --rpm").replace(
+            "alpha [rad] or alpha_deg", "--alpha [rad] or --alpha-deg").replace(
+            "a physical model", "a [physical] CONFIG").replace("the dimensionless omega",
+                                                                "the dimensionless --omega")
+        raise InputError(f"option '--{exc.argument.replace('_', '-')}': {message}") from None
 
 
 def _check_writable(directory):
@@ -592,24 +537,55 @@ def _parse_grid(text):
 
 
 class _Progress:
-    """Points done, rate and time left on stderr; silent when stderr is not a terminal."""
+    """Points done, rate and time left on stderr: a bar redrawn in place on a terminal, else
+    (a log file, a batch job) one plain line at the first report, which gives an early ETA, and
+    at every further tenth of the points."""
 
-    def __init__(self):
-        self.enabled = sys.stderr.isatty()
+    def __init__(self, label="points"):
+        self.tty = sys.stderr.isatty()
+        self.label = label
         self.start = time.perf_counter()
+        self.next_tenth = 0  # the first report with points done is always printed
 
     def __call__(self, done, total):
-        if not self.enabled:
-            return
         elapsed = time.perf_counter() - self.start
         rate = done / elapsed if elapsed > 0 else 0.0
         left = (total - done) / rate if rate > 0 else float("nan")
-        width = 30
-        bar = "#" * int(width * done / total)
-        click.echo(f"\r[{bar:<{width}}] {done}/{total} points  {rate:,.0f} pts/s  "
-                   f"{left:5.0f} s left ", nl=False, err=True)
-        if done == total:
-            click.echo("", err=True)
+        if self.tty:
+            width = 30
+            bar = "#" * int(width * done / total)
+            click.echo(f"\r[{bar:<{width}}] {done}/{total} {self.label}  {rate:,.0f} pts/s  "
+                       f"{left:5.0f} s left ", nl=False, err=True)
+            if done == total:
+                click.echo("", err=True)
+            return
+        if done == 0 or 10 * done < self.next_tenth * total:
+            return
+        self.next_tenth = 10 * done // total + 1
+        eta = "done" if done == total else f"about {_duration(left)} left"
+        click.echo(f"{done}/{total} {self.label} ({100 * done / total:.0f}%), "
+                   f"{_duration(elapsed)} elapsed, {eta}", err=True)
+
+
+def _duration(seconds):
+    """12 s, 3 min 05 s, 2 h 07 min."""
+    if not math.isfinite(seconds):
+        return "? s"
+    seconds = round(seconds)
+    if seconds < 60:
+        return f"{seconds} s"
+    minutes, seconds = divmod(seconds, 60)
+    if minutes < 60:
+        return f"{minutes} min {seconds:02d} s"
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours} h {minutes:02d} min"
+
+
+def _chart_format(fmt, dpi):
+    try:
+        return api.chart_format(fmt, dpi)
+    except ArgumentError as exc:
+        raise _option_error(exc) from None
 
 
 def _grid_options(out_help):
@@ -622,24 +598,26 @@ def _grid_options(out_help):
         fn = click.option("--force", is_flag=True,
                           help="Run even if the estimated time is beyond the limit "
                                f"({resources.TIME_LIMIT / 60:.0f} min).")(fn)
-        fn = click.option("--jobs", type=Ranged("jobs"), default=2, show_default=True,
-                          help="Parallel workers (at most the number of cores).")(fn)
+        fn = click.option("--jobs", type=int, default=2, show_default=True,
+                          help="Parallel worker processes (at most the number of cores); -1 "
+                               "for all cores. Results do not depend on it.")(fn)
         fn = click.option("--out", "out_dir", type=click.Path(file_okay=False),
                           default="outputs", show_default=True, help=out_help)(fn)
-        return click.argument("config", type=click.Path(dir_okay=False))(fn)
+        return click.argument("config", type=click.Path(dir_okay=False))(chart_options(fn))
 
     return decorate
 
 
-@main.command()
+@main.command(short_help="Compute a stability chart over the grid of a config.")
 @_grid_options("Directory for the chart, tables and resolved config.")
 @click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
               help="Linearize about the kinematic motion (the seed's method) or the exact "
                    "periodic orbit (MODEL.md §10) [default: config, kinematic].")
-def sweep(config, out_dir, jobs, grid, force, about):
+def sweep(config, out_dir, jobs, grid, force, about, fmt, dpi):
     """Compute a stability chart over the grid of CONFIG's [sweep] table.
 
-    Writes into --out: NAME.png (the chart with Eq. 26 lines and zone labels), NAME_grid.csv
+    Writes into --out: NAME.png (the chart with Eq. 26 lines and zone labels; .svg or .pdf
+    with --format), NAME_grid.csv
     (every point: omega, alpha, length_ratio, rho_max, stable, zone, and speed_rpm, alpha_deg
     for a [physical] config), NAME_resonances.csv (Eq. 26 at α = 0), NAME_zones.csv
     (unstable Ω intervals per row with their resonance label) and NAME.toml (the resolved
@@ -651,16 +629,19 @@ def sweep(config, out_dir, jobs, grid, force, about):
 
     Example: ujstab sweep configs/fig2.toml --grid 200x100
     """
+    from .report import write_sweep_outputs
+
+    fmt, dpi = _chart_format(fmt, dpi)
     conf, jobs = _sweep_config(config, jobs, grid, out_dir, force, about=about)
     with OutputSet(out_dir, conf.name) as out:  # locks the name before computing
-        result = run_sweep(conf, jobs=jobs, progress=_Progress())
-        written = write_sweep_outputs(conf, result, out)
+        result = api.run_config(conf, jobs=jobs, progress=_Progress())
+        written = write_sweep_outputs(conf, result.grid, out, fmt, dpi)
     click.echo(_summary(conf.name, result, jobs, written[0]))
 
 
-@main.command()
+@main.command(short_help="Compare kinematic and exact-orbit verdicts on one grid.")
 @_grid_options("Directory for NAME_compare.png and NAME_compare.csv.")
-def compare(config, out_dir, jobs, grid, force):
+def compare(config, out_dir, jobs, grid, force, fmt, dpi):
     """Compare the seed's linearization with the exact-orbit analysis on one grid.
 
     Runs CONFIG's sweep twice, about the kinematic motion (MODEL.md §5) and about the exact
@@ -671,12 +652,16 @@ def compare(config, out_dir, jobs, grid, force):
 
     Example: ujstab compare configs/fig2.toml --grid 100x50
     """
-    conf, jobs = _sweep_config(config, jobs, grid, out_dir, force, exact=True, about="orbit")
-    progress = _Progress()
+    from .report import write_compare_outputs
+
+    fmt, dpi = _chart_format(fmt, dpi)
+    conf, jobs = _sweep_config(config, jobs, grid, out_dir, force, exact=True)
+    _refuse_chain_orbit(cfg.with_overrides(conf, about="orbit"), config)
     with OutputSet(out_dir, f"{conf.name}_compare") as out:
-        kinematic = run_sweep(cfg.with_overrides(conf, about="kinematic"), jobs=jobs)
-        orbit = run_sweep(conf, jobs=jobs, progress=progress)
-        written, disagree = write_compare_outputs(conf, kinematic, orbit, out)
+        kinematic = api.run_config(cfg.with_overrides(conf, about="kinematic"), jobs=jobs).grid
+        orbit = api.run_config(cfg.with_overrides(conf, about="orbit"), jobs=jobs,
+                               progress=_Progress("points about the exact orbit")).grid
+        written, disagree = write_compare_outputs(conf, kinematic, orbit, out, fmt, dpi)
     ny, nx = kinematic.shape
     click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}); verdicts disagree at "
                f"{100 * disagree:.1f}% of the points with an orbit "
@@ -690,17 +675,21 @@ def _sweep_config(config, jobs, grid, out_dir, force, exact=False, warn=True, **
     """Load and check everything a sweep needs before any computation starts: the config,
     the grid, the step limits, the estimated time, the output directory. ``exact``: the
     command also analyses about the exact orbit (compare). Returns the config and the number
-    of jobs (capped at the number of cores, with a warning)."""
+    of workers (capped at the number of cores, with a warning)."""
+    from .sweep import check_grid
+
     conf = _load(config)
     if conf.sweep is None:
         raise InputError(f"{config}: key 'sweep': missing; a sweep needs a [sweep] table")
     if conf.name is None:
         raise InputError(f"{config}: key 'name': missing; it names every output file")
-    cores = resources.cpu_count()
-    if jobs > cores:
-        click.echo(f"ujstab: warning: --jobs {jobs} is more than the {cores} cores available; "
-                   f"using {cores}", err=True)
-        jobs = cores
+    try:
+        requested, jobs = jobs, api.jobs_count(jobs)  # capped at the cores
+    except ArgumentError as exc:
+        raise _option_error(exc) from None
+    if requested > jobs:
+        click.echo(f"ujstab: warning: --jobs {requested} is more than the {jobs} cores "
+                   f"available; using {jobs}", err=True)
     if grid is not None:
         nx, ny = _parse_grid(grid)
         _check("grid_points", nx * ny, "--grid")
@@ -732,12 +721,12 @@ def _summary(name, result, jobs, path):
             f"job{'s' if jobs > 1 else ''} → {path}")
 
 
-@main.command()
+@main.command(short_help="Compute a chart on several meshes and compare the verdicts.")
 @_grid_options("Directory for NAME_convergence.csv and NAME_convergence.png.")
 @click.option("--elements", "elements_text", default="1,2,4,8", show_default=True,
               help="Elements per shaft of each mesh, comma-separated, ascending; the last is "
                    "the reference the others are compared with.")
-def converge(config, out_dir, jobs, grid, force, elements_text):
+def converge(config, out_dir, jobs, grid, force, elements_text, fmt, dpi):
     """Compute CONFIG's chart on several meshes and say where the verdicts change.
 
     Each mesh has the given number of quadratic elements in both shafts, and is reduced
@@ -761,7 +750,9 @@ def converge(config, out_dir, jobs, grid, force, elements_text):
     for count in counts:
         _check("elements", count, "--elements")
     from .convergence import run_convergence, with_elements, write_convergence_outputs
+    from .sweep import check_grid
 
+    fmt, dpi = _chart_format(fmt, dpi)
     conf, jobs = _sweep_config(config, jobs, grid, out_dir, force, warn=False)
     if _is_chain(conf):
         raise InputError(f"{config}: converge is not available for chains of shafts yet "
@@ -782,7 +773,7 @@ def converge(config, out_dir, jobs, grid, force, elements_text):
 
     meshes = run_convergence(conf, counts, jobs=jobs, progress=progress)
     try:
-        written = write_convergence_outputs(conf, meshes, out_dir)
+        written = write_convergence_outputs(conf, meshes, out_dir, fmt, dpi)
     except OSError as exc:
         raise RunError(f"cannot write the outputs into {out_dir}: {exc}") from None
     from .convergence import table
@@ -795,7 +786,7 @@ def converge(config, out_dir, jobs, grid, force, elements_text):
     click.echo(f"→ {written[0]}")
 
 
-@main.command()
+@main.command(short_help="Write a commented template config that runs as it is.")
 @click.argument("path", required=False, default="ujstab.toml",
                 type=click.Path(dir_okay=False))
 @click.option("--physical", is_flag=True,
@@ -803,11 +794,11 @@ def converge(config, out_dir, jobs, grid, force, elements_text):
                    "joint angles in degrees) instead of the dimensionless [model].")
 @click.option("--force", is_flag=True, help="Overwrite PATH if it exists.")
 def init(path, physical, force):
-    """Write a commented template config to PATH (default ujstab.toml) that runs as it is.
+    """Write a commented template config to PATH that runs as it is.
 
-    Every key is listed with its unit and default; the file's name becomes the config's name.
-    An existing PATH is left alone unless --force is given; the file appears complete or not
-    at all.
+    PATH is ujstab.toml unless given. Every key is listed with its unit and default; the
+    file's name becomes the config's name. An existing PATH is left alone unless --force is
+    given; the file appears complete or not at all.
 
     Example: ujstab init my_driveline.toml --physical
     """

@@ -72,7 +72,8 @@ PLOT_SHADES = ("binary", "growth")
 
 ABOUT = ("kinematic", "orbit")
 """[solver] about: linearize about the kinematic motion (MODEL.md §5) or the exact orbit (§10)."""
-_TOP_KEYS = ("name", "title", "model", "physical", "sweep", "solver", "plot")
+_TOP_KEYS = ("name", "title", "model", "physical", "sweep", "solver", "plot", "ujstab_version")
+# ujstab_version: written into every resolved NAME.toml; read back as information only.
 _SWEEP_KEYS = ("omega", "speed_rpm", "alpha", "alpha_deg", "length_ratio")
 _CHAIN_SWEEP_KEYS = ("phase", "phase_deg", "joint", "shaft")  # chains only (issue 16)
 HALF_PI = ranges.HALF_PI
@@ -499,9 +500,17 @@ def _check_chain_models(reader, spec, sweep):
             spec.model(value)
         except ConfigError as exc:
             key = exc.key if exc.key.startswith(spec.table + ".") else f"{spec.table}.{exc.key}"
+            group = key.rsplit(".", 1)[1]
+            derived = spec.table == "physical" or group in ("gamma", "mu")
+            if spec.table == "model" and group in ("gamma", "mu"):
+                # γ_s, μ_s derived from the shaft's length_ratio: name what the user wrote
+                shaft = spec.shafts[int(key.split("[")[1].split("]")[0]) - 1]
+                if shaft.length_ratio is not None:
+                    key = key.rsplit(".", 1)[0] + ".length_ratio"
+            if value is not None:  # an end of the row axis: what the user wrote is the axis
+                key = f"sweep.{sweep.y_name}"
             row = "" if value is None else f"sweep.{sweep.y_name} = {value:g} gives "
-            derived = spec.table == "physical" or "gamma" in key or "mu" in key
-            what = f"{row}{key.rsplit('.', 1)[1]} " if derived or row else ""
+            what = f"{row}{group} " if derived or row else ""
             reader.fail(key, f"{what}{exc.message}")
 
 
@@ -668,6 +677,9 @@ def parse_config(data, path=None):
     title = data.get("title")
     if title is not None and not (isinstance(title, str) and title.isprintable()):
         reader.fail("title", f"must be a one-line string, got {title!r}")
+    version = data.get("ujstab_version")
+    if version is not None and not (isinstance(version, str) and version.isprintable()):
+        reader.fail("ujstab_version", f"must be a version string, got {version!r}")
     model_spec = _read_physical(reader, data) if "physical" in data else \
         _read_model(reader, data)
     sweep = _read_sweep(reader, data, model_spec)

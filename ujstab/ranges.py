@@ -98,7 +98,6 @@ RANGES = {
     # Grids and runs (bounded work; ujstab/resources.py estimates the rest).
     "num": Range(2, 5000, "-", "points of a sweep axis", integer=True),
     "grid_points": Range(4, 1_000_000, "-", "points of a whole grid", integer=True),
-    "jobs": Range(1, 64, "-", "parallel workers", integer=True),
     "periods": Range(1, 5000, "-", "periods of π to simulate", integer=True),
     "perturbation": Range(-1.0, 1.0, "rad", "added to every angle and speed",
                           low_open=True, high_open=True),

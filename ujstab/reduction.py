@@ -33,7 +33,6 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-import scipy.linalg
 
 from . import model as mdl
 from .errors import ConfigError
@@ -128,6 +127,8 @@ def _projected_coefficients(model, p0, t, tau, alpha):
 
 def _clamped_modes(mass, stiffness):
     """Fixed-interface modes (columns, mass-normalized) and frequencies of a clamped shaft."""
+    import scipy.linalg  # here, not at the top: `ujstab --help` must not wait for it
+
     w2, vectors = scipy.linalg.eigh(stiffness, mass)
     return np.sqrt(np.maximum(w2, 0.0)), vectors
 

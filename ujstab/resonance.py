@@ -3,7 +3,6 @@
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from . import model as mdl
 
@@ -22,6 +21,8 @@ def natural_frequencies(model, alpha=0.0):
         tau = np.zeros(1)
     else:
         tau = np.linspace(0.0, mdl.PERIOD, _AVERAGING_POINTS, endpoint=False)
+    import scipy.linalg  # here, not at the top: `ujstab --help` must not wait for it
+
     n = model.n_free
     chunk = max(1, _AVERAGING_ENTRIES // (n * n))  # bounds memory on fine meshes
     mass = stiffness = 0.0

@@ -17,7 +17,7 @@ import os
 import numpy as np
 
 from . import floquet
-from .errors import UjstabError
+from .errors import ResourceError
 
 TIME_LIMIT = 3600.0
 """A sweep estimated to take longer than this [s] is refused unless forced."""
@@ -27,10 +27,6 @@ _STEP_SECONDS = 6e-6  # one Magnus step of one point at d = 8, including its sha
 _STATE_POWER = 2.2
 _ORBIT_FACTOR = 50.0
 _ROWS_SAMPLED = 25  # rows whose step counts are computed exactly; the others interpolated
-
-
-class ResourceError(UjstabError):
-    """A run would take more time or memory than the limits allow."""
 
 
 def cpu_count():
@@ -94,7 +90,8 @@ def check_point(model, omega, alpha, solver):
     :data:`POINT_TIME_LIMIT` (a fine nodal mesh: give [model] modes to reduce it)."""
     d = 2 * model.n_free
     omega_max, damping = floquet.model_rates(model)
-    steps = int(floquet.step_count(omega, alpha, omega_max, solver.resolution, damping, d))
+    steps = int(floquet.step_count(omega, floquet.step_angle(model, alpha), omega_max,
+                                   solver.resolution, damping, d))
     seconds = steps * (d / 8.0) ** _STATE_POWER * _STEP_SECONDS
     if solver.about == "orbit":
         seconds *= _ORBIT_FACTOR

@@ -10,15 +10,10 @@ import time
 import warnings
 from dataclasses import dataclass
 
-import joblib
 import numpy as np
 
 from . import floquet
-from .errors import UjstabError
-
-
-class WorkerError(UjstabError):
-    """A worker process died (killed, out of memory) or the pool broke; nothing was written."""
+from .errors import WorkerError
 
 
 def shutdown_workers():
@@ -243,6 +238,8 @@ def run_sweep(config, jobs=2, progress=None):
     if jobs == 1:
         outputs = (_compute_rows(config.model, config.solver, omegas, chunk) for chunk in chunks)
     else:
+        import joblib  # here, not at the top: `import ujstab` must not wait for it
+
         # Rows get costlier with α, so hand out the last chunks first: no worker is left with
         # a long task at the end. Results come back in dispatch order; undo it below.
         outputs = joblib.Parallel(n_jobs=jobs, return_as="generator")(
