@@ -461,13 +461,13 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
     :class:`ForcedResponse`; its monodromies agree with :func:`ujstab.floquet.monodromies`
     to round-off (the top-left block of the same augmented products).
     """
-    from .resonance import natural_frequencies  # frequencies set the step count
-
     omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
     size = len(omegas)
     n = model.n_free
     d = 2 * n
-    steps = floquet.step_count(omegas, alpha, natural_frequencies(model)[-1], resolution)
+    # The stability engine's step rule, damping term included (docs/theory.md §14.1).
+    omega_max, damping_rate = floquet.model_rates(model)
+    steps = floquet.step_count(omegas, alpha, omega_max, resolution, damping_rate, d).copy()
     canonical = np.empty((size, d, d))
     condition = np.empty(size)
     w0 = np.full((size, d), np.nan)
@@ -476,8 +476,13 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
     alphas = np.full(size, float(alpha))
     for count in np.unique(steps):
         where = np.flatnonzero(steps == count)
-        phi, cond, solvable, tau, states = _group_response(model, omegas[where], alpha,
-                                                           int(count))
+        count = int(count)
+        if floquet._damping_dominated(omegas[where].min(), alpha, omega_max, damping_rate):
+            # heavy damping: the engine's step-doubling self-check settles the count first
+            probe = floquet._canonical_monodromies(model, omegas[where], alpha, count)
+            count, _ = floquet._self_checked(model, omegas[where], alpha, count, probe, d)
+            steps[where] = count
+        phi, cond, solvable, tau, states = _group_response(model, omegas[where], alpha, count)
         canonical[where], condition[where] = phi, cond
         signals = response_signals(model, alpha, tau, states[..., :n])
         nodes, times[where] = peak_brackets(np.broadcast_to(tau, states.shape[:2]), signals)
