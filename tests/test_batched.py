@@ -102,8 +102,11 @@ def test_reference_rows_cover_what_the_charts_need():
 
 
 def test_compared_points_run_the_batched_branch(errors):
+    # The damped step rule (docs/theory.md §14.1) gives the lowest Ω of a damped row meshes of
+    # their own, so there a few compared points run the per-point branch; most must not.
     for row, (_, _, group, _, _) in errors.items():
-        assert np.all(group >= floquet._POLYNOMIAL_MIN_POINTS), (row, group)
+        batched = group >= floquet._POLYNOMIAL_MIN_POINTS
+        assert batched.sum() >= len(group) - 2 and batched.sum() >= 5, (row, group)
 
 
 def test_rho_max_within_the_documented_accuracy(errors):

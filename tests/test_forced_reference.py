@@ -20,7 +20,7 @@ DAMPED = Model(elements=(1, 2), gamma2=0.8, mu2=1.25, lam=0.05, zeta=0.02, nu1=0
                theta2=0.5)
 # (model, α, Ω axis of a row, index of the compared point): the points share their mesh with
 # at least 7 others. Undamped runs the half-period (reversible) branch, damped the full one.
-BATCHED = [(Model(), 0.6, (2.6, 3.4, 16), 0), (DAMPED, 0.6, (2.6, 3.4, 16), 0)]
+BATCHED = [(Model(), 0.6, (2.6, 3.4, 16), 0), (DAMPED, 0.6, (2.6, 3.4, 16), 15)]
 
 
 @pytest.mark.parametrize("model, alpha, axis, index", BATCHED, ids=["undamped", "damped"])
