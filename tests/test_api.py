@@ -279,7 +279,8 @@ BAD_CHAIN_CALLS = {
     "negative gamma": (lambda: ujstab.Model.chain([{}, {"gamma": -1}], [{}]),
                        'shafts[1]["gamma"]'),
     "joint angle": (lambda: ujstab.Model.chain([{}, {}], [{"alpha": 2.0}]), 'joints[0]["alpha"]'),
-    "orbit": (lambda: ujstab.analyze_point(CHAIN, omega=1.0, about="orbit"), "about"),
+    "modes of two shafts": (lambda: ujstab.Model.chain([{}, {}, {}], [{}, {}], modes=[1, 1]),
+                            "modes"),
     "NaN speed": (lambda: ujstab.analyze_point(CHAIN, omega=float("nan")), "omega"),
     "joint number": (lambda: ujstab.sweep(CHAIN, omega=(1, 2, 3), alpha=(0, 1, 3), joint=3),
                      "joint"),
@@ -288,9 +289,60 @@ BAD_CHAIN_CALLS = {
 }
 
 
+def test_chain_orbit_and_reduced_chain_through_the_api():
+    # at α = 0 the exact orbit is the kinematic motion: both analyses agree (theory §13.5)
+    orbit = ujstab.analyze_point(CHAIN, omega=1.0, alpha=0.0, about="orbit")
+    kinematic = ujstab.analyze_point(CHAIN, omega=1.0, alpha=0.0)
+    assert orbit.success and abs(orbit.rho_max - kinematic.rho_max) <= 1e-9
+    # every mode kept: the reduced chain has the nodal multipliers (theory §13.6)
+    shafts = [{"elements": 1}, {"gamma": 1.0}, {"gamma": 1.0}]
+    joints = [{"alpha": 0.3}, {"alpha": 0.3, "phase": math.pi / 2}]
+    reduced = ujstab.Model.chain(shafts, joints, modes=[9, 9, 9])
+    assert reduced.dimensionless().n_free == 6
+    assert ujstab.analyze_point(reduced, omega=1.7).rho_max == pytest.approx(
+        ujstab.analyze_point(CHAIN, omega=1.7).rho_max, abs=1e-9)
+    with pytest.raises(ujstab.ArgumentError, match="nodal mesh"):
+        ujstab.analyze_point(reduced, omega=1.0, about="orbit")
+
+
 @pytest.mark.parametrize("case", BAD_CHAIN_CALLS)
 def test_bad_chain_arguments_name_the_argument(case):
     call, argument = BAD_CHAIN_CALLS[case]
+    with pytest.raises(ujstab.ArgumentError) as caught:
+        call()
+    assert str(caught.value).startswith(f"argument '{argument}': "), str(caught.value)
+
+
+# --- forced response (docs/theory.md §11) -----------------------------------------------------
+
+def test_forced_response_of_a_point_and_of_a_chart_agree():
+    from ujstab import forced
+
+    truck = ujstab.load_config("configs/truck_driveshaft.toml")
+    model = ujstab.api._as_model(truck)
+    rpm = [6000.0, 9000.0, 12000.0]
+    by_rpm = ujstab.forced_response(truck, rpm=rpm, alpha_deg=10)
+    direct = forced.forced_responses(model.dimensionless(), model.omega_from_rpm(np.array(rpm)),
+                                     math.radians(10))
+    np.testing.assert_array_equal(by_rpm.torque1, direct.torque1)
+    assert list(by_rpm.response) == ["finite"] * 3 and np.all(by_rpm.twist1 > 0)
+    chart = ujstab.sweep(truck, rpm=(6000, 12000, 3), alpha_deg=(10, 20, 2), jobs=1)
+    np.testing.assert_allclose(chart.torque1[0], by_rpm.torque1, rtol=1e-12)
+    np.testing.assert_allclose(chart.torque1_nm[0], by_rpm.torque1 * model.torque_unit,
+                               rtol=1e-12)
+    assert chart.response.shape == (2, 3) and chart.orbit is None
+    one = ujstab.forced_response(ujstab.Model(), 1.0, 0.3)
+    assert one.twist1.shape == (1,) and ujstab.Model().torque_unit is None
+
+
+@pytest.mark.parametrize("call, argument", [
+    (lambda: ujstab.forced_response(CHAIN, 1.0, 0.3), "model"),
+    (lambda: ujstab.forced_response(ujstab.Model(modes=(1, 1)), 1.0, 0.3), "model"),
+    (lambda: ujstab.forced_response(ujstab.Model(), [1.0, math.nan], 0.3), "omega"),
+    (lambda: ujstab.forced_response(ujstab.Model(), [], 0.3), "omega"),
+    (lambda: ujstab.forced_response(ujstab.Model(), 1.0, 2.0), "alpha"),
+])
+def test_bad_forced_response_arguments_name_the_argument(call, argument):
     with pytest.raises(ujstab.ArgumentError) as caught:
         call()
     assert str(caught.value).startswith(f"argument '{argument}': "), str(caught.value)

@@ -344,7 +344,8 @@ def test_chain_and_reduced_commands_refuse_in_one_line(tmp_path):
                     "--tolerance")
     assert_one_line(run("simulate", good, "--omega", 1, "--alpha", 0.1, "--periods", 0,
                         "--out", tmp_path / "o"), 2, "--periods")
-    assert_one_line(run("converge", good, "--out", tmp_path / "o"), 2, "chains")
+    assert_one_line(run("converge", good, "--elements", "0,2", "--out", tmp_path / "o"), 2,
+                    "--elements")
     reduced = config_file(tmp_path, model={"elements": [2, 2], "modes": [2, 2]})
     assert_one_line(run("verify", reduced, "--omega", 1, "--alpha", 0.1), 2, "model.modes")
     assert_one_line(run("converge", reduced, "--elements", "1,100", "--out", tmp_path / "o"), 2,

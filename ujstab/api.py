@@ -41,15 +41,13 @@ if TYPE_CHECKING:  # only for type hints: importing them at run time would be sl
 
     from .exact import OrbitResult
     from .floquet import FloquetResult
+    from .forced import ForcedResponse
     from .report import Zone
     from .sweep import SweepResult as _GridResult
 
 Range = tuple[float, float, int]
 """An axis of a sweep: (start, stop, num), num points from start to stop inclusive."""
 
-CHAIN_ORBIT_REFUSAL = ("the exact-orbit analysis (about = orbit) is not available for chains "
-                       "of shafts yet; use about = kinematic")
-"""Why a chain refuses ``about="orbit"`` (its exact equations are only simulated in time)."""
 
 DEFAULT_NAME = "sweep"
 """The basename of the files :meth:`SweepResult.write` writes when no name was given."""
@@ -217,7 +215,7 @@ class Model:
 
     @classmethod
     def chain(cls, shafts: Sequence[Mapping[str, Any]], joints: Sequence[Mapping[str, Any]], *,
-              zeta: float = 0.0) -> Model:
+              zeta: float = 0.0, modes: Sequence[int] | str | None = None) -> Model:
         """A chain of S ≥ 2 shafts and S − 1 U-joints, dimensionless (docs/theory.md §13).
 
         shafts : S mappings, in order from the driven end. Shaft 1 sets the units and takes
@@ -228,17 +226,22 @@ class Model:
             (or ``phase_deg`` [°]), the input yoke's angle relative to joint 1's, and ``lambda``
             (J_d/J_1 of each yoke). [-]
         zeta : ζ of shaft 1. [-]
+        modes : None (the nodal chain), S counts of fixed-interface modes kept per shaft, or
+            "auto": reduced shaft by shaft (docs/theory.md §13.6).
 
         An ``alpha`` given to :func:`analyze_point` or :func:`sweep` sets every joint's angle;
         without it the joints keep their own.
         """
         table = {"shaft": _tables(shafts, "shafts"), "joint": _tables(joints, "joints"),
                  "zeta": _plain(zeta)}
+        if modes is not None:
+            table["modes"] = _plain(modes)
         return cls._from_spec(_parse({"model": table}).model)
 
     @classmethod
     def chain_from_physical(cls, shafts: Sequence[Mapping[str, Any]],
-                            joints: Sequence[Mapping[str, Any]]) -> Model:
+                            joints: Sequence[Mapping[str, Any]], *,
+                            modes: Sequence[int] | str | None = None) -> Model:
         """A chain of S ≥ 2 shafts and S − 1 U-joints in SI units (docs/theory.md §13).
 
         shafts : S mappings, from the driven end, each with the keys of a shaft of
@@ -246,8 +249,11 @@ class Model:
             (C_s = a M_s + b K_s; b of shaft 1 must be > 0 when any coefficient is).
         joints : S − 1 mappings with ``alpha_deg`` [°] (or ``alpha`` [rad]), ``phase_deg`` [°]
             (or ``phase`` [rad]) and ``yoke_inertia`` [kg·m²].
+        modes : a reduced chain, as for :meth:`chain`.
         """
         table = {"shaft": _tables(shafts, "shafts"), "joint": _tables(joints, "joints")}
+        if modes is not None:
+            table["modes"] = _plain(modes)
         return cls._from_spec(_parse({"physical": table}).model)
 
     @classmethod
@@ -327,6 +333,16 @@ class Model:
     def length_ratio(self) -> float | None:
         """l2/l1 where known (given, physical, or 1 for equal shafts), else None. [-]"""
         return self._spec.effective_length_ratio
+
+    @property
+    def torque_unit(self) -> float | None:
+        """k1, the torsional stiffness of shaft 1, for a physical model (a torque in units of
+        k1·rad times this is in N·m), else None. [N·m/rad]"""
+        if not self.is_physical:
+            return None
+        if self.is_chain:
+            return self._spec.shafts[0].shaft.stiffness
+        return self._spec.derived().stiffness1
 
     @property
     def rpm_per_omega(self) -> float | None:
@@ -522,7 +538,8 @@ def analyze_point(model: Model | _cfg.Config, omega: float | None = None,
         docs/theory.md §5) or "orbit" (about the exact periodic orbit, found by shooting, §10).
 
     Returns a :class:`ujstab.floquet.FloquetResult` (``about="kinematic"``) or a
-    :class:`ujstab.exact.OrbitResult` (``about="orbit"``; ``success`` False and ``stable``
+    :class:`ujstab.exact.OrbitResult` (``about="orbit"``; a
+    :class:`ujstab.chain_exact.ChainOrbit` for a chain; ``success`` False and ``stable``
     None where no orbit is found). Both have ``multipliers`` (sorted by decreasing modulus),
     ``rho_max``, ``stable``, ``zone`` and ``steps``.
     """
@@ -561,22 +578,69 @@ def _chain_point(model, spec, solver, omega, alpha, rpm, alpha_deg):
     """:func:`analyze_point` of a chain: α (if given) sets every joint's angle, or the joint a
     config's [sweep] varies; without α the joints keep their own angles and the result's
     ``alpha`` is the angle of the joint a sweep would vary (default the last)."""
-    if solver.about == "orbit":
-        raise ArgumentError("about", CHAIN_ORBIT_REFUSAL)
     keep = alpha is None and alpha_deg is None
     omega, alpha = _point(spec, omega, 0.0 if keep else alpha, rpm, alpha_deg)
     joint = model.sweep.joint if isinstance(model, _cfg.Config) and model.sweep else None
+    if spec.modes is not None:  # a reduced chain: "auto" chooses its modes for this Ω
+        if solver.about == "orbit":
+            from .reduction import EXACT_REFUSAL
+
+            raise ArgumentError("about", EXACT_REFUSAL)
+        spec = replace(spec, omega_range=(omega, omega))
     chain = _built(spec)
     if keep:
         chain, alpha = chain.with_axis("none"), float(chain.alpha[(joint or chain.joints) - 1])
     else:
         chain = chain.with_axis(joint or "all")
+    if solver.about == "orbit":  # the reference shooting of docs/theory.md §13.5
+        from . import chain_exact
+
+        return chain_exact.periodic_orbit(chain, omega, alpha, tolerance=solver.tolerance)
     try:
         from .resources import check_point
 
         check_point(chain, omega, alpha, solver)
         return floquet.analyze_point(chain, omega, alpha, solver.tolerance, solver.resolution,
                                      solver.method)
+    except floquet.SolverRangeError as exc:
+        raise ArgumentError("omega", str(exc)) from None
+
+
+def forced_response(model: Model | _cfg.Config, omega: float | Sequence[float] | None = None,
+                    alpha: float | None = None, *, rpm: float | Sequence[float] | None = None,
+                    alpha_deg: float | None = None,
+                    resolution: float | None = None) -> ForcedResponse:
+    """The periodic forced response of the linearized equations (docs/theory.md §11) at one
+    joint angle and one or several speeds: what the kinematic motion's non-uniform output
+    speed drives where the driveline is stable or not.
+
+    omega : dimensionless speed Ω [-], or a sequence of them (or ``rpm`` [rpm] for a
+        physical model); alpha : joint angle [rad] (or ``alpha_deg`` [°]).
+    resolution : multiplies the step count, as for :func:`analyze_point`.
+
+    Returns a :class:`ujstab.forced.ForcedResponse` with (B,) arrays, one entry per speed:
+    ``twist1``, ``twist2`` (peak twist of shaft 1 and 2 [rad]), ``torque1`` (peak torque of
+    shaft 1 at the joint [k1·rad]; × ``model.torque_unit`` gives N·m for a physical model)
+    and ``response`` ("finite", or "resonant" where there is none or it exceeds
+    ujstab.forced.TWIST_BOUND, with NaN numbers). Two-shaft nodal models only.
+    """
+    from . import forced
+
+    spec = _model_spec(model)
+    if getattr(spec, "joints", None) is not None or spec.modes is not None:
+        raise ArgumentError("model", "the forced response is computed for two-shaft nodal "
+                            "models only (not for chains or reduced models)")
+    solver = solver_settings(model, resolution=resolution)
+    speeds = rpm if rpm is not None else omega
+    many = isinstance(speeds, (Sequence, np.ndarray)) and not isinstance(speeds, str)
+    values = list(np.ravel(speeds)) if many else [speeds]
+    if many and not values:
+        raise ArgumentError("rpm" if rpm is not None else "omega", "must not be empty")
+    points = [_point(spec, None if rpm is not None else v, alpha,
+                     v if rpm is not None else None, alpha_deg) for v in values]
+    omegas, alpha = np.array([w for w, _ in points]), points[0][1]
+    try:  # (the step limit of ujstab.floquet.MAX_STEPS, as for analyze_point)
+        return forced.forced_responses(_built(spec), omegas, alpha, solver.resolution)
     except floquet.SolverRangeError as exc:
         raise ArgumentError("omega", str(exc)) from None
 
@@ -713,8 +777,6 @@ def run_config(conf: _cfg.Config, jobs: int = 2,
     if conf.sweep is None:
         raise ArgumentError("model_or_config", "has no [sweep] table; give omega= and alpha= "
                             "(or length_ratio=)")
-    if getattr(conf.model, "joints", None) is not None and conf.solver.about == "orbit":
-        raise ArgumentError("about", CHAIN_ORBIT_REFUSAL)
     try:
         check_grid(conf)
     except floquet.SolverRangeError as exc:
@@ -739,6 +801,15 @@ class SweepResult:
     zone : (ny, nx) "harmonic", "subharmonic", "combination", or "" where stable.
     failed : (ny, nx) True where no periodic orbit was found (``about="orbit"`` only).
     steps : (ny, nx) integration steps per period at each point.
+    twist1, twist2 : (ny, nx) peak twist of shaft 1 and shaft 2 in the periodic forced
+        response (docs/theory.md §11); NaN where there is no number. [rad]
+    torque1 : (ny, nx) peak torque of shaft 1 at the joint; NaN where there is no number.
+        [k1·rad] (``torque1_nm`` [N·m] for a physical model, else None).
+    response : (ny, nx) "finite", "resonant" (no forced response, or one beyond
+        ujstab.forced.TWIST_BOUND), or "" where no orbit was found.
+    orbit : (ny, nx) "converged", "failed" or "resonant" with about="orbit", else None.
+    The forced response is computed for two-shaft nodal models (not for chains or reduced
+    models: there these arrays are None).
     tolerance, seconds, about, name, title, model, config : how it was computed.
     """
 
@@ -769,6 +840,20 @@ class SweepResult:
     stable = property(lambda self: self.grid.stable, doc="(ny, nx) max|ρ| ≤ 1 + tolerance.")
     unstable = property(lambda self: self.grid.unstable, doc="(ny, nx) max|ρ| > 1 + tolerance.")
     failed = property(lambda self: self.grid.failed, doc="(ny, nx) no periodic orbit found.")
+    twist1 = property(lambda self: self.grid.twist1,
+                      doc="(ny, nx) peak forced twist of shaft 1; NaN: no number. [rad]")
+    twist2 = property(lambda self: self.grid.twist2,
+                      doc="(ny, nx) peak forced twist of shaft 2; NaN: no number. [rad]")
+    torque1 = property(lambda self: self.grid.torque1,
+                       doc="(ny, nx) peak torque of shaft 1 at the joint; NaN: no number. "
+                           "[k1·rad]")
+    torque1_nm = property(lambda self: self.grid.torque1_nm,
+                          doc="(ny, nx) torque1 in N·m for a physical model, else None. [N·m]")
+    response = property(lambda self: self.grid.response,
+                        doc='(ny, nx) "finite", "resonant", or "" where no orbit was found.')
+    orbit = property(lambda self: self.grid.orbit,
+                     doc='(ny, nx) "converged", "failed" or "resonant" (about="orbit"), '
+                         'else None.')
     speed_rpm = property(lambda self: self.grid.speed_rpm, doc="(nx,) [rpm], or None.")
     alpha_deg = property(lambda self: self.grid.alpha_deg, doc="(ny,) [°], or None.")
     tolerance = property(lambda self: self.grid.tolerance, doc="The verdict's tolerance. [-]")

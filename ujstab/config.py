@@ -500,9 +500,10 @@ def _check_chain_models(reader, spec, sweep):
     if sweep is not None and spec.row is not None:
         axis = sweep.y_axis
         values += [axis.start, axis.stop]
+    nodal = replace(spec, modes=None)  # the groups are those of the nodal chain (§13.6)
     for value in values:
         try:
-            spec.model(value)
+            nodal.model(value)
         except ConfigError as exc:
             key = exc.key if exc.key.startswith(spec.table + ".") else f"{spec.table}.{exc.key}"
             group = key.rsplit(".", 1)[1]
