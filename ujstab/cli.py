@@ -21,6 +21,7 @@ from . import api, floquet, mesh, ranges, resources
 from . import config as cfg
 from .cli_group import EXIT_BAD_INPUT, EXIT_FAILED, main
 from .cli_options import chart_options
+from .cli_study import backend_for, compute_options, execute, study
 from .cli_types import Ranged
 from .errors import ArgumentError, ConfigError, OutputExistsError, UjstabError
 from .outputs import OutputSet
@@ -635,9 +636,10 @@ def _grid_options(out_help):
         fn = click.option("--force", is_flag=True,
                           help="Run even if the estimated time is beyond the limit "
                                f"({resources.TIME_LIMIT / 60:.0f} min).")(fn)
-        fn = click.option("--jobs", type=int, default=2, show_default=True,
-                          help="Parallel worker processes (at most the number of cores); -1 "
-                               "for all cores. Results do not depend on it.")(fn)
+        fn = click.option("--jobs", type=int, default=None,
+                          help="Parallel worker processes on this machine (at most the number "
+                               "of cores); -1 for all cores [default: 2]. Results do not "
+                               "depend on it.")(fn)
         fn = click.option("--out", "out_dir", type=click.Path(file_okay=False),
                           default="outputs", show_default=True, help=out_help)(fn)
         return click.argument("config", type=click.Path(dir_okay=False))(chart_options(fn))
@@ -647,10 +649,11 @@ def _grid_options(out_help):
 
 @main.command(short_help="Compute a stability chart over the grid of a config.")
 @_grid_options("Directory for the chart, tables and resolved config.")
+@compute_options
 @click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
               help="Linearize about the kinematic motion (the seed's method) or the exact "
                    "periodic orbit (MODEL.md §10) [default: config, kinematic].")
-def sweep(config, out_dir, jobs, grid, force, about, fmt, dpi):
+def sweep(config, out_dir, jobs, grid, force, scheduler, resume, about, fmt, dpi):
     """Compute a stability chart over the grid of CONFIG's [sweep] table.
 
     Writes into --out: NAME.png (the chart with Eq. 26 lines and zone labels; .svg or .pdf
@@ -667,21 +670,32 @@ def sweep(config, out_dir, jobs, grid, force, about, fmt, dpi):
     and counted in the summary. [plot] shade = "torque" shades the chart by the peak joint
     torque of the forced response.
 
+    The tasks run on --jobs local processes, or on a Dask cluster (--scheduler, or
+    $UJSTAB_SCHEDULER, or [compute] scheduler). Finished tasks are kept in OUT/.NAME.partial/
+    until the outputs are written: after Ctrl-C, SIGTERM, a crash or a lost cluster, the same
+    command with --resume computes only what is missing.
+
     Example: ujstab sweep configs/fig2.toml --grid 200x100
     """
     from .report import write_sweep_outputs
+    from .sweep import plan_sweep
 
     fmt, dpi = _chart_format(fmt, dpi)
     conf, jobs = _sweep_config(config, jobs, grid, out_dir, force, about=about)
-    with OutputSet(out_dir, conf.name) as out:  # locks the name before computing
-        result = api.run_config(conf, jobs=jobs, progress=_Progress())
-        written = write_sweep_outputs(conf, result.grid, out, fmt, dpi)
-    click.echo(_summary(conf.name, result, jobs, written[0]))
+    backend = backend_for(scheduler, jobs, conf.compute, config)
+    # The lock of the name is taken before computing; the task cache OUT/.NAME.partial/ is
+    # read and written under it (ujstab/outputs.py).
+    with OutputSet(out_dir, conf.name) as out:
+        (result,), written, where = execute(
+            [plan_sweep(conf)], backend, out_dir, conf.name, resume, _Progress(),
+            lambda results: write_sweep_outputs(conf, results[0], out, fmt, dpi))
+    click.echo(_summary(conf.name, result, where, written[0]))
 
 
 @main.command(short_help="Compare kinematic and exact-orbit verdicts on one grid.")
 @_grid_options("Directory for NAME_compare.png and NAME_compare.csv.")
-def compare(config, out_dir, jobs, grid, force, fmt, dpi):
+@compute_options
+def compare(config, out_dir, jobs, grid, force, scheduler, resume, fmt, dpi):
     """Compare the seed's linearization with the exact-orbit analysis on one grid.
 
     Runs CONFIG's sweep twice, about the kinematic motion (MODEL.md §5) and about the exact
@@ -696,25 +710,29 @@ def compare(config, out_dir, jobs, grid, force, fmt, dpi):
 
     fmt, dpi = _chart_format(fmt, dpi)
     conf, jobs = _sweep_config(config, jobs, grid, out_dir, force, exact=True)
-    with OutputSet(out_dir, f"{conf.name}_compare") as out:
-        kinematic = api.run_config(cfg.with_overrides(conf, about="kinematic"), jobs=jobs).grid
-        orbit = api.run_config(cfg.with_overrides(conf, about="orbit"), jobs=jobs,
-                               progress=_Progress("points about the exact orbit")).grid
-        written, disagree = write_compare_outputs(conf, kinematic, orbit, out, fmt, dpi)
+    from .sweep import plan_sweep
+
+    backend = backend_for(scheduler, jobs, conf.compute, config)
+    plans = [plan_sweep(cfg.with_overrides(conf, about=about)) for about in cfg.ABOUT]
+    with OutputSet(out_dir, f"{conf.name}_compare") as out:  # the cache under its lock
+        (kinematic, orbit), (written, disagree), _ = execute(
+            plans, backend, out_dir, f"{conf.name}_compare", resume, _Progress(),
+            lambda results: write_compare_outputs(conf, *results, out, fmt, dpi))
     ny, nx = kinematic.shape
     click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}); verdicts disagree at "
                f"{100 * disagree:.1f}% of the points with an orbit "
                f"({int(orbit.failed.sum())} without one); unstable "
                f"{100 * kinematic.unstable_fraction:.1f}% "
                f"kinematic, {100 * orbit.unstable_fraction:.1f}% orbit; "
-               f"{kinematic.seconds + orbit.seconds:.1f} s → {written[0]}")
+               f"{orbit.seconds:.1f} s → {written[0]}")
 
 
 def _sweep_config(config, jobs, grid, out_dir, force, exact=False, warn=True, **solver):
     """Load and check everything a sweep needs before any computation starts: the config,
     the grid, the step limits, the estimated time, the output directory. ``exact``: the
     command also analyses about the exact orbit (compare). Returns the config and the number
-    of workers (capped at the number of cores, with a warning)."""
+    of local workers (capped at the number of cores, with a warning; None when --jobs was
+    not given: 2, or the cluster's)."""
     from .sweep import check_grid
 
     conf = _load(config)
@@ -723,10 +741,11 @@ def _sweep_config(config, jobs, grid, out_dir, force, exact=False, warn=True, **
     if conf.name is None:
         raise InputError(f"{config}: key 'name': missing; it names every output file")
     try:
-        requested, jobs = jobs, api.jobs_count(jobs)  # capped at the cores
+        requested = jobs
+        jobs = None if jobs is None else api.jobs_count(jobs)  # capped at the cores
     except ArgumentError as exc:
         raise _option_error(exc) from None
-    if requested > jobs:
+    if requested is not None and requested > jobs:
         click.echo(f"ujstab: warning: --jobs {requested} is more than the {jobs} cores "
                    f"available; using {jobs}", err=True)
     if grid is not None:
@@ -739,7 +758,7 @@ def _sweep_config(config, jobs, grid, out_dir, force, exact=False, warn=True, **
         _refuse_reduced(conf, config)
     try:
         check_grid(conf)
-        resources.check_sweep(conf, jobs, force)
+        resources.check_sweep(conf, 2 if jobs is None else jobs, force)
     except (floquet.SolverRangeError, resources.ResourceError) as exc:
         raise InputError(f"{config}: key 'sweep': {exc}") from None
     except UjstabError as exc:
@@ -750,13 +769,12 @@ def _sweep_config(config, jobs, grid, out_dir, force, exact=False, warn=True, **
     return conf, jobs
 
 
-def _summary(name, result, jobs, path):
+def _summary(name, result, where, path):
     ny, nx = result.shape
     failed = int(result.failed.sum())
     orbit = f", {failed} without a periodic orbit" if result.about == "orbit" else ""
     return (f"{name}: {nx * ny} points ({nx} × {ny}), {100 * result.unstable_fraction:.1f}% "
-            f"unstable{orbit}, {result.seconds:.1f} s with {jobs} "
-            f"job{'s' if jobs > 1 else ''} → {path}")
+            f"unstable{orbit}, {result.seconds:.1f} s {where} → {path}")
 
 
 @main.command(short_help="Compute a chart on several meshes and compare the verdicts.")
@@ -807,7 +825,7 @@ def converge(config, out_dir, jobs, grid, force, elements_text, fmt, dpi):
                    f"{100 * mesh.result.unstable_fraction:.1f} % unstable, "
                    f"{mesh.result.seconds:.1f} s", err=True)
 
-    meshes = run_convergence(conf, counts, jobs=jobs, progress=progress)
+    meshes = run_convergence(conf, counts, jobs=2 if jobs is None else jobs, progress=progress)
     try:
         written = write_convergence_outputs(conf, meshes, out_dir, fmt, dpi)
     except OSError as exc:
@@ -856,6 +874,7 @@ from .cli_verify import simulate, verify  # noqa: E402  (they import helpers def
 
 main.add_command(verify)
 main.add_command(simulate)
+main.add_command(study)
 
 
 if __name__ == "__main__":  # pragma: no cover

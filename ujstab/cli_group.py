@@ -27,6 +27,7 @@ SHORT_HELP = {
     "init": "Write a commented template config that runs as it is.",
     "point": "Floquet multipliers and the verdict at one operating point.",
     "simulate": "Integrate the exact equations in time at one point.",
+    "study": "Chart a base config for each value of one or two model keys.",
     "sweep": "Compute a stability chart over the grid of a config.",
     "verify": "Check one point against the exact nonlinear equations.",
 }

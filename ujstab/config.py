@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from . import ranges
+from .backends import check_scheduler_address
 from .chain_config import (
     ChainSpec,
     PhysicalChainSpec,
@@ -62,6 +63,8 @@ DEFAULTS = {
               "shear_modulus": None, "density": None, "elements": 1},
     "plot": {"resonances": list(RESONANCE_TYPES), "orders": "auto", "lines": "alpha0",
              "shade": "binary", "resolved_only": True},
+    # [compute]: where the tasks run; None = on this machine (--jobs processes)
+    "compute": {"scheduler": None},
 }
 """Every default of a config file, by table. The seed's model is the default model."""
 
@@ -73,7 +76,8 @@ whole chart by the peak joint torque of the forced response (log scale; unstable
 
 ABOUT = ("kinematic", "orbit")
 """[solver] about: linearize about the kinematic motion (MODEL.md §5) or the exact orbit (§10)."""
-_TOP_KEYS = ("name", "title", "model", "physical", "sweep", "solver", "plot", "ujstab_version")
+_TOP_KEYS = ("name", "title", "model", "physical", "sweep", "solver", "plot", "compute",
+             "ujstab_version")
 # ujstab_version: written into every resolved NAME.toml; read back as information only.
 _SWEEP_KEYS = ("omega", "speed_rpm", "alpha", "alpha_deg", "length_ratio")
 _CHAIN_SWEEP_KEYS = ("phase", "phase_deg", "joint", "shaft")  # chains only (issue 16)
@@ -200,6 +204,15 @@ class PlotSpec:
 
 
 @dataclass(frozen=True)
+class ComputeSpec:
+    """[compute]: ``scheduler`` is the address (tcp://host:port) of a Dask scheduler to run the
+    tasks on, or None to run them on this machine. Where the tasks run never changes a result,
+    so this table is not part of the resolved config written beside the outputs."""
+
+    scheduler: str | None = None
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole validated config file. ``sweep`` is None where the file has no [sweep]."""
 
@@ -210,6 +223,7 @@ class Config:
     solver: SolverSpec = field(default_factory=SolverSpec)
     plot: PlotSpec = field(default_factory=PlotSpec)
     source: str | None = None
+    compute: ComputeSpec = field(default_factory=ComputeSpec)
 
     def to_toml(self):
         """The fully resolved config as a TOML-ready dict (every default written out)."""
@@ -677,6 +691,15 @@ def check_name(name, path=None):
     if problem is not None:
         raise ConfigError(f"{problem}; got {name!r}"[:300], path=path, key="name")
     return name
+def _read_compute(reader, data):
+    table = reader.table(data, "compute")
+    reader.check_keys(table, list(DEFAULTS["compute"]), "compute.")
+    scheduler = table.get("scheduler", DEFAULTS["compute"]["scheduler"])
+    if scheduler is not None:
+        problem = check_scheduler_address(scheduler)
+        if problem:
+            reader.fail("compute.scheduler", problem)
+    return ComputeSpec(scheduler)
 
 
 def parse_config(data, path=None):
@@ -699,7 +722,8 @@ def parse_config(data, path=None):
         model_spec = _bind_chain(model_spec, sweep)
     _check_models(reader, model_spec, sweep)
     config = Config(name, title, model_spec, sweep, _read_solver(reader, data),
-                    _read_plot(reader, data), None if path is None else str(path))
+                    _read_plot(reader, data), None if path is None else str(path),
+                    _read_compute(reader, data))
     if sweep is not None:
         config = with_omega_range(config, sweep.omega.start, sweep.omega.stop)
     return config
