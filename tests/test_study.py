@@ -82,7 +82,9 @@ def test_summary_table_matches_the_charts(study_run):
             pytest.approx(omega_min)
         zones = list(csv.DictReader(open(out / row["folder"] / "s_zones.csv")))
         s11 = [float(z["alpha"]) for z in zones if z["label"] == "S11"]
-        assert row["S11_alpha_min"] == ("" if not s11 else f"{min(s11):.7g}")
+        # both files print round-trip numbers (repr), so the same float reads back exactly
+        assert (float(row["S11_alpha_min"]) if row["S11_alpha_min"] else None) == \
+            (min(s11) if s11 else None)
     # damping lifts the S11 tongue: it opens at a larger joint angle, or not at all
     undamped, damped = rows[0]["S11_alpha_min"], rows[2]["S11_alpha_min"]
     assert undamped and (not damped or float(damped) > float(undamped))
