@@ -114,9 +114,10 @@ def test_axis_sets_the_swept_joint_angles():
 
 @pytest.mark.parametrize("changes, key", [
     ({"elements": (1,)}, "elements"), ({"gamma": (1.0,)}, "gamma"),
-    ({"mu": (1.0, -1.0)}, "mu"), ({"lam": (0.0, -0.1)}, "lam"),
-    ({"alpha": (0.0, 1.6)}, "alpha"), ({"phase": (0.0, math.nan)}, "phase"),
-    ({"axis": 3}, "axis"), ({"elements": (1, 0, 1)}, "elements"), ({"zeta": -1.0}, "zeta"),
+    ({"mu": (1.0, -1.0)}, "shaft[3].mu"), ({"lam": (0.0, -0.1)}, "joint[2].lambda"),
+    ({"alpha": (0.0, 1.6)}, "joint[2].alpha"), ({"phase": (0.0, math.nan)}, "joint[2].phase"),
+    ({"axis": 3}, "axis"), ({"elements": (1, 0, 1)}, "shaft[2].elements"),
+    ({"zeta": -1.0}, "zeta"),
 ])
 def test_bad_chain_parameters_are_refused(changes, key):
     with pytest.raises(ConfigError) as info:

@@ -54,6 +54,7 @@ def _entries(g2, m2, lam, z, n1, n2, t2, w, eta, e1, e2):
 def test_section_5_4_table_matches_the_built_matrices(seed):
     rng = np.random.default_rng(seed)
     g2, m2, lam, z, n1, n2, t2 = rng.uniform(0.2, 2.0, 7)
+    z /= 2.0  # ζ within its accepted range [0, 1] (ujstab/ranges.py)
     w, alpha, tau = rng.uniform(0.3, 5.0), rng.uniform(0.05, 1.3), rng.uniform(0.0, np.pi)
     model = mdl.Model(gamma2=g2, mu2=m2, lam=lam, zeta=z, nu1=n1, nu2=n2, theta2=t2)
     co = mdl.coefficients(model, [tau], alpha)

@@ -557,11 +557,14 @@ def analyze_point(model: Model | _cfg.Config, omega: float | None = None,
         spec = replace(spec, omega_range=(omega, omega))
     dimensionless = _built(spec)
     try:
+        from .resources import check_point
+
+        check_point(dimensionless, omega, alpha, solver)  # time and memory, before starting
         if solver.about == "orbit":
             from . import exact
-            from .resonance import natural_frequencies as frequencies
 
-            exact.step_count(omega, alpha, frequencies(dimensionless)[-1], solver.resolution)
+            omega_max, damping = floquet.model_rates(dimensionless)
+            exact.step_count(omega, alpha, omega_max, solver.resolution, damping)
             return exact.periodic_orbit(dimensionless, omega, alpha, tolerance=solver.tolerance,
                                         resolution=solver.resolution,
                                         method="dop853" if solver.method == "dop853" else "rk8")
@@ -594,6 +597,9 @@ def _chain_point(model, spec, solver, omega, alpha, rpm, alpha_deg):
 
         return chain_exact.periodic_orbit(chain, omega, alpha, tolerance=solver.tolerance)
     try:
+        from .resources import check_point
+
+        check_point(chain, omega, alpha, solver)
         return floquet.analyze_point(chain, omega, alpha, solver.tolerance, solver.resolution,
                                      solver.method)
     except floquet.SolverRangeError as exc:
@@ -655,18 +661,19 @@ def chart_format(fmt: str, dpi: float) -> tuple[str, float]:
 
 
 def jobs_count(jobs: int) -> int:
-    """Workers for ``jobs``: a count ≥ 1, or as in joblib −1 for all cores, −2 for all but one."""
+    """Workers for ``jobs``: a count ≥ 1, or as in joblib −1 for all cores, −2 for all but one;
+    at most the number of cores."""
     if isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral) or jobs == 0:
         raise ArgumentError("jobs", f"must be a whole number ≥ 1, or −1 for all cores, got "
                             f"{jobs!r}")
     jobs = int(jobs)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
+        (os.cpu_count() or 1)
     if jobs < 0:
-        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
-            (os.cpu_count() or 1)
         if cores + 1 + jobs < 1:
             raise ArgumentError("jobs", f"{jobs} leaves no worker on {cores} cores")
         jobs = cores + 1 + jobs
-    return jobs
+    return min(jobs, cores)  # more workers than cores only cost memory (issue 11)
 
 
 _Y_TWINS = (("alpha", "alpha_deg"), ("phase", "phase_deg"), ("length_ratio",))

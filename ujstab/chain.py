@@ -34,6 +34,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from . import model as mdl
+from . import ranges
 from .errors import ConfigError
 
 PERIOD = mdl.PERIOD
@@ -83,25 +84,22 @@ class Chain:
             if len(getattr(self, key)) != size:
                 raise ConfigError(f"needs {size} values for {shafts} shafts, got "
                                   f"{len(getattr(self, key))}", key=key)
-        for n in self.elements:
-            if isinstance(n, bool) or int(n) != n or n < 1:
-                raise ConfigError(f"must be whole numbers ≥ 1, got {list(self.elements)}",
-                                  key="elements")
-        for key in ("gamma", "mu"):
-            for value in getattr(self, key):
-                if not (np.isfinite(value) and value > 0):
-                    raise ConfigError(f"must be > 0, got {value}", key=key)
-        for key in ("lam", "nu", "theta"):
-            for value in getattr(self, key):
-                if not (np.isfinite(value) and value >= 0):
-                    raise ConfigError(f"must be ≥ 0, got {value}", key=key)
-        if not (np.isfinite(self.zeta) and self.zeta >= 0):
-            raise ConfigError(f"must be ≥ 0, got {self.zeta}", key="zeta")
-        for value in self.alpha:
-            _check_angle(value, "alpha")
-        for value in self.phase:
-            if not np.isfinite(value):
-                raise ConfigError(f"must be finite, got {value}", key="phase")
+        # Accepted ranges: ujstab/ranges.py, the same table as the two-shaft Model's. Keys name
+        # the shaft (s = 1..S) or joint (j = 1..S-1) as the [[model.*]] tables number them.
+        ranges.check("shafts", shafts, key="elements")
+        for s, n in enumerate(self.elements, start=1):
+            ranges.check("model_elements", n, key=f"shaft[{s}].elements")
+        for s in range(2, shafts + 1):
+            ranges.check("gamma2", self.gamma[s - 2], key=f"shaft[{s}].gamma")
+            ranges.check("mu2", self.mu[s - 2], key=f"shaft[{s}].mu")
+            ranges.check("theta2", self.theta[s - 2], key=f"shaft[{s}].theta")
+        for s, value in enumerate(self.nu, start=1):
+            ranges.check("nu1", value, key=f"shaft[{s}].nu")
+        ranges.check("zeta", self.zeta, key="zeta")
+        for j in range(1, shafts):
+            ranges.check("lambda", self.lam[j - 1], key=f"joint[{j}].lambda")
+            ranges.check("alpha", self.alpha[j - 1], key=f"joint[{j}].alpha")
+            ranges.check("phase", self.phase[j - 1], key=f"joint[{j}].phase")
         if not (self.axis in ("all", "none") or (isinstance(self.axis, int)
                                                   and not isinstance(self.axis, bool)
                                                   and 1 <= self.axis < shafts)):
@@ -141,7 +139,7 @@ class Chain:
         """Joint angles (S − 1,) with the :attr:`axis` joints set to ``alpha``. [rad]"""
         if self.axis == "none":
             return np.array(self.alpha, dtype=float)
-        _check_angle(alpha, "alpha")
+        alpha = ranges.check("alpha", alpha, key="alpha")
         if self.axis == "all":
             return np.full(self.joints, float(alpha))
         out = np.array(self.alpha, dtype=float)
@@ -200,12 +198,6 @@ class Chain:
         if "full" not in self._cache:
             self._cache["full"] = full_matrices(self)
         return self._cache["full"]
-
-
-def _check_angle(value, key):
-    if not (np.isfinite(value) and 0.0 <= value < np.pi / 2):
-        raise ConfigError(f"the joint angle must satisfy 0 ≤ α < π/2 (1.5708) rad, got {value}",
-                          key=key)
 
 
 # -- kinematics (docs/theory.md §13) --------------------------------------------------------

@@ -25,6 +25,7 @@ coefficient is). Joints: ``alpha_deg`` or ``alpha``, ``phase_deg`` or ``phase``,
 import math
 from dataclasses import dataclass, replace
 
+from . import ranges
 from .chain import Chain
 from .chain_reduction import reduced_chain
 from .errors import ConfigError
@@ -305,16 +306,14 @@ def _count(reader, shafts, joints, prefix):
     if len(shafts) < 2:
         reader.fail(f"{prefix}.shaft", f"a chain needs at least 2 [[{prefix}.shaft]] tables, "
                     f"got {len(shafts)}")
+    ranges.check("shafts", len(shafts), key=f"{prefix}.shaft", path=reader.path)
     if len(joints) != len(shafts) - 1:
         reader.fail(f"{prefix}.joint", f"{len(shafts)} shafts need {len(shafts) - 1} "
                     f"[[{prefix}.joint]] tables (one between each pair), got {len(joints)}")
 
 
 def _elements(reader, table, name):
-    value = table.get("elements", 1)
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        reader.fail(name, f"must be a whole number ≥ 1, got {value!r}")
-    return value
+    return ranges.check("elements", table.get("elements", 1), key=name, path=reader.path)
 
 
 def _modes(reader, table, prefix, shafts):
@@ -340,12 +339,10 @@ def _joint(reader, table, prefix, yoke_key):
                         "not both")
         if f"{key}_deg" in table:
             degrees = True
-            kw = {"minimum": 0.0, "below": 90.0} if key == "alpha" else {}
-            values[key] = math.radians(reader.number(table, f"{key}_deg", prefix, None, **kw))
+            values[key] = math.radians(reader.number(table, f"{key}_deg", prefix, None))
         else:
-            kw = {"minimum": 0.0, "below": math.pi / 2} if key == "alpha" else {}
-            values[key] = reader.number(table, key, prefix, 0.0, **kw)
-    yoke = reader.number(table, yoke_key, prefix, 0.0, minimum=0.0)
+            values[key] = reader.number(table, key, prefix, 0.0)
+    yoke = reader.number(table, yoke_key, prefix, 0.0)
     return JointSpec(values["alpha"], values["phase"], yoke, degrees)
 
 
@@ -373,18 +370,18 @@ def read_chain_model(reader, table):
                     reader.fail(prefix + key, "only used together with length_ratio")
         shafts.append(ShaftSpec(
             elements=_elements(reader, t, prefix + "elements"),
-            gamma=reader.number(t, "gamma", prefix, 1.0, positive=True) if "gamma" in t
+            gamma=reader.number(t, "gamma", prefix, 1.0, "gamma2") if "gamma" in t
             else None,
-            mu=reader.number(t, "mu", prefix, 1.0, positive=True) if "mu" in t else None,
-            length_ratio=reader.number(t, "length_ratio", prefix, None, positive=True)
+            mu=reader.number(t, "mu", prefix, 1.0, "mu2") if "mu" in t else None,
+            length_ratio=reader.number(t, "length_ratio", prefix, None)
             if has_ratio else None,
-            inertia_ratio=reader.number(t, "inertia_ratio", prefix, 1.0, positive=True),
-            rigidity_ratio=reader.number(t, "rigidity_ratio", prefix, 1.0, positive=True),
-            nu=reader.number(t, "nu", prefix, 0.0, minimum=0.0),
-            theta=reader.number(t, "theta", prefix, 1.0, minimum=0.0)))
+            inertia_ratio=reader.number(t, "inertia_ratio", prefix, 1.0),
+            rigidity_ratio=reader.number(t, "rigidity_ratio", prefix, 1.0),
+            nu=reader.number(t, "nu", prefix, 0.0, "nu1"),
+            theta=reader.number(t, "theta", prefix, 1.0, "theta2")))
     joints = [_joint(reader, t, f"model.joint[{i + 1}].", "lambda")
               for i, t in enumerate(joints_in)]
-    zeta = reader.number(table, "zeta", "model.", 0.0, minimum=0.0)
+    zeta = reader.number(table, "zeta", "model.", 0.0)
     return ChainSpec(tuple(shafts), tuple(joints), zeta,
                      modes=_modes(reader, table, "model", len(shafts)))
 
@@ -413,8 +410,8 @@ def read_chain_physical(reader, table):
             shaft.validate(prefix)
         except ConfigError as exc:
             reader.fail(exc.key, exc.message)
-        shafts.append(PhysicalShaft(shaft, reader.number(t, "a", prefix, 0.0, minimum=0.0),
-                                    reader.number(t, "b", prefix, 0.0, minimum=0.0)))
+        shafts.append(PhysicalShaft(shaft, reader.number(t, "a", prefix, 0.0, "a1"),
+                                    reader.number(t, "b", prefix, 0.0, "b1")))
     if shafts[0].b == 0 and any(s.a or s.b for s in shafts):
         reader.fail("physical.shaft[1].b", "must be > 0 when other Rayleigh coefficients are "
                     "given: the dimensionless model scales all damping by ζ = b1 k1/(2√(k1 J1))")

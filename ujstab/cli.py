@@ -17,20 +17,31 @@ from pathlib import Path
 import click
 import numpy as np
 
-from . import api, floquet, mesh
+from . import api, floquet, mesh, ranges, resources
 from . import config as cfg
-from .cli_group import main
+from .cli_group import EXIT_BAD_INPUT, EXIT_FAILED, main
 from .cli_options import chart_options
 from .cli_study import backend_for, compute_options, execute, study
-from .errors import ArgumentError, OutputExistsError, UjstabError
+from .cli_types import Ranged
+from .errors import ArgumentError, ConfigError, OutputExistsError, UjstabError
+from .outputs import OutputSet
 from .reduction import EXACT_REFUSAL
-from .templates import write_template
+from .templates import shell_quote, write_template
+
+# numpy's RuntimeWarnings never reach the user: results are checked for finiteness instead.
+np.seterr(all="ignore")
 
 
 class InputError(click.ClickException):
     """Bad input (config or option): one line on stderr, exit code 2, no traceback."""
 
-    exit_code = 2
+    exit_code = EXIT_BAD_INPUT
+
+
+class RunError(click.ClickException):
+    """A run that could not be completed: one line on stderr, exit code 1."""
+
+    exit_code = EXIT_FAILED
 
 
 def json_text(obj):
@@ -55,10 +66,29 @@ def _option_error(exc):
 
 
 def _load(config_path):
+    if config_path == "":
+        raise InputError("argument 'CONFIG': empty path; give a config file (ujstab init "
+                         "writes one)")
     try:
         return cfg.load_config(config_path) if config_path else cfg.default_config()
     except UjstabError as exc:
         raise InputError(str(exc)) from None
+
+
+def _check(parameter, value, option):
+    """``value`` checked by the one validator (ujstab/ranges.py), named as ``option``."""
+    try:
+        return ranges.check(parameter, value)
+    except ConfigError as exc:
+        raise InputError(f"option '{option}': {exc.message}") from None
+
+
+def _check_alpha(alpha, option="--alpha"):
+    return _check("alpha", alpha, option)
+
+
+def _check_omega(omega, option="--omega"):
+    return _check("omega", omega, option)
 
 
 def _model(config):
@@ -84,7 +114,7 @@ config_argument = click.argument("config", required=False, type=click.Path(dir_o
 
 @main.command(short_help="Natural frequencies and the resonance speeds of Eq. 26.")
 @config_argument
-@click.option("--alpha", type=float, default=0.0, show_default=True,
+@click.option("--alpha", type=Ranged("alpha"), default=0.0, show_default=True,
               help="Joint angle [rad]; above 0, frequencies of the time-averaged system.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of tables.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
@@ -116,11 +146,8 @@ def frequencies(config, alpha, as_json, out_dir, verbose):
         from .report import write_frequency_tables
 
         _check_writable(out_dir)
-        try:
-            write_frequency_tables(omegas, lines, out_dir, rpm)
-        except OSError as exc:
-            raise click.ClickException(f"cannot write the tables into {out_dir}: {exc}") \
-                from None
+        with OutputSet(out_dir, "tables") as out:
+            write_frequency_tables(omegas, lines, out, rpm)
     if as_json:
         out = {
             "alpha": alpha,
@@ -287,12 +314,12 @@ def _resonance_table(lines, n_modes, rpm_per_omega=None):
 
 
 def _solver_options(fn):
-    fn = click.option("--resolution", type=float, default=None,
-                      help="Multiply the Magnus step count (error ∝ resolution⁻⁶).")(fn)
+    fn = click.option("--resolution", type=Ranged("resolution"), default=None,
+                      help="Multiply the Magnus step count, 1 to 16 (error ∝ resolution⁻⁶).")(fn)
     fn = click.option("--method", type=click.Choice(floquet.METHODS), default=None,
-                      help="Integrator: magnus6 (fast, |Δρ| ≤ 1e-8) or dop853 (slow "
-                           "reference).")(fn)
-    fn = click.option("--tolerance", type=float, default=None,
+                      help="Integrator: magnus6 (fast, |Δρ| ≤ 1e-8) or dop853 (slow reference; "
+                           "with --about orbit the shooting uses scipy's DOP853).")(fn)
+    fn = click.option("--tolerance", type=Ranged("tolerance"), default=None,
                       help="Unstable where max|ρ| > 1 + tolerance [default: config, 1e-6].")(fn)
     fn = click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
                       help="Linearize about the kinematic motion (the seed's method, default) "
@@ -302,12 +329,13 @@ def _solver_options(fn):
 
 @main.command(short_help="Floquet multipliers and the verdict at one operating point.")
 @config_argument
-@click.option("--omega", type=float, default=None,
+@click.option("--omega", type=Ranged("omega"), default=None,
               help="Dimensionless input speed Ω (or give --rpm).")
-@click.option("--rpm", type=float, default=None,
+@click.option("--rpm", type=Ranged("speed_rpm"), default=None,
               help="Input speed Ω0 [rpm] instead of --omega; needs a [physical] CONFIG.")
-@click.option("--alpha", type=float, default=None, help="Joint angle α [rad] (or --alpha-deg).")
-@click.option("--alpha-deg", "alpha_deg", type=float, default=None,
+@click.option("--alpha", type=Ranged("alpha"), default=None,
+              help="Joint angle α [rad] (or --alpha-deg).")
+@click.option("--alpha-deg", "alpha_deg", type=Ranged("alpha_deg"), default=None,
               help="Joint angle α [°] instead of --alpha.")
 @_solver_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
@@ -345,6 +373,9 @@ def point(config, omega, rpm, alpha, alpha_deg, about, tolerance, method, resolu
         model, alpha = _chain_point(conf, model, alpha)
     _mesh_warning([model], omega, omega, point=True)
     try:
+        resources.check_point(model, omega, alpha,
+                              cfg.with_overrides(conf, tolerance=tolerance, method=method,
+                                                 resolution=resolution, about=about).solver)
         if chain:  # a chain's model is bound to the point above; the engine takes it as it is
             solver = cfg.with_overrides(conf, tolerance=tolerance, method=method,
                                         resolution=resolution, about=about).solver
@@ -519,6 +550,9 @@ def _operating_point(conf, omega, rpm, alpha, alpha_deg):
 
 def _check_writable(directory):
     """Create ``directory`` if needed and prove it writable, before any long computation."""
+    if str(directory) == "":
+        raise InputError("option '--out': empty path; give a directory ('.' for the current "
+                         "one)")
     path = Path(directory)
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -535,8 +569,8 @@ def _parse_grid(text):
     except ValueError:
         raise InputError(f"option '--grid': must look like 200x100 (NX x NY), got {text!r}") \
             from None
-    if nx < 2 or ny < 2:
-        raise InputError(f"option '--grid': both counts must be ≥ 2, got {text!r}")
+    for n in (nx, ny):
+        _check("num", n, "--grid")
     return nx, ny
 
 
@@ -599,9 +633,13 @@ def _grid_options(out_help):
         fn = click.option("--grid", default=None, metavar="NXxNY",
                           help="Override the number of Ω and y points, e.g. 100x50 for a "
                                "quick preview.")(fn)
+        fn = click.option("--force", is_flag=True,
+                          help="Run even if the estimated time is beyond the limit "
+                               f"({resources.TIME_LIMIT / 60:.0f} min).")(fn)
         fn = click.option("--jobs", type=int, default=None,
-                          help="Parallel worker processes on this machine; -1 for all cores "
-                               "[default: 2]. Results do not depend on it.")(fn)
+                          help="Parallel worker processes on this machine (at most the number "
+                               "of cores); -1 for all cores [default: 2]. Results do not "
+                               "depend on it.")(fn)
         fn = click.option("--out", "out_dir", type=click.Path(file_okay=False),
                           default="outputs", show_default=True, help=out_help)(fn)
         return click.argument("config", type=click.Path(dir_okay=False))(chart_options(fn))
@@ -615,7 +653,7 @@ def _grid_options(out_help):
 @click.option("--about", type=click.Choice(cfg.ABOUT), default=None,
               help="Linearize about the kinematic motion (the seed's method) or the exact "
                    "periodic orbit (docs/theory.md §10) [default: config, kinematic].")
-def sweep(config, out_dir, jobs, grid, scheduler, resume, about, fmt, dpi):
+def sweep(config, out_dir, jobs, grid, force, scheduler, resume, about, fmt, dpi):
     """Compute a stability chart over the grid of CONFIG's [sweep] table.
 
     Writes into --out: NAME.png (the chart with Eq. 26 lines and zone labels; .svg or .pdf
@@ -639,21 +677,25 @@ def sweep(config, out_dir, jobs, grid, scheduler, resume, about, fmt, dpi):
 
     Example: ujstab sweep configs/fig2.toml --grid 200x100
     """
+    from .report import write_sweep_outputs
     from .sweep import plan_sweep
 
     fmt, dpi = _chart_format(fmt, dpi)
-    conf, jobs = _sweep_config(config, jobs, grid, out_dir, about=about)
+    conf, jobs = _sweep_config(config, jobs, grid, out_dir, force, about=about)
     backend = backend_for(scheduler, jobs, conf.compute, config)
-    (result,), written, where = execute(
-        [plan_sweep(conf)], backend, out_dir, conf.name, resume, _Progress(),
-        lambda results: api.SweepResult(conf, results[0]).write(out_dir, format=fmt, dpi=dpi))
+    # The lock of the name is taken before computing; the task cache OUT/.NAME.partial/ is
+    # read and written under it (ujstab/outputs.py).
+    with OutputSet(out_dir, conf.name) as out:
+        (result,), written, where = execute(
+            [plan_sweep(conf)], backend, out_dir, conf.name, resume, _Progress(),
+            lambda results: write_sweep_outputs(conf, results[0], out, fmt, dpi))
     click.echo(_summary(conf.name, result, where, written[0]))
 
 
 @main.command(short_help="Compare kinematic and exact-orbit verdicts on one grid.")
 @_grid_options("Directory for NAME_compare.png and NAME_compare.csv.")
 @compute_options
-def compare(config, out_dir, jobs, grid, scheduler, resume, fmt, dpi):
+def compare(config, out_dir, jobs, grid, force, scheduler, resume, fmt, dpi):
     """Compare the seed's linearization with the exact-orbit analysis on one grid.
 
     Runs CONFIG's sweep twice, about the kinematic motion (docs/theory.md §5) and about the exact
@@ -667,14 +709,15 @@ def compare(config, out_dir, jobs, grid, scheduler, resume, fmt, dpi):
     from .report import write_compare_outputs
 
     fmt, dpi = _chart_format(fmt, dpi)
-    conf, jobs = _sweep_config(config, jobs, grid, out_dir, exact=True)
+    conf, jobs = _sweep_config(config, jobs, grid, out_dir, force, exact=True)
     from .sweep import plan_sweep
 
     backend = backend_for(scheduler, jobs, conf.compute, config)
     plans = [plan_sweep(cfg.with_overrides(conf, about=about)) for about in cfg.ABOUT]
-    (kinematic, orbit), (written, disagree), _ = execute(
-        plans, backend, out_dir, f"{conf.name}_compare", resume, _Progress(),
-        lambda results: write_compare_outputs(conf, *results, out_dir, fmt, dpi))
+    with OutputSet(out_dir, f"{conf.name}_compare") as out:  # the cache under its lock
+        (kinematic, orbit), (written, disagree), _ = execute(
+            plans, backend, out_dir, f"{conf.name}_compare", resume, _Progress(),
+            lambda results: write_compare_outputs(conf, *results, out, fmt, dpi))
     ny, nx = kinematic.shape
     click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}); verdicts disagree at "
                f"{100 * disagree:.1f}% of the points with an orbit "
@@ -684,10 +727,12 @@ def compare(config, out_dir, jobs, grid, scheduler, resume, fmt, dpi):
                f"{orbit.seconds:.1f} s → {written[0]}")
 
 
-def _sweep_config(config, jobs, grid, out_dir, exact=False, warn=True, **solver):
-    """Load and check everything a sweep needs before any computation starts; ``exact``:
-    the command also analyses about the exact orbit (compare). Returns the config and the
-    number of local workers (None when --jobs was not given: 2, or the cluster's)."""
+def _sweep_config(config, jobs, grid, out_dir, force, exact=False, warn=True, **solver):
+    """Load and check everything a sweep needs before any computation starts: the config,
+    the grid, the step limits, the estimated time, the output directory. ``exact``: the
+    command also analyses about the exact orbit (compare). Returns the config and the number
+    of local workers (capped at the number of cores, with a warning; None when --jobs was
+    not given: 2, or the cluster's)."""
     from .sweep import check_grid
 
     conf = _load(config)
@@ -696,11 +741,16 @@ def _sweep_config(config, jobs, grid, out_dir, exact=False, warn=True, **solver)
     if conf.name is None:
         raise InputError(f"{config}: key 'name': missing; it names every output file")
     try:
-        jobs = None if jobs is None else api.jobs_count(jobs)
+        requested = jobs
+        jobs = None if jobs is None else api.jobs_count(jobs)  # capped at the cores
     except ArgumentError as exc:
         raise _option_error(exc) from None
+    if requested is not None and requested > jobs:
+        click.echo(f"ujstab: warning: --jobs {requested} is more than the {jobs} cores "
+                   f"available; using {jobs}", err=True)
     if grid is not None:
         nx, ny = _parse_grid(grid)
+        _check("grid_points", nx * ny, "--grid")
         conf = cfg.with_grid(conf, nx, ny)
     conf = cfg.with_overrides(conf, **solver)
     _model(conf)
@@ -708,8 +758,11 @@ def _sweep_config(config, jobs, grid, out_dir, exact=False, warn=True, **solver)
         _refuse_reduced(conf, config)
     try:
         check_grid(conf)
-    except UjstabError as exc:
+        resources.check_sweep(conf, 2 if jobs is None else jobs, force)
+    except (floquet.SolverRangeError, resources.ResourceError) as exc:
         raise InputError(f"{config}: key 'sweep': {exc}") from None
+    except UjstabError as exc:
+        raise InputError(str(exc)) from None
     _check_writable(out_dir)
     if warn:
         _mesh_warning(_chart_models(conf), conf.sweep.omega.start, conf.sweep.omega.stop)
@@ -729,7 +782,7 @@ def _summary(name, result, where, path):
 @click.option("--elements", "elements_text", default="1,2,4,8", show_default=True,
               help="Elements per shaft of each mesh, comma-separated, ascending; the last is "
                    "the reference the others are compared with.")
-def converge(config, out_dir, jobs, grid, elements_text, fmt, dpi):
+def converge(config, out_dir, jobs, grid, force, elements_text, fmt, dpi):
     """Compute CONFIG's chart on several meshes and say where the verdicts change.
 
     Each mesh has the given number of quadratic elements in every shaft (both shafts, or
@@ -751,11 +804,13 @@ def converge(config, out_dir, jobs, grid, elements_text, fmt, dpi):
     if len(counts) < 2 or min(counts) < 1 or counts != sorted(set(counts)):
         raise InputError(f"option '--elements': give at least two ascending whole numbers "
                          f"≥ 1, got {elements_text!r}")
+    for count in counts:
+        _check("elements", count, "--elements")
     from .convergence import run_convergence, with_elements, write_convergence_outputs
     from .sweep import check_grid
 
     fmt, dpi = _chart_format(fmt, dpi)
-    conf, jobs = _sweep_config(config, jobs, grid, out_dir, warn=False)
+    conf, jobs = _sweep_config(config, jobs, grid, out_dir, force, warn=False)
     if conf.solver.about == "orbit":
         _refuse_reduced(conf, config)
     for count in counts:  # every mesh checked before the first is computed
@@ -774,7 +829,7 @@ def converge(config, out_dir, jobs, grid, elements_text, fmt, dpi):
     try:
         written = write_convergence_outputs(conf, meshes, out_dir, fmt, dpi)
     except OSError as exc:
-        raise click.ClickException(f"cannot write the outputs into {out_dir}: {exc}") from None
+        raise RunError(f"cannot write the outputs into {out_dir}: {exc}") from None
     from .convergence import table
 
     for row in table(meshes):
@@ -801,15 +856,18 @@ def init(path, physical, force):
 
     Example: ujstab init my_driveline.toml --physical
     """
+    if path == "":
+        raise InputError("argument 'PATH': empty path; give a file name such as ujstab.toml")
     try:
-        written = write_template(path, physical=physical, force=force)
+        written, name = write_template(path, physical=physical, force=force)
     except OutputExistsError as exc:
         raise InputError(str(exc)) from None
     except OSError as exc:
         raise InputError(f"{path}: cannot write into {Path(path).parent or '.'} "
                          f"({exc.strerror})") from None
     kind = "physical (SI units)" if physical else "dimensionless"
-    click.echo(f"wrote {written} ({kind} template); run: ujstab sweep {written}")
+    click.echo(f"wrote {shell_quote(written)} ({kind} template, name = {json.dumps(name)}); "
+               f"run: ujstab sweep {shell_quote(written)}")
 
 
 from .cli_verify import simulate, verify  # noqa: E402  (they import helpers defined above)

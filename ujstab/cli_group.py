@@ -5,9 +5,20 @@ the commands: they live in ujstab/cli.py (and cli_verify.py), which import numpy
 numerical modules, and are loaded only when a command runs. The command listing of
 ``ujstab --help`` therefore comes from :data:`SHORT_HELP`; tests/test_cli_finish.py checks that
 it names every command with the first line of the command's own help.
+
+The group also decides how every command ends (:meth:`LazyGroup.main`): one line on stderr
+and an exit code, never a traceback. The console script is ujstab/__main__.py, which turns
+SIGTERM into an exception before anything else is imported.
 """
 
+import os
+import sys
+
 import click
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+"""Exit codes: 2 bad input (nothing computed), 1 a failed run (computation, workers, writing
+the outputs, another run holding the name), 130 Ctrl-C (143 for SIGTERM, ujstab/__main__.py)."""
 
 SHORT_HELP = {
     "compare": "Compare kinematic and exact-orbit verdicts on one grid.",
@@ -26,6 +37,59 @@ gets its line here too (the same text as its ``short_help``)."""
 
 class LazyGroup(click.Group):
     """A click group whose commands are registered by ujstab.cli, imported on first use."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        """Run a command; every way it can end becomes one line and an exit code.
+
+        click's own usage errors (a bad option value, a missing argument, a file where a
+        directory belongs) lose their usage block; ujstab's errors are sorted into bad input
+        (2) and failed runs (1); Ctrl-C gives 130; RuntimeWarnings never reach the user (the
+        results are checked for finiteness instead). ``UJSTAB_DEBUG=1`` shows tracebacks.
+        """
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, False, **extra)
+        import warnings
+
+        from .errors import (
+            OutputError,
+            OutputLockedError,
+            ResourceError,
+            UjstabError,
+            WorkerError,
+        )
+
+        code = EXIT_OK
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                result = super().main(args, prog_name, complete_var, False, **extra)
+            code = result if isinstance(result, int) else EXIT_OK
+        except click.UsageError as exc:
+            where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
+            code = _fail(f"{_one_line(exc.format_message())}{where}", EXIT_BAD_INPUT)
+        except click.ClickException as exc:
+            code = _fail(_one_line(exc.format_message()), exc.exit_code)
+        except (click.Abort, KeyboardInterrupt):
+            code = _fail("interrupted", EXIT_INTERRUPTED, prefix="ujstab: ")
+        except (OutputError, OutputLockedError, WorkerError, ResourceError) as exc:
+            code = _fail(_one_line(exc), EXIT_FAILED)
+        except UjstabError as exc:
+            code = _fail(_one_line(exc), EXIT_BAD_INPUT)
+        except MemoryError:
+            code = _fail("out of memory; use a smaller grid or fewer elements", EXIT_FAILED)
+        except OSError as exc:
+            code = _fail(_one_line(f"{exc.filename or ''} {exc.strerror or exc}"), EXIT_FAILED)
+        except Exception as exc:  # a bug: still one line, unless debugging
+            if os.environ.get("UJSTAB_DEBUG", "") not in ("", "0"):
+                raise
+            code = _fail(f"internal error ({type(exc).__name__}: {_one_line(exc)}); please "
+                         "report it (UJSTAB_DEBUG=1 shows the traceback)", EXIT_FAILED)
+        finally:
+            sweep = sys.modules.get("ujstab.sweep")  # workers exist only if it was loaded
+            if sweep is not None:
+                sweep.shutdown_workers()
+        sys.exit(code)
 
     def _load(self):
         from . import cli  # noqa: F401  (importing it registers the commands on this group)
@@ -59,3 +123,12 @@ def main():
 
     Example: ujstab frequencies
     """
+
+
+def _one_line(text):
+    return " ".join(str(text).split()) or "unknown error"
+
+
+def _fail(message, code, prefix="Error: "):
+    click.echo(f"{prefix}{message}", err=True)
+    return code

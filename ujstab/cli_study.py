@@ -219,20 +219,22 @@ def study(study_file, out_dir, jobs, grid, scheduler, resume, fmt, dpi):
     backend = backend_for(scheduler, jobs, spec.compute, study_file)
     plans = [plan_sweep(v.config) for v in spec.variants]
 
-    def write(results):
-        from pathlib import Path
+    from pathlib import Path
 
-        from .report import AtomicOutputs
+    from .outputs import OutputSet
 
-        for variant, result in zip(spec.variants, results):
-            write_sweep_outputs(variant.config, result, Path(out_dir) / spec.name / variant.label,
-                                fmt, dpi)
-        with AtomicOutputs(out_dir) as out:
-            rows = write_study_outputs(spec, results, probes, out, fmt, dpi)
-        return out.written, rows
+    # The study's name is locked before computing; its task cache OUT/.NAME.partial/ is read
+    # and written under that lock, and its files appear together (ujstab/outputs.py).
+    with OutputSet(out_dir, spec.name) as out:
+        def write(results):
+            for variant, result in zip(spec.variants, results):
+                write_sweep_outputs(variant.config, result,
+                                    Path(out_dir) / spec.name / variant.label, fmt, dpi)
+            return write_study_outputs(spec, results, probes, out, fmt, dpi)
 
-    results, (written, rows), where = execute(plans, backend, out_dir, spec.name, resume,
-                                              cli._Progress(), write)
+        results, rows, where = execute(plans, backend, out_dir, spec.name, resume,
+                                       cli._Progress(), write)
+    written = out.written
     points = sum(r.shape[0] * r.shape[1] for r in results)
     shares = ", ".join(f"{100 * r['unstable_share']:.1f}" for r in rows)
     click.echo(f"{spec.name}: {len(results)} charts, {points} points, unstable {shares} %, "

@@ -14,6 +14,9 @@ import numpy as np
 
 from . import floquet
 from .cli_options import chart_options, point_options
+from .cli_types import Ranged
+
+MIN_GROWTH_PERIODS = 6  # = exact.MIN_GROWTH_PERIODS (not imported here: scipy.integrate)
 
 config_argument = click.argument("config", required=False, type=click.Path(dir_okay=False))
 
@@ -34,7 +37,6 @@ def _point_inputs(config, omega, rpm, alpha, alpha_deg, tolerance):
         _option_error,
     )
     from .errors import ArgumentError, UjstabError
-    from .resonance import natural_frequencies
 
     conf = _load(config)
     if conf.model.modes is not None:
@@ -55,7 +57,8 @@ def _point_inputs(config, omega, rpm, alpha, alpha_deg, tolerance):
     except ArgumentError as exc:
         raise _option_error(exc) from None
     try:
-        exact.step_count(omega, alpha, natural_frequencies(model)[-1])
+        omega_max, damping = floquet.model_rates(model)
+        exact.step_count(omega, alpha, omega_max, conf.solver.resolution, damping)
     except UjstabError as exc:
         raise InputError(f"options '--omega', '--alpha': {exc}" if isinstance(
             exc, floquet.SolverRangeError) else str(exc)) from None
@@ -222,9 +225,10 @@ def _verify_chain(conf, chain, omega, alpha, tol, as_json):
 @click.command(short_help="Integrate the exact equations in time at one point.")
 @config_argument
 @point_options
-@click.option("--periods", type=int, default=30, show_default=True,
-              help="Periods of π to integrate (two per revolution of the input shaft).")
-@click.option("--perturbation", type=float, default=1e-3, show_default=True,
+@click.option("--periods", type=Ranged("periods"), default=30, show_default=True,
+              help="Periods of π to integrate (two per revolution of the input shaft); the "
+                   f"growth per period is estimated from {MIN_GROWTH_PERIODS} or more.")
+@click.option("--perturbation", type=Ranged("perturbation"), default=1e-3, show_default=True,
               help="Added to every angle [rad] and speed of the start state.")
 @click.option("--start", type=click.Choice(("kinematic", "orbit")), default="kinematic",
               show_default=True,
@@ -251,40 +255,50 @@ def simulate(config, omega, rpm, alpha, alpha_deg, periods, perturbation, start,
     Example: ujstab simulate --omega 2.55 --alpha 0.8 --periods 30
     """
     from . import exact
-    from .cli import InputError, _chart_format, _check_writable, _where
-    from .report import AtomicOutputs
+    from .cli import InputError, RunError, _chart_format, _check_writable, _where
+    from .outputs import OutputSet
+    from .resources import ResourceError, check_simulation
 
     fmt, dpi = _chart_format(fmt, dpi)
     conf, model, omega, alpha, tol = _point_inputs(config, omega, rpm, alpha, alpha_deg, None)
     _check_writable(out_dir)
-    if periods < 1:
-        raise InputError(f"option '--periods': must be ≥ 1, got {periods}")
-    if not (np.isfinite(perturbation) and abs(perturbation) < 1.0):
-        raise InputError(f"option '--perturbation': must be finite and below 1 in size, "
-                         f"got {perturbation:g}")
+    if perturbation == 0:
+        raise InputError("option '--perturbation': must not be 0 (nothing would grow)")
     if getattr(conf.model, "joints", None) is not None:
         _simulate_chain(conf, model, omega, alpha, tol, periods, perturbation, start,
                         out_dir, fmt, dpi)
         return
-    started = time.perf_counter()
-    orbit = exact.periodic_orbit(model, omega, alpha, tolerance=tol)
-    if start == "orbit" and not orbit.success:
-        raise click.ClickException(f"--start orbit: no periodic orbit at this point "
-                                   f"({orbit.message}); use --start kinematic")
-    initial = orbit.initial_state if start == "orbit" else None
-    sim = exact.simulate(model, omega, alpha, periods, perturbation, initial, orbit)
-    seconds = time.perf_counter() - started
-    period = _physical_time(conf, omega)
+    system = exact.exact_system(model)
+    steps = int(exact.step_count(omega, alpha, system.omega_max, conf.solver.resolution,
+                                 system.damping_rate))
+    try:
+        check_simulation(steps, periods)
+    except ResourceError as exc:
+        raise InputError(f"option '--periods': {exc}") from None
     speed = f"rpm{rpm:g}" if rpm is not None else f"omega{omega:g}"
     angle = f"deg{alpha_deg:g}" if alpha_deg is not None else f"alpha{alpha:g}"
     stem = f"{conf.name or 'seed'}_sim_{speed}_{angle}"
-    with AtomicOutputs(out_dir) as out:
+    period = _physical_time(conf, omega)
+    with OutputSet(out_dir, stem) as out:
+        started = time.perf_counter()
+        orbit = exact.periodic_orbit(model, omega, alpha, tolerance=tol,
+                                     resolution=conf.solver.resolution, system=system)
+        if start == "orbit" and not orbit.success:
+            raise RunError(f"--start orbit: no periodic orbit at this point "
+                           f"({orbit.message}); use --start kinematic")
+        initial = orbit.initial_state if start == "orbit" else None
+        sim = exact.simulate(model, omega, alpha, periods, perturbation, initial, orbit,
+                             resolution=conf.solver.resolution, system=system)
+        seconds = time.perf_counter() - started
         _write_history_csv(model, sim, out.path(f"{stem}.csv"), period)
         _simulation_figure(sim, period).savefig(out.path(f"{stem}.{fmt}"), format=fmt, dpi=dpi)
     if orbit.success:
-        growth = sim.growth_per_period()
+        growth, spread = sim.growth_estimate()
+        measured = (f"measured growth per period {growth:.6f} (±1σ factor {spread:.4f})"
+                    if np.isfinite(growth) else
+                    f"no measured growth: it needs --periods ≥ {exact.MIN_GROWTH_PERIODS}")
         summary = (f"exact max|ρ| = {orbit.rho_max:.6f} ({_verdict(orbit.stable, orbit.zone)}), "
-                   f"measured growth per period {growth:.6f}")
+                   f"{measured}")
     else:
         summary = f"no periodic orbit ({orbit.message}), no growth prediction"
     click.echo(f"{_where(omega, alpha, conf)}: {sim.message}; {summary}")
@@ -314,7 +328,7 @@ def _write_history_csv(model, sim, path, period=None):
         writer = csv.writer(fh)
         writer.writerow(header)
         for row in columns:
-            writer.writerow(["" if np.isnan(v) else f"{v:.10g}" for v in row])
+            writer.writerow(["" if np.isnan(v) else repr(float(v)) for v in row])
 
 
 def _simulation_figure(sim, period=None):
@@ -382,21 +396,25 @@ def _simulate_chain(conf, chain, omega, alpha, tol, periods, perturbation, start
                     fmt="png", dpi=150):
     """simulate for a chain of shafts: the exact chain equations (docs/theory.md §13.5)."""
     from . import chain_exact
-    from .report import AtomicOutputs
+    from .cli import RunError
+    from .outputs import OutputSet
 
-    orbit = chain_exact.periodic_orbit(chain, omega, alpha, tolerance=tol)
-    if start == "orbit" and not orbit.success:
-        raise click.ClickException(f"--start orbit: no periodic orbit at this point "
-                                   f"({orbit.message}); use --start kinematic")
-    initial = orbit.initial_state if start == "orbit" else None
-    sim = chain_exact.simulate(chain, omega, alpha, periods, perturbation, initial, orbit)
     stem = f"{conf.name or 'chain'}_sim_omega{omega:g}_alpha{alpha:g}"
-    with AtomicOutputs(out_dir) as out:
+    with OutputSet(out_dir, stem) as out:
+        orbit = chain_exact.periodic_orbit(chain, omega, alpha, tolerance=tol)
+        if start == "orbit" and not orbit.success:
+            raise RunError(f"--start orbit: no periodic orbit at this point "
+                           f"({orbit.message}); use --start kinematic")
+        initial = orbit.initial_state if start == "orbit" else None
+        sim = chain_exact.simulate(chain, omega, alpha, periods, perturbation, initial, orbit)
         _write_chain_history_csv(sim, out.path(f"{stem}.csv"))
         _simulation_figure(sim).savefig(out.path(f"{stem}.{fmt}"), format=fmt, dpi=dpi)
     if orbit.success:
+        measured = (f"measured growth per period {sim.growth_per_period():.6f}"
+                    if periods >= MIN_GROWTH_PERIODS else
+                    f"no measured growth: it needs --periods ≥ {MIN_GROWTH_PERIODS}")
         summary = (f"exact max|ρ| = {orbit.rho_max:.6f} ({_verdict(orbit.stable, orbit.zone)}), "
-                   f"measured growth per period {sim.growth_per_period():.6f}")
+                   f"{measured}")
     else:
         summary = f"no periodic orbit ({orbit.message}), no growth prediction"
     click.echo(f"Ω = {omega:g}, α = {alpha:g} rad: {sim.message}; {summary}")

@@ -19,6 +19,7 @@ import tomllib
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
+from . import ranges
 from .backends import check_scheduler_address
 from .chain_config import (
     ChainSpec,
@@ -81,7 +82,7 @@ _TOP_KEYS = ("name", "title", "model", "physical", "sweep", "solver", "plot", "c
 # ujstab_version: written into every resolved NAME.toml; read back as information only.
 _SWEEP_KEYS = ("omega", "speed_rpm", "alpha", "alpha_deg", "length_ratio")
 _CHAIN_SWEEP_KEYS = ("phase", "phase_deg", "joint", "shaft")  # chains only (issue 16)
-HALF_PI = math.pi / 2
+HALF_PI = ranges.HALF_PI
 
 
 @dataclass(frozen=True)
@@ -283,36 +284,24 @@ class _Reader:
             self.fail(key, f"must be a table ([{key}]), got {type(value).__name__}")
         return value
 
-    def number(self, table, key, prefix, default, *, minimum=None, positive=False, below=None):
-        value = table.get(key, default)
-        name = prefix + key
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(name, f"must be a number, got {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            self.fail(name, f"must be finite, got {value}")
-        if positive and value <= 0:
-            self.fail(name, f"must be > 0, got {value:g}")
-        if minimum is not None and value < minimum:
-            self.fail(name, f"must be ≥ {minimum:g}, got {value:g}")
-        if below is not None and value >= below:
-            bound = {HALF_PI: "π/2 (1.5708) rad", 90.0: "90°"}.get(below, f"{below:.6g}")
-            self.fail(name, f"must be < {bound}, got {value:g}")
-        return value
+    def number(self, table, key, prefix, default, parameter=None):
+        """table[key] (or ``default``) checked against ``RANGES[parameter or key]``."""
+        if key not in table and default is None:
+            self.fail(prefix + key, "missing")
+        return ranges.check(parameter or key, table.get(key, default), key=prefix + key,
+                            path=self.path)
 
-    def axis(self, value, name, *, minimum=None, positive=False, below=None):
+    def axis(self, value, name, parameter):
+        """A [start, stop, num] range whose ends lie in ``RANGES[parameter]``."""
         if not (isinstance(value, list) and len(value) == 3):
             self.fail(name, f"must be [start, stop, num], got {value!r}")
         holder = {"start": value[0], "stop": value[1]}
-        start = self.number(holder, "start", name + ".", None, minimum=minimum,
-                            positive=positive, below=below)
-        stop = self.number(holder, "stop", name + ".", None, minimum=minimum,
-                           positive=positive, below=below)
+        start = self.number(holder, "start", name + ".", None, parameter)
+        stop = self.number(holder, "stop", name + ".", None, parameter)
         num = value[2]
         if isinstance(num, bool) or not isinstance(num, int):
             self.fail(name, f"num (the third entry) must be a whole number, got {num!r}")
-        if num < 2:
-            self.fail(name, f"num (the third entry) must be ≥ 2, got {num}")
+        num = ranges.check("num", num, key=name, path=self.path)
         if not stop > start:
             self.fail(name, f"stop ({stop:g}) must be greater than start ({start:g})")
         return Axis(start, stop, num)
@@ -328,8 +317,8 @@ def _read_model(reader, data):
     if not (isinstance(elements, list) and len(elements) == 2
             and all(isinstance(e, int) and not isinstance(e, bool) for e in elements)):
         reader.fail("model.elements", f"must be [p, q], two whole numbers, got {elements!r}")
-    if min(elements) < 1:
-        reader.fail("model.elements", f"must be ≥ 1 element per shaft, got {elements}")
+    for e in elements:
+        ranges.check("elements", e, key="model.elements", path=reader.path)
     has_ratio = "length_ratio" in table
     for key in ("gamma2", "mu2"):
         if has_ratio and key in table:
@@ -345,13 +334,10 @@ def _read_model(reader, data):
     return ModelSpec(
         modes=_read_modes(reader, table, "model.modes"),
         elements=tuple(elements),
-        gamma2=num("gamma2", positive=True), mu2=num("mu2", positive=True),
-        lam=num("lambda", minimum=0.0), zeta=num("zeta", minimum=0.0),
-        nu1=num("nu1", minimum=0.0), nu2=num("nu2", minimum=0.0),
-        theta2=num("theta2", minimum=0.0),
-        length_ratio=num("length_ratio", positive=True) if has_ratio else None,
-        inertia_ratio=num("inertia_ratio", positive=True),
-        rigidity_ratio=num("rigidity_ratio", positive=True),
+        gamma2=num("gamma2"), mu2=num("mu2"), lam=num("lambda"), zeta=num("zeta"),
+        nu1=num("nu1"), nu2=num("nu2"), theta2=num("theta2"),
+        length_ratio=num("length_ratio") if has_ratio else None,
+        inertia_ratio=num("inertia_ratio"), rigidity_ratio=num("rigidity_ratio"),
     )
 
 
@@ -387,9 +373,8 @@ def _read_shaft(reader, table, which):
                         f"[{SHAFT_UNITS[key]}] of {which}")
         if key == "elements":
             elements = shaft.get(key, default)
-            if isinstance(elements, bool) or not isinstance(elements, int):
-                reader.fail(prefix + key, f"must be a whole number, got {elements!r}")
-            values[key] = elements
+            values[key] = ranges.check("elements", elements, key=prefix + key,
+                                       path=reader.path)
         else:
             values[key] = reader.number(shaft, key, prefix, default)
     return Shaft(**values)
@@ -433,14 +418,14 @@ def _read_speed(reader, table, model_spec):
         if model_spec.table != "physical":
             reader.fail("sweep.speed_rpm", "needs a [physical] table (the rpm scale comes from "
                         "the shaft data); give the dimensionless sweep.omega instead")
-        rpm = reader.axis(table["speed_rpm"], "sweep.speed_rpm", positive=True)
+        rpm = reader.axis(table["speed_rpm"], "sweep.speed_rpm", "speed_rpm")
         omega = Axis(model_spec.omega_from_rpm(rpm.start), model_spec.omega_from_rpm(rpm.stop),
                      rpm.num)
         return omega, rpm
     if "omega" not in table:
         reader.fail("sweep.omega", "missing: give the Ω range as [start, stop, num] (or "
                     "speed_rpm with a [physical] model)")
-    return reader.axis(table["omega"], "sweep.omega", positive=True), None
+    return reader.axis(table["omega"], "sweep.omega", "omega"), None
 
 
 def _read_sweep(reader, data, model_spec):
@@ -459,22 +444,22 @@ def _read_sweep(reader, data, model_spec):
         reader.fail("sweep.alpha_deg", "give either sweep.alpha [rad] or sweep.alpha_deg [°], "
                     "not both")
     angle = "alpha_deg" if "alpha_deg" in table else "alpha"
-    key, below = f"sweep.{angle}", (90.0 if angle == "alpha_deg" else HALF_PI)
-    ranges = [k for k in (angle, "length_ratio") if isinstance(table.get(k), list)]
-    if len(ranges) != 1:
+    key = f"sweep.{angle}"
+    given_axes = [k for k in (angle, "length_ratio") if isinstance(table.get(k), list)]
+    if len(given_axes) != 1:
         reader.fail(key, f"exactly one of {key} and sweep.length_ratio must be a "
-                    f"range [start, stop, num]; got {len(ranges)}")
-    if ranges == [angle]:
-        given = reader.axis(table[angle], key, minimum=0.0, below=below)
+                    f"range [start, stop, num]; got {len(given_axes)}")
+    if given_axes == [angle]:
+        given = reader.axis(table[angle], key, angle)
         ratio = None
         if "length_ratio" in table:
-            ratio = reader.number(table, "length_ratio", "sweep.", None, positive=True)
+            ratio = reader.number(table, "length_ratio", "sweep.", None)
     else:
-        ratio = reader.axis(table["length_ratio"], "sweep.length_ratio", positive=True)
+        ratio = reader.axis(table["length_ratio"], "sweep.length_ratio", "length_ratio")
         if angle not in table:
             reader.fail("sweep.alpha", "missing: give the joint angle [rad] (or alpha_deg [°]) "
                         "of an l2/l1 sweep")
-        given = reader.number(table, angle, "sweep.", None, minimum=0.0, below=below)
+        given = reader.number(table, angle, "sweep.", None)
     alpha, alpha_deg = given, None
     if angle == "alpha_deg":
         alpha_deg = given
@@ -485,7 +470,69 @@ def _read_sweep(reader, data, model_spec):
                                                  or model_spec.mu2 != 1.0):
         reader.fail("sweep.length_ratio", "the model is given by gamma2/mu2; give "
                     "model.length_ratio (with inertia_ratio, rigidity_ratio) to vary l2/l1")
+    rows = (alpha if isinstance(alpha, Axis) else ratio).num
+    ranges.check("grid_points", omega.num * rows, key="sweep", path=reader.path)
+    if speed_rpm is not None:  # the rpm axis must map into the accepted Ω range
+        for end, rpm in (("start", speed_rpm.start), ("stop", speed_rpm.stop)):
+            try:
+                ranges.check("omega", model_spec.omega_from_rpm(rpm))
+            except ConfigError as exc:
+                reader.fail(f"sweep.speed_rpm.{end}", f"{rpm:g} rpm is Ω = "
+                            f"{model_spec.omega_from_rpm(rpm):.4g}, which {exc.message}")
     return SweepSpec(omega, alpha, ratio, speed_rpm, alpha_deg)
+
+
+def _check_models(reader, spec, sweep):
+    """Build the model of every length ratio the config uses (the given one and the ends of
+    an l2/l1 sweep; γ2 and μ2 are monotone in l2/l1 between them), so derived groups out of
+    their range (ujstab/ranges.py) are refused now, naming what the user wrote."""
+    ratios = [(None, None)]
+    if sweep is not None and sweep.length_ratio is not None:
+        r = sweep.length_ratio
+        ratios += [(v, "sweep.length_ratio") for v in
+                   ((r.start, r.stop) if isinstance(r, Axis) else (r,))]
+    if isinstance(spec, (ChainSpec, PhysicalChainSpec)):
+        _check_chain_models(reader, spec, sweep)
+        return
+    nodal = replace(spec, modes=None)  # the derived groups are those of the nodal model
+    for ratio, key in ratios:
+        try:
+            nodal.model(ratio)
+        except ConfigError as exc:
+            if isinstance(spec, PhysicalSpec):
+                reader.fail(exc.key, exc.message)
+            given = key or ("model.length_ratio" if spec.length_ratio is not None else
+                            f"model.{ {'lam': 'lambda'}.get(exc.key, exc.key) }")
+            what = "" if ratio is None and spec.length_ratio is None else \
+                f"l2/l1 = {ratio if ratio is not None else spec.length_ratio:g} gives "
+            reader.fail(given, f"{what}{exc.key} {exc.message}" if what else exc.message)
+
+
+def _check_chain_models(reader, spec, sweep):
+    """A chain's version of :func:`_check_models`: its model at the given values and at both
+    ends of a row axis (length ratio or phase) must have every group in range."""
+    values = [None]
+    if sweep is not None and spec.row is not None:
+        axis = sweep.y_axis
+        values += [axis.start, axis.stop]
+    nodal = replace(spec, modes=None)  # the groups are those of the nodal chain (§13.6)
+    for value in values:
+        try:
+            nodal.model(value)
+        except ConfigError as exc:
+            key = exc.key if exc.key.startswith(spec.table + ".") else f"{spec.table}.{exc.key}"
+            group = key.rsplit(".", 1)[1]
+            derived = spec.table == "physical" or group in ("gamma", "mu")
+            if spec.table == "model" and group in ("gamma", "mu"):
+                # γ_s, μ_s derived from the shaft's length_ratio: name what the user wrote
+                shaft = spec.shafts[int(key.split("[")[1].split("]")[0]) - 1]
+                if shaft.length_ratio is not None:
+                    key = key.rsplit(".", 1)[0] + ".length_ratio"
+            if value is not None:  # an end of the row axis: what the user wrote is the axis
+                key = f"sweep.{sweep.y_name}"
+            row = "" if value is None else f"sweep.{sweep.y_name} = {value:g} gives "
+            what = f"{row}{group} " if derived or row else ""
+            reader.fail(key, f"{what}{exc.message}")
 
 
 def _read_chain_sweep(reader, table, spec):
@@ -510,12 +557,12 @@ def _read_chain_sweep(reader, table, spec):
             reader.fail(f"sweep.{twin}", f"give either sweep.{key} [rad] or sweep.{twin} [°], "
                         "not both")
         given[key] = twin if twin in table else key
-    ranges = [k for k in (given["alpha"], given["phase"], "length_ratio")
-              if isinstance(table.get(k), list)]
-    if len(ranges) != 1:
+    axes = [k for k in (given["alpha"], given["phase"], "length_ratio")
+            if isinstance(table.get(k), list)]
+    if len(axes) != 1:
         reader.fail("sweep", "exactly one of alpha (or alpha_deg), phase (or phase_deg) and "
-                    f"length_ratio must be a range [start, stop, num]; got {len(ranges)}")
-    y = ranges[0]
+                    f"length_ratio must be a range [start, stop, num]; got {len(axes)}")
+    y = axes[0]
     for key in (given["phase"], "length_ratio"):
         if key in table and key != y:
             reader.fail(f"sweep.{key}", "only as the y axis [start, stop, num]; set fixed "
@@ -530,27 +577,26 @@ def _read_chain_sweep(reader, table, spec):
                         "length_ratio (with inertia_ratio, rigidity_ratio) to vary it")
     angle = given["alpha"]
     degrees = angle == "alpha_deg"
-    below = 90.0 if degrees else HALF_PI
     alpha_deg = None
     if angle == y:
-        alpha = reader.axis(table[angle], f"sweep.{angle}", minimum=0.0, below=below)
+        alpha = reader.axis(table[angle], f"sweep.{angle}", angle)
         if degrees:
             alpha_deg = alpha
             alpha = Axis(math.radians(alpha.start), math.radians(alpha.stop), alpha.num)
     elif angle in table:
-        alpha = reader.number(table, angle, "sweep.", None, minimum=0.0, below=below)
+        alpha = reader.number(table, angle, "sweep.", None)
         if degrees:
             alpha_deg, alpha = alpha, math.radians(alpha)
     else:  # the joint angles of the model; α labels the rows with the swept joint's angle
         alpha = spec.joints[(picks["joint"] or joints) - 1].alpha
     phase = phase_deg = ratio = None
     if y == given["phase"]:
-        phase = reader.axis(table[y], f"sweep.{y}")
+        phase = reader.axis(table[y], f"sweep.{y}", y)
         if y == "phase_deg":
             phase_deg = phase
             phase = Axis(math.radians(phase.start), math.radians(phase.stop), phase.num)
     elif y == "length_ratio":
-        ratio = reader.axis(table["length_ratio"], "sweep.length_ratio", positive=True)
+        ratio = reader.axis(table["length_ratio"], "sweep.length_ratio", "length_ratio")
     return SweepSpec(omega, alpha, ratio, speed_rpm, alpha_deg, phase, phase_deg,
                      picks["joint"], picks["shaft"], angle in table)
 
@@ -578,9 +624,9 @@ def _read_solver(reader, data):
     if about not in ABOUT:
         reader.fail("solver.about", f"must be one of {', '.join(ABOUT)}, got {about!r}")
     return SolverSpec(
-        tolerance=reader.number(table, "tolerance", "solver.", d["tolerance"], positive=True),
+        tolerance=reader.number(table, "tolerance", "solver.", d["tolerance"]),
         method=method,
-        resolution=reader.number(table, "resolution", "solver.", d["resolution"], positive=True),
+        resolution=reader.number(table, "resolution", "solver.", d["resolution"]),
         about=about,
     )
 
@@ -620,6 +666,32 @@ def _read_plot(reader, data):
                     resolved_only=resolved_only, **choices)
 
 
+NAME_MAX_BYTES = 160
+"""Longest accepted name in UTF-8 bytes: the longest file made from it (a simulation's
+``NAME_sim_omegaW_alphaA.csv`` and the staging directories of ujstab/outputs.py) stays
+within the 255-byte limit of common file systems."""
+
+
+def name_problem(name):
+    """Why ``name`` cannot name output files, or None if it can."""
+    if not isinstance(name, str) or not name:
+        return "must be a non-empty string"
+    if any(c in name for c in "/\\") or name.startswith(".") or not name.isprintable():
+        return "must be a plain file basename (printable, no slashes, not starting with '.')"
+    if name.strip() != name:
+        return "must not start or end with a space"
+    size = len(name.encode("utf-8"))
+    if size > NAME_MAX_BYTES:
+        return f"must be at most {NAME_MAX_BYTES} bytes in UTF-8, got {size}"
+    return None
+
+
+def check_name(name, path=None):
+    """Raise :class:`ConfigError` (key ``name``) unless ``name`` can name output files."""
+    problem = name_problem(name)
+    if problem is not None:
+        raise ConfigError(f"{problem}; got {name!r}"[:300], path=path, key="name")
+    return name
 def _read_compute(reader, data):
     table = reader.table(data, "compute")
     reader.check_keys(table, list(DEFAULTS["compute"]), "compute.")
@@ -637,10 +709,7 @@ def parse_config(data, path=None):
     reader.check_keys(data, list(_TOP_KEYS))
     name = data.get("name")
     if name is not None:
-        if not isinstance(name, str) or not name or any(c in name for c in "/\\") \
-                or name.startswith(".") or not name.isprintable() or len(name) > 100:
-            reader.fail("name", "must be a plain file basename (printable, no slashes, not "
-                        f"starting with '.', at most 100 characters), got {name!r}")
+        check_name(name, path)
     title = data.get("title")
     if title is not None and not (isinstance(title, str) and title.isprintable()):
         reader.fail("title", f"must be a one-line string, got {title!r}")
@@ -652,6 +721,7 @@ def parse_config(data, path=None):
     sweep = _read_sweep(reader, data, model_spec)
     if isinstance(model_spec, (ChainSpec, PhysicalChainSpec)):
         model_spec = _bind_chain(model_spec, sweep)
+    _check_models(reader, model_spec, sweep)
     config = Config(name, title, model_spec, sweep, _read_solver(reader, data),
                     _read_plot(reader, data), None if path is None else str(path),
                     _read_compute(reader, data))
@@ -660,15 +730,35 @@ def parse_config(data, path=None):
     return config
 
 
+CONFIG_MAX_BYTES = 1 << 20
+"""Largest config file accepted [bytes]; real configs are a few kB."""
+
+
 def load_config(path):
-    """Read and validate a TOML config file; raises :class:`ConfigError` on any problem."""
+    """Read and validate a TOML config file; raises :class:`ConfigError` on any problem.
+
+    Refused before parsing: a directory, a file over :data:`CONFIG_MAX_BYTES` (also an
+    endless stream such as /dev/urandom), text that is not UTF-8. A UTF-8 byte-order mark at
+    the start (as some Windows editors write) is accepted and ignored.
+    """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        if path.is_dir():
+            raise ConfigError("is a directory; give a config file", path=path)
+        with open(path, "rb") as fh:
+            raw = fh.read(CONFIG_MAX_BYTES + 1)
     except OSError as exc:
-        raise ConfigError(f"cannot read the file ({exc.strerror})", path=path) from None
+        raise ConfigError(f"cannot read the file ({exc.strerror or exc})", path=path) from None
+    if len(raw) > CONFIG_MAX_BYTES:
+        raise ConfigError(f"larger than {CONFIG_MAX_BYTES // 1024} kB; not a ujstab config",
+                          path=path)
+    try:
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"not UTF-8 text (byte {exc.start})", path=path) from None
+        raise ConfigError(f"not UTF-8 text (byte {exc.start}); not a ujstab config",
+                          path=path) from None
+    if "\x00" in text:
+        raise ConfigError("contains NUL bytes; not a text file", path=path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

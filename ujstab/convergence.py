@@ -97,10 +97,11 @@ def settled_from(meshes):
 def write_convergence_outputs(config, meshes, directory, fmt="png", dpi=None):
     """NAME_convergence.csv and NAME_convergence.png (.svg, .pdf: ``fmt``, at ``dpi``) in
     ``directory``; returns the paths."""
-    from .report import DPI, AtomicOutputs, write_chart
+    from .outputs import OutputSet
+    from .report import DPI, write_chart
 
     rows = table(meshes)
-    with AtomicOutputs(directory) as out:
+    with OutputSet(directory, f"{config.name}_convergence") as out:
         with open(out.path(f"{config.name}_convergence.csv"), "w", newline="") as fh:
             writer = csv.writer(fh)
             writer.writerow(CONVERGENCE_COLUMNS)

@@ -506,16 +506,25 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
     :class:`ForcedResponse`; its monodromies agree with :func:`ujstab.floquet.monodromies`
     to round-off (the top-left block of the same augmented products).
     """
-    from .resonance import natural_frequencies  # frequencies set the step count
-
     omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
     size = len(omegas)
     n = model.n_free
     d = 2 * n
-    steps = floquet.step_count(omegas, alpha, natural_frequencies(model)[-1], resolution)
+    # The stability engine's step rule, damping term included (docs/theory.md §14.1).
+    omega_max, damping_rate = floquet.model_rates(model)
+    steps = floquet.step_count(omegas, alpha, omega_max, resolution, damping_rate, d).copy()
     canonical = np.empty((size, d, d))
     condition = np.empty(size)
     w0 = np.full((size, d), np.nan)
+    first_counts = steps.copy()
+    for count in np.unique(first_counts):
+        where = np.flatnonzero(first_counts == count)
+        if floquet._damping_dominated(omegas[where].min(), alpha, omega_max, damping_rate):
+            # heavy damping: the engine's step-doubling self-check settles the count first
+            # (the check looks only at the group's lowest Ω, so only that point is propagated)
+            low = omegas[where][[np.argmin(omegas[where])]]
+            probe = floquet._canonical_monodromies(model, low, alpha, int(count))
+            steps[where], _ = floquet._self_checked(model, low, alpha, int(count), probe, d)
     counts = np.unique(steps)
     meshes, bounds, mat, vec, h = _step_pieces(model, alpha, counts)
     x = _speed_variable(model, omegas)

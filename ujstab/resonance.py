@@ -8,6 +8,7 @@ import numpy as np
 from . import model as mdl
 
 RESONANCE_TYPES = ("harmonic", "subharmonic", "sum", "difference")
+_AVERAGING_ENTRIES = 4_000_000  # matrix entries evaluated at once while averaging
 _AVERAGING_POINTS = 4096  # periodic trapezoid rule over one period; η is smooth for α < π/2
 
 
@@ -23,8 +24,14 @@ def natural_frequencies(model, alpha=0.0):
         tau = np.linspace(0.0, mdl.PERIOD, _AVERAGING_POINTS, endpoint=False)
     import scipy.linalg  # here, not at the top: `ujstab --help` must not wait for it
 
-    co = mdl.coefficients(model, tau, alpha)
-    mass, stiffness = co.mass.mean(axis=0), co.stiffness2.mean(axis=0)
+    n = model.n_free
+    chunk = max(1, _AVERAGING_ENTRIES // (n * n))  # bounds memory on fine meshes
+    mass = stiffness = 0.0
+    for lo in range(0, len(tau), chunk):
+        co = mdl.coefficients(model, tau[lo : lo + chunk], alpha)
+        mass = mass + co.mass.sum(axis=0)
+        stiffness = stiffness + co.stiffness2.sum(axis=0)
+    mass, stiffness = mass / len(tau), stiffness / len(tau)
     return np.sqrt(scipy.linalg.eigh(stiffness, mass, eigvals_only=True))
 
 

@@ -6,12 +6,32 @@ the tasks' outputs (:func:`assemble`). Each row is computed the same way whateve
 or the machine, so results do not depend on the number of jobs or on where they ran.
 """
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import floquet
-from .resonance import natural_frequencies
+
+
+def shutdown_workers():
+    """Stop joblib's worker processes now instead of leaving them idle for reuse.
+
+    Called by the CLI on every exit path (also after Ctrl-C and SIGTERM), so no worker or
+    resource tracker outlives the command. Harmless when no pool was started.
+    """
+    try:
+        from joblib.externals.loky import reusable_executor
+    except ImportError:  # pragma: no cover (another joblib layout)
+        return
+    executor = getattr(reusable_executor, "_executor", None)
+    if executor is not None:
+        try:
+            executor.shutdown(wait=True, kill_workers=True)
+        except Exception:  # pragma: no cover (already broken: nothing left to stop)
+            pass
+
+
 
 _ROWS_PER_TASK = 2  # small tasks keep both workers busy and the progress bar moving
 _ORBIT_TASKS = 4  # orbit sweeps: rows of one task are shot together, so few large tasks
@@ -134,15 +154,15 @@ def check_grid(config):
     needs more steps than the solver allows (the smallest Ω of each row decides)."""
     omega_min = float(config.sweep.omega.values().min())
     for alpha, length_ratio in grid_rows(config):
-        omega_max = natural_frequencies(config.model.model(length_ratio))[-1]
+        model = config.model.model(length_ratio)
+        omega_max, damping = floquet.model_rates(model)
         if config.solver.about == "orbit":
             from . import exact
 
-            exact.step_count(omega_min, alpha, omega_max, config.solver.resolution)
+            exact.step_count(omega_min, alpha, omega_max, config.solver.resolution, damping)
         elif config.solver.method == "magnus6":
-            model = config.model.model(length_ratio)
             floquet.step_count(omega_min, floquet.step_angle(model, alpha), omega_max,
-                               config.solver.resolution)
+                               config.solver.resolution, damping, 2 * model.n_free)
 
 
 def compute_row(model_spec, solver, omegas, alpha, length_ratio):
@@ -320,11 +340,15 @@ def compute_chain_orbit_rows(model_spec, solver, omegas, rows):
 
 
 def _compute_rows(model_spec, solver, omegas, rows):
-    if solver.about == "orbit" and getattr(model_spec, "joints", None) is not None:
-        return compute_chain_orbit_rows(model_spec, solver, omegas, rows)
-    if solver.about == "orbit":
-        return compute_orbit_rows(model_spec, solver, omegas, rows)
-    return [compute_response_row(model_spec, solver, omegas, a, r) for a, r in rows]
+    # Overflow in a strongly unstable monodromy is handled by the finiteness check below, not
+    # by warnings printed from a worker process.
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        if solver.about == "orbit" and getattr(model_spec, "joints", None) is not None:
+            return compute_chain_orbit_rows(model_spec, solver, omegas, rows)
+        if solver.about == "orbit":
+            return compute_orbit_rows(model_spec, solver, omegas, rows)
+        return [compute_response_row(model_spec, solver, omegas, a, r) for a, r in rows]
 
 
 @dataclass(frozen=True)
