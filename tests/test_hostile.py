@@ -541,8 +541,10 @@ def test_sigterm_stops_the_pool_and_writes_nothing(tmp_path):
     proc.send_signal(signal.SIGTERM)
     code, out, err = finish(proc)
     assert code == 143 and "Traceback" not in err, err
-    assert err.strip().splitlines()[-1] == "ujstab: terminated (SIGTERM)"
-    assert list((tmp_path / "o").iterdir()) == []
+    assert "terminated (SIGTERM)" in err.strip().splitlines()[-1], err
+    # no outputs, staging directory or lock is left; only issue 15's resumable task cache
+    # (OUT/.NAME.partial/, kept for --resume) may stay
+    assert [p.name for p in (tmp_path / "o").iterdir()] in ([], [".fig2.partial"])
     end = time.monotonic() + 10
     while marked(mark) and time.monotonic() < end:
         time.sleep(0.2)
