@@ -61,10 +61,6 @@ class ReducedChain:
         """Number of reduced coordinates r."""
         return self.shapes.shape[1]
 
-    @property
-    def damped(self):
-        return self.full.damped
-
     def with_axis(self, axis):
         """The same reduction of the chain whose engine ``alpha`` sets the joints ``axis``."""
         return ReducedChain(self.full.with_axis(axis), self.modes, self.shapes,

@@ -75,10 +75,6 @@ class ReducedModel:
         """Number of reduced coordinates r."""
         return self.shapes.shape[1]
 
-    @property
-    def damped(self):
-        return self.full.damped
-
     def free_shapes(self, eta=1.0):
         """x = W ξ at a speed ratio η: the free coordinates of docs/theory.md §5, shape (n, r)."""
         y = self.shapes + eta * np.outer(self.joint, np.eye(self.n_free)[0])
