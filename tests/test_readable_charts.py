@@ -3,6 +3,7 @@ ASCII labels in the CSV files."""
 
 import csv
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -10,7 +11,8 @@ from matplotlib.text import Annotation
 
 from ujstab.config import load_config, with_grid
 from ujstab.mesh import RESOLVED, frequency_errors
-from ujstab.report import chart, drawn_lines, row_lines, write_sweep_outputs
+from ujstab.report import chart, drawn_lines, row_lines, write_sweep_outputs, zones
+from ujstab.resonance import ResonanceLine
 from ujstab.sweep import run_sweep
 
 CONFIGS = Path(__file__).parents[1] / "configs"
@@ -72,3 +74,44 @@ def test_csv_labels_use_an_ascii_hyphen(fig4b, tmp_path):
         labels = {r["label"] for r in csv.DictReader(fh)}
     assert "C12-1" in labels and "C12+1" in labels
     assert np.isfinite(result.rho_max).all()
+
+
+def _one_row(omega, unstable, zone, peak):
+    """A one-row chart result with the fields zones() reads."""
+    omega = np.asarray(omega, dtype=float)
+    rho = np.where(unstable, 1.01, 0.99)
+    rho[peak] = 1.02
+    return SimpleNamespace(omega=omega, alpha=np.array([1.0]), length_ratio=np.array([1.0]),
+                           unstable=np.array([unstable]), zone=np.array([zone], dtype=object),
+                           rho_max=np.array([rho]), shape=(1, len(omega)), phase=None,
+                           twist1=None)
+
+
+def test_zone_labels_name_resolved_modes_only():
+    # fig2_converged near Ω = 5.8, α ≈ 1.1: a harmonic zone over two grid points. H13,2 of the
+    # reduced model's stiff mode 13 (18 % off) lies inside it, H8,1 (resolved) half a step out.
+    omega = np.arange(5.55, 6.0, 0.075)
+    unstable = [False, False, False, True, True, False]
+    zone = ["", "", "", "harmonic", "harmonic", ""]
+    result = _one_row(omega, unstable, zone, peak=3)
+    lines = [[ResonanceLine("harmonic", 8, 0, 1, 5.898), ResonanceLine("harmonic", 13, 0, 2, 5.796),
+              ResonanceLine("sum", 3, 5, 1, 5.498)]]
+    resolved = frozenset(range(1, 12))
+    assert [z.label for z in zones(result, lines)] == ["H132"]  # every mode counts as resolved
+    (found,) = zones(result, lines, resolved)
+    assert (found.label, found.line) == ("H81", "H81")
+    # Only the unresolved line near the zone: its line is reported, the label says "unknown".
+    (found,) = zones(result, [lines[0][1:]], resolved)
+    assert (found.label, found.line) == ("H?", "H132")
+
+
+def test_coinciding_lines_name_the_lowest_order():
+    # On a converged uniform driveline ω_2 = 3 ω_1, so S11 and S22 are one line on the chart.
+    omega = np.linspace(0.7, 0.9, 9)
+    unstable = [False, False, True, True, True, False, False, False, False]
+    result = _one_row(omega, unstable, [""] * 2 + ["subharmonic"] * 3 + [""] * 4, peak=3)
+    w1 = np.pi / 4
+    # S22 a hair nearer the peak (as rounding of ω_2 may put it): still S11.
+    lines = [[ResonanceLine("subharmonic", 2, 0, 2, w1 - 1e-4),
+              ResonanceLine("subharmonic", 1, 0, 1, w1)]]
+    assert [z.label for z in zones(result, lines, frozenset({1, 2}))] == ["S11"]

@@ -872,9 +872,10 @@ class SweepResult:
 
     def zones(self) -> list[Zone]:
         """The unstable Ω intervals of each row with their Eq. 26 label (NAME_zones.csv)."""
-        from .report import row_lines, zones
+        from .report import resolved_modes, row_lines, zones
 
-        return zones(self.grid, row_lines(self.config, self.grid))
+        return zones(self.grid, row_lines(self.config, self.grid),
+                     resolved_modes(self.config, self.grid))
 
     def plot(self, ax: Axes | None = None, *, title: str | None = None,
              lines: str | None = None, shade: str | None = None,

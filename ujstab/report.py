@@ -211,10 +211,27 @@ def _zone_response(result, row, segment):
     return (*peaks, word)
 
 
+def _explains(line, resolved):
+    """Whether ``line`` involves only modes in ``resolved`` (always, when it is None)."""
+    return resolved is None or all(m in resolved for m in (line.i, line.j) if m)
+
+
+def resolved_modes(config, result):
+    """Mode numbers (1-based) whose estimated frequency error is at most 1 % in every
+    sampled row, or None with ``[plot] resolved_only = false``."""
+    if not config.plot.resolved_only:
+        return None
+    from .mesh import RESOLVED, frequency_errors
+
+    errors = np.max([np.abs(frequency_errors(m)) for m in _row_models(config, result)], axis=0)
+    return frozenset(int(i) + 1 for i in np.flatnonzero(errors <= RESOLVED))
+
+
 def zone_label(kind, line, compatible):
     """The resonance a zone belongs to: the nearest line's label (e.g. "S11", "C12+1") when its
     type fits the multiplier's phase, else the phase letter and "?" (e.g. "H?": a harmonic zone
-    with no harmonic line selected in [plot] resonances)."""
+    with no harmonic line selected in [plot] resonances, or only lines of modes the mesh does
+    not resolve near it)."""
     return line.label if compatible and line is not None else f"{kind[0].upper()}?"
 
 
@@ -232,34 +249,55 @@ def _runs(unstable, zone):
     return out
 
 
-def zones(result, lines_per_row):
+def zones(result, lines_per_row, resolved=None):
     """Unstable intervals of each row: contiguous runs of unstable points of one zone type.
 
     The zone type is that of the point of largest max|ρ|; the line is the nearest Eq. 26 line
     of a compatible type (harmonic ↔ harmonic, subharmonic ↔ subharmonic, combination ↔ sum or
     difference), nearest meaning smallest distance from the line's Ω to the interval, then
-    sum before difference type (difference types are not expected to destabilize, docs/theory.md
-    §7), then distance to the peak. The label combines both (:func:`zone_label`).
+    sum before difference type (difference types are not expected to destabilize,
+    docs/theory.md §7), then distance to the peak. Lines within a tenth of a grid step of that
+    one are the same line on the chart: among them the lowest order k, then the lowest modes,
+    explains the zone. The label combines both (:func:`zone_label`).
+
+    resolved : mode numbers (1-based) the mesh resolves (:func:`resolved_modes`), or None for
+    every mode. A line of an unresolved mode sits where the mesh misplaces it: it counts as one
+    grid step farther from the interval than it is, so a resolved line within a step of the
+    zone explains it instead. A zone that only an unresolved line explains is labeled by its
+    phase letter and "?" (e.g. "H?"); its ``line`` column still names that line. The chart of
+    a fine or reduced model then names no misplaced top mode.
     """
     out = []
     unstable = result.unstable
+    spacing = float(np.min(np.diff(result.omega))) if len(result.omega) > 1 else 1.0
     for row in range(result.shape[0]):
         for lo, hi in _runs(unstable[row], result.zone[row]):
             segment = slice(lo, hi)
             peak = lo + int(np.argmax(result.rho_max[row, segment]))
             kind = str(result.zone[row, peak])
-            w0, w1 = result.omega[lo], result.omega[hi - 1]
+            w0, w1, wp = result.omega[lo], result.omega[hi - 1], result.omega[peak]
             compatible = [l for l in lines_per_row[row] if l.type in _COMPATIBLE[kind]]
             candidates = compatible or lines_per_row[row]
-            best = min(candidates, key=lambda l: (max(w0 - l.omega, l.omega - w1, 0.0),
-                                                  l.type == "difference",
-                                                  abs(l.omega - result.omega[peak])),
-                       default=None)
+
+            def rank(line, w0=w0, w1=w1, wp=wp):
+                gap = max(w0 - line.omega, line.omega - w1, 0.0)
+                if not _explains(line, resolved):
+                    gap += spacing
+                return gap, line.type == "difference", abs(line.omega - wp)
+
+            best = min(candidates, key=rank, default=None)
+            if best is not None:  # lines that coincide with it on the chart: the lowest order
+                # (a converged uniform driveline has ω_i = (2i−1)π/4: S11 and S22 coincide)
+                twins = [l for l in candidates if abs(l.omega - best.omega) <= 0.1 * spacing
+                         and rank(l)[:2] == rank(best)[:2]]
+                best = min(twins, key=lambda l: (l.k, max(l.i, l.j), rank(l)))
+            label = zone_label(kind, best, bool(compatible) and best is not None
+                               and _explains(best, resolved))
             out.append(Zone(float(result.alpha[row]), float(result.length_ratio[row]),
-                            float(w0), float(w1), float(result.omega[peak]),
+                            float(w0), float(w1), float(wp),
                             float(result.rho_max[row, peak]), kind,
                             best.label if best else "", float(best.omega) if best else float("nan"),
-                            zone_label(kind, best, bool(compatible)),
+                            label,
                             float("nan") if result.phase is None else float(result.phase[row]),
                             *_zone_response(result, row, segment)))
     return out
@@ -673,7 +711,8 @@ def chart(config, result, lines_per_row, title=None, zone_list=None, ax=None):
     ax.set_xlim(xs[0], xs[-1])
     drawn = drawn_lines(config, result, lines_per_row)
     tiers = _draw_lines(ax, config, result, lines_per_row, axes, ys, drawn)
-    found = zones(result, lines_per_row) if zone_list is None else zone_list
+    found = zones(result, lines_per_row, resolved_modes(config, result)) if zone_list is None \
+        else zone_list
     ax.set_ylim(ys[0], ys[-1])
     ax.set_xlabel(axes.x_label)
     ax.set_ylabel(axes.y_label)
@@ -749,7 +788,7 @@ def write_sweep_outputs(config, result, directory, fmt="png", dpi=DPI):
     ratio = config.sweep.length_ratio if result.y_name == "alpha" else None
     table = resonance_lines(natural_frequencies(config.model.model(ratio)), RESONANCE_TYPES,
                             label_orders(config))
-    found = zones(result, lines)
+    found = zones(result, lines, resolved_modes(config, result))
     files = (f"{name}.{fmt}", f"{name}_grid.csv", f"{name}_resonances.csv",
              f"{name}_zones.csv", f"{name}.toml")
     with _output_set(directory, name) as out:

@@ -24,6 +24,7 @@ from .report import (
     _fmt,
     drawn_lines,
     label_orders,
+    resolved_modes,
     row_lines,
     write_chart,
     zones,
@@ -79,7 +80,7 @@ def summarize(study, results, probes):
             row["length_ratio_at_omega_min"] = None if not len(columns) else \
                 float(result.length_ratio[np.flatnonzero(unstable[:, columns[0]])[0]])
         lines = row_lines(variant.config, result)
-        found = zones(result, lines)
+        found = zones(result, lines, resolved_modes(variant.config, result))
         for label in probes:
             line = next((x for x in lines[0] if x.label == label), None)
             row[f"{label}_omega"] = None if line is None else float(line.omega)
