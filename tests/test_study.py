@@ -3,6 +3,7 @@
 import csv
 from pathlib import Path
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -121,6 +122,86 @@ def test_bad_study_is_one_line_exit_2(tmp_path, case):
         body = body.replace("alpha = [0.05, 1.0, 8]", "alpha = 0.3\nlength_ratio = [0.5, 2.0, 4]")
     path = tmp_path / "bad.toml"
     path.write_text(top + body + tables)
+    result = run("study", path, "--out", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and str(path) in lines[0] and key in lines[0], result.output
+    assert not (tmp_path / "out").exists()
+
+
+CHAIN = """name = "c"
+title = "three shafts"
+[model]
+[[model.shaft]]
+elements = 1
+[[model.shaft]]
+elements = 1
+gamma = 0.8
+[[model.shaft]]
+elements = 1
+[[model.joint]]
+alpha = 0.4
+[[model.joint]]
+alpha = 0.4
+phase_deg = 90.0
+lambda = 0.1
+[sweep]
+omega = [0.5, 2.0, 4]
+alpha = [0.3, 0.6, 2]
+joint = 1
+"""
+
+
+@pytest.fixture(scope="module")
+def chain_study(tmp_path_factory):
+    """A study of a chain (docs/theory.md §13) that varies the phase of joint 2."""
+    root = tmp_path_factory.mktemp("chain_study")
+    (root / "c.toml").write_text(CHAIN)
+    (root / "s.toml").write_text('name = "s"\nbase = "c.toml"\n[vary]\n'
+                                 "joint.2.phase_deg = [90.0, 135.0]\n")
+    result = run("study", root / "s.toml", "--out", root / "out", "--jobs", 1)
+    assert result.exit_code == 0, result.output
+    return root
+
+
+def test_chain_study_varies_one_joint(chain_study, tmp_path):
+    out = chain_study / "out" / "s"
+    assert sorted(p.name for p in out.iterdir()) == ["joint.2.phase_deg=135",
+                                                     "joint.2.phase_deg=90"]
+    written = load_study(chain_study / "out" / "s_study.toml")
+    assert written.keys == ("joint.2.phase_deg",)
+    phases = [v.config.model.joints[1].phase for v in written.variants]
+    assert phases == pytest.approx([np.pi / 2, 3 * np.pi / 4], abs=1e-15)
+    assert all(v.config.model.joints[0].phase == 0.0 for v in written.variants)
+    # The in-phase variant is the base chart itself; the phase error changes the chart.
+    result = run("sweep", chain_study / "c.toml", "--out", tmp_path, "--jobs", 1)
+    assert result.exit_code == 0, result.output
+    base = (tmp_path / "c_grid.csv").read_text()
+    assert (out / "joint.2.phase_deg=90" / "s_grid.csv").read_text() == base
+    assert (out / "joint.2.phase_deg=135" / "s_grid.csv").read_text() != base
+    rows = list(csv.DictReader(open(chain_study / "out" / "s_study.csv")))
+    assert [r["joint.2.phase_deg"] for r in rows] == ["90", "135"]
+    # The resolved study reads back to the same chains, bit for bit (α in rad stays in rad).
+    original = load_study(chain_study / "s.toml")
+    assert [v.config.model.model(None) for v in written.variants] == \
+        [v.config.model.model(None) for v in original.variants]
+
+
+CHAIN_BAD = {  # [vary] line -> the key the error must name
+    "no such joint": ("joint.3.phase = [0.1]", "vary.joint.3.phase"),
+    "not a joint key": ("joint.1.elements = [2]", "vary.joint.1.elements"),
+    "two-shaft key": ("gamma2 = [0.5]", "vary.gamma2"),
+    "the sweep's angle": ("joint.1.alpha = [0.1]", "vary.joint.1.alpha"),
+    "shaft 1 ratio": ("shaft.1.gamma = [0.5]", "vary"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CHAIN_BAD))
+def test_bad_chain_study_is_one_line_exit_2(tmp_path, case):
+    line, key = CHAIN_BAD[case]
+    (tmp_path / "c.toml").write_text(CHAIN)
+    path = tmp_path / "bad.toml"
+    path.write_text(f'base = "c.toml"\n[vary]\n{line}\n')
     result = run("study", path, "--out", tmp_path / "out")
     assert result.exit_code == 2, result.output
     lines = result.output.strip().splitlines()

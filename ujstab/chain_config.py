@@ -79,19 +79,25 @@ class ShaftSpec:
 @dataclass(frozen=True)
 class JointSpec:
     """One [[model.joint]] / [[physical.joint]] table: α [rad], ψ [rad], yoke inertia
-    (λ = J_d/J_1 for [model], J_d [kg·m²] for [physical]); ``degrees`` records how α and ψ
-    were given (so the resolved config writes them back the same way)."""
+    (λ = J_d/J_1 for [model], J_d [kg·m²] for [physical]); ``alpha_deg``, ``phase_deg`` keep
+    the values given in degrees (None where given in rad), so that the resolved config writes
+    back what was read: radians(degrees(x)) is not always x (e.g. at 12°), so a value
+    converted back would not read back to the same float."""
 
     alpha: float = 0.0
     phase: float = 0.0
     yoke: float = 0.0
-    degrees: bool = False
+    alpha_deg: float | None = None
+    phase_deg: float | None = None
 
     def to_toml(self, yoke_key):
-        if self.degrees:
-            out = {"alpha_deg": math.degrees(self.alpha), "phase_deg": math.degrees(self.phase)}
-        else:
-            out = {"alpha": self.alpha, "phase": self.phase}
+        out = {}
+        for key in ("alpha", "phase"):
+            given = getattr(self, f"{key}_deg")
+            if given is None:
+                out[key] = getattr(self, key)
+            else:
+                out[f"{key}_deg"] = given
         out[yoke_key] = self.yoke
         return out
 
@@ -116,7 +122,8 @@ class _ChainSpecBase:
         shafts, joints = list(self.shafts), list(self.joints)
         if value is not None:
             if self.row == "phase":
-                joints[self.joint - 1] = replace(joints[self.joint - 1], phase=float(value))
+                joints[self.joint - 1] = replace(joints[self.joint - 1], phase=float(value),
+                                                 phase_deg=None)
             else:
                 shafts[self.shaft - 1] = self._with_length_ratio(shafts[self.shaft - 1],
                                                                  float(value))
@@ -332,18 +339,19 @@ def _joint(reader, table, prefix, yoke_key):
     """α, ψ [rad] (given in rad or degrees, not both) and the yoke value of one joint."""
     reader.check_keys(table, list(PHYSICAL_JOINT_KEYS if yoke_key == "yoke_inertia"
                                   else JOINT_KEYS), prefix)
-    values, degrees = {}, False
+    values = {}
     for key in ("alpha", "phase"):
         if key in table and f"{key}_deg" in table:
             reader.fail(f"{prefix}{key}_deg", f"give either {key} [rad] or {key}_deg [°], "
                         "not both")
         if f"{key}_deg" in table:
-            degrees = True
-            values[key] = math.radians(reader.number(table, f"{key}_deg", prefix, None))
+            given = reader.number(table, f"{key}_deg", prefix, None)
+            values[f"{key}_deg"] = given
+            values[key] = math.radians(given)
         else:
             values[key] = reader.number(table, key, prefix, 0.0)
     yoke = reader.number(table, yoke_key, prefix, 0.0)
-    return JointSpec(values["alpha"], values["phase"], yoke, degrees)
+    return JointSpec(yoke=yoke, **values)
 
 
 def read_chain_model(reader, table):

@@ -11,9 +11,12 @@ A study file is a config with a ``[vary]`` table::
     zeta = [0.0, 0.005, 0.01, 0.02]
 
 Tables of the study file are merged key by key over the base's. The varied keys are keys of
-the model table ([model], or [physical] with ``shaft1.length`` etc. for its shafts). Every
-value combination becomes a full :class:`ujstab.config.Config`, validated before anything is
-computed; an error names the study file and the key, e.g. ``vary.zeta``.
+the model table ([model], or [physical] with ``shaft1.length`` etc. for its shafts). For a
+chain of shafts (docs/theory.md §13) a key of one shaft's or one joint's table is named by its
+number, counted from the driven end: ``joint.2.phase_deg``, ``shaft.3.length`` (in TOML
+``joint.2.phase_deg = [90.0, 112.5]`` under [vary]). Every value combination becomes a full
+:class:`ujstab.config.Config`, validated before anything is computed; an error names the
+study file and the key, e.g. ``vary.zeta``.
 """
 
 import itertools
@@ -23,6 +26,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from . import config as cfg
+from .chain_config import is_chain_table
 from .errors import ConfigError
 
 _STUDY_KEYS = ("name", "title", "base", "vary", "probes") + cfg._TOP_KEYS[2:]
@@ -34,6 +38,20 @@ SYMBOLS = {"zeta": "ζ", "lambda": "λ", "gamma2": "γ2", "mu2": "μ2", "nu1": "
            "theta2": "ϑ2", "length_ratio": "l2/l1", "inertia_ratio": "J-ratio",
            "rigidity_ratio": "k-ratio", "yoke_inertia": "J_d [kg·m²]"}
 """How a varied key is written on the study chart."""
+
+_CHAIN_VARY = {  # (table of the chain, shaft or joint) -> the keys of one of its tables
+    ("model", "shaft"): ("gamma", "mu", "length_ratio", "inertia_ratio", "rigidity_ratio",
+                         "nu", "theta"),
+    ("model", "joint"): ("alpha", "alpha_deg", "phase", "phase_deg", "lambda"),
+    ("physical", "shaft"): ("length", "outer_diameter", "inner_diameter", "shear_modulus",
+                            "density", "a", "b"),
+    ("physical", "joint"): ("alpha", "alpha_deg", "phase", "phase_deg", "yoke_inertia"),
+}
+_CHAIN_TOP_VARY = {"model": ("zeta",), "physical": ()}
+_CHAIN_SYMBOLS = {"alpha": "α", "alpha_deg": "α [°]", "phase": "ψ", "phase_deg": "ψ [°]",
+                  "lambda": "λ", "gamma": "γ", "mu": "μ", "nu": "ν", "theta": "ϑ"}
+_SAME_QUANTITY = {"alpha": "alpha_deg", "alpha_deg": "alpha", "phase": "phase_deg",
+                  "phase_deg": "phase"}
 
 
 @dataclass(frozen=True)
@@ -189,12 +207,16 @@ def parse_study(data, path=None):
                           path=path, key="sweep")
 
     table = "physical" if "physical" in merged else "model"
+    chain = is_chain_table(merged.get(table))
     allowed = _PHYSICAL_VARY if table == "physical" else _MODEL_VARY
     flat = _flatten(vary)
     if not 1 <= len(flat) <= 2:
         raise ConfigError(f"must name one or two keys to vary, got {len(flat)}", path=path,
                           key="vary")
     for key in flat:
+        if chain:
+            _check_chain_key(path, key, base, table)
+            continue
         if key not in allowed:
             raise ConfigError(f"cannot vary {key!r}: the keys of [{table}] that can be varied "
                               f"are {', '.join(allowed)}", path=path, key=f"vary.{key}")
@@ -210,13 +232,16 @@ def parse_study(data, path=None):
         model = dict(data_v.get(table, {}))
         data_v[table] = model
         for key, value in zip(keys, combo):
+            if chain and "." in key:
+                _set_chain_value(model, key, value)
+                continue
             target = model
             *parents, last = key.split(".")
             for part in parents:
                 target[part] = dict(target.get(part, {}))
                 target = target[part]
             target[last] = value
-        text = ", ".join(f"{SYMBOLS.get(k, k)} = {value_text(v)}" for k, v in zip(keys, combo))
+        text = ", ".join(f"{symbol(k)} = {value_text(v)}" for k, v in zip(keys, combo))
         data_v["title"] = f"{title or name}: {text}"
         try:
             conf = cfg.parse_config(data_v, path)
@@ -235,6 +260,58 @@ def parse_study(data, path=None):
     return Study(name, title, base, keys, values, tuple(variants),
                  None if probes is None else tuple(probes),
                  None if path is None else str(path))
+
+
+def symbol(key):
+    """How a varied key is written on charts: ``SYMBOLS``, or "joint 2 ψ [°]" for a key of one
+    table of a chain."""
+    if key.count(".") == 2 and key.split(".")[0] in ("shaft", "joint"):
+        kind, number, leaf = key.split(".")
+        return f"{kind} {number} {_CHAIN_SYMBOLS.get(leaf, leaf)}"
+    return SYMBOLS.get(key, key)
+
+
+def _check_chain_key(path, key, base, table):
+    """A varied key of a chain's model table: ``zeta`` ([model]) or ``shaft.N.KEY`` /
+    ``joint.N.KEY`` (N counted from the driven end), not one the sweep's y axis already sets.
+    """
+    spec = base.model
+    parts = key.split(".")
+    counts = {"shaft": len(spec.shafts), "joint": len(spec.joints)}
+    ok = key in _CHAIN_TOP_VARY[table] or (
+        len(parts) == 3 and parts[0] in counts and parts[1].isdigit()
+        and 1 <= int(parts[1]) <= counts[parts[0]]
+        and parts[2] in _CHAIN_VARY[(table, parts[0])])
+    if not ok:
+        names = ", ".join(_CHAIN_TOP_VARY[table] + tuple(
+            f"{kind}.N.{{{','.join(_CHAIN_VARY[(table, kind)])}}}" for kind in counts))
+        raise ConfigError(f"cannot vary {key!r}: a chain's varied keys are {names} "
+                          f"(shaft N = 1..{counts['shaft']}, joint N = 1..{counts['joint']}, "
+                          "from the driven end)", path=path, key=f"vary.{key}")
+    if len(parts) != 3:
+        return
+    kind, number, leaf = parts[0], int(parts[1]), parts[2]
+    axis = "the sweep's y axis already sets"
+    if kind == "joint" and leaf.startswith("alpha") and spec.axis in ("all", number):
+        raise ConfigError(f"{axis} the angle of joint {number} (give [sweep] joint = k to "
+                          "sweep another joint's angle)", path=path, key=f"vary.{key}")
+    if kind == "joint" and leaf.startswith("phase") and spec.row == "phase" \
+            and spec.joint == number:
+        raise ConfigError(f"{axis} the phase of joint {number}", path=path, key=f"vary.{key}")
+    if kind == "shaft" and leaf in ("length_ratio", "length") and spec.row == "length_ratio" \
+            and spec.shaft == number:
+        raise ConfigError(f"{axis} the length of shaft {number}", path=path, key=f"vary.{key}")
+
+
+def _set_chain_value(model, key, value):
+    """Set ``shaft.N.KEY`` / ``joint.N.KEY`` in a copy of the chain's table list; a value in
+    degrees replaces one in rad and vice versa (a table may give only one of them)."""
+    kind, number, leaf = key.split(".")
+    tables = [dict(t) for t in model[kind]]
+    target = tables[int(number) - 1]
+    target.pop(_SAME_QUANTITY.get(leaf, leaf), None)
+    target[leaf] = value
+    model[kind] = tables
 
 
 def load_study(path):

@@ -29,7 +29,7 @@ from .report import (
     zones,
 )
 from .resonance import natural_frequencies, resonance_lines
-from .study import SYMBOLS, value_text
+from .study import symbol, value_text
 
 _DEFAULT_PROBES = 4  # tongues reported by default: the lowest k = 1 subharmonic / sum lines
 _PROBE_TYPES = ("subharmonic", "sum")  # the types that destabilize (docs/theory.md §7)
@@ -149,7 +149,7 @@ def study_chart(study, results, rows):
                 ax.plot(omega * chart_axes.x_scale, ys, lw=0.7, alpha=0.8, **style)
         ax.set_xlim(xs[0], xs[-1])
         ax.set_ylim(ys[0], ys[-1])
-        text = ", ".join(f"{SYMBOLS.get(key, key)} = {value_text(v)}"
+        text = ", ".join(f"{symbol(key)} = {value_text(v)}"
                          for key, v in zip(study.keys, variant.values))
         ax.set_title(f"{text}: {100 * row['unstable_share']:.1f} % unstable", fontsize=8.5,
                      parse_math=False)
