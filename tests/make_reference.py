@@ -17,6 +17,10 @@ tests then run ujstab live and compare:
   reference. Half the points are the grid points nearest the seed's Eq. 26 subharmonic and
   sum-type lines (reference frequencies), where tongues are, half are spread at random.
 
+* ``tests/data/reference_heavy.csv`` (test_heavy_damping.py): heavily damped rows and points
+  (ζ up to 1, ν up to 100, docs/theory.md §14), where the step rule's damping term and the
+  step-doubling self-check set the steps; same columns as reference_rows.csv.
+
 * ``tests/data/reference_orbits.csv`` (test_exact.py): periodic orbits of the exact
   equations (docs/theory.md §9–10) and their multipliers from ``tests/reference_exact.py`` (its own
   matrices, kinematics and equations; Newton shooting with DOP853 at rtol 1e-12), at
@@ -43,6 +47,7 @@ DATA = ROOT / "tests" / "data"
 ROWS_CSV = DATA / "reference_rows.csv"
 GOLDEN_CSV = DATA / "reference_golden.csv"
 ORBITS_CSV = DATA / "reference_orbits.csv"
+HEAVY_CSV = DATA / "reference_heavy.csv"
 
 # The models of the rows: (p, q, γ2, μ2, λ, ζ, ν1, ν2, ϑ2).
 MODELS = {
@@ -68,6 +73,21 @@ ROWS = [
     ("E", 1.1, (2.0, 6.0, 64), [2, 4, 10, 17, 21, 32, 42, 44, 48, 63]),
     ("F", 1.2, (2.5, 6.0, 64), [0, 16, 32, 34, 35, 47, 62, 63]),
     ("F", 0.5, (1.5, 5.0, 64), [7, 15, 16, 20, 33, 46, 59]),
+]
+# Heavy damping (docs/theory.md §14): two rows of 32 Ω whose points share step meshes (the
+# batched branch) and whose steps the damping term of the rule sets, and single points of a
+# model on which the step-doubling self-check doubles the rule's steps.
+HEAVY_MODELS = {
+    "G": ref.Params(1, 1, zeta=0.3),
+    "H": ref.Params(1, 1, gamma2=0.9, mu2=1.2, lam=0.1, zeta=0.05, nu1=100.0, nu2=30.0,
+                    theta2=0.7),
+    "I": ref.Params(2, 2, zeta=1.0),
+}
+HEAVY_ROWS = [
+    ("G", 0.8, (2.5, 8.0, 32), [10, 13, 16, 19, 20, 25, 31]),
+    ("H", 0.8, (2.5, 8.0, 32), [10, 14, 18, 22, 23, 27, 31]),
+    ("I", 1.2, (8.0, 8.0, 1), [0]),
+    ("I", 1.2, (6.0, 6.0, 1), [0]),
 ]
 PARAM_COLUMNS = ("p", "q", "gamma2", "mu2", "lam", "zeta", "nu1", "nu2", "theta2")
 
@@ -107,10 +127,10 @@ def zone_of(rho):
     return "combination" if ratio >= 1e-3 else "?"
 
 
-def reference_rows():
+def reference_rows(rows=ROWS, models=MODELS):
     out = []
-    for row, (name, alpha, (start, stop, num), indices) in enumerate(ROWS):
-        par = MODELS[name]
+    for row, (name, alpha, (start, stop, num), indices) in enumerate(rows):
+        par = models[name]
         omegas = np.linspace(start, stop, num)
         for i in indices:
             phi = ref.monodromy(par, omegas[i], alpha)
@@ -219,7 +239,7 @@ def write(path, rows):
     print(f"wrote {path}: {len(rows)} points", file=sys.stderr)
 
 
-def main(which=("rows", "golden", "orbits")):
+def main(which=("rows", "golden", "orbits", "heavy")):
     DATA.mkdir(exist_ok=True)
     if "rows" in which:
         write(ROWS_CSV, reference_rows())
@@ -227,7 +247,9 @@ def main(which=("rows", "golden", "orbits")):
         write(GOLDEN_CSV, reference_golden())
     if "orbits" in which:
         write(ORBITS_CSV, reference_orbits())
+    if "heavy" in which:
+        write(HEAVY_CSV, reference_rows(HEAVY_ROWS, HEAVY_MODELS))
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or ("rows", "golden", "orbits"))
+    main(sys.argv[1:] or ("rows", "golden", "orbits", "heavy"))

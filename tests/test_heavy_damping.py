@@ -1,0 +1,80 @@
+"""Heavy damping (docs/theory.md §14) against the independent reference.
+
+Where damping is heavy, the damping term of the step rule sets most of the steps, and on
+damping-dominated meshes the engine checks itself by step doubling (floquet.py). Both are
+empirical fits, so both are checked here against ``tests/reference.py`` + DOP853 at rtol
+1e-12, precomputed in tests/data/reference_heavy.csv by `make reference` (HEAVY_ROWS of
+tests/make_reference.py): two rows of 32 Ω computed the way a sweep computes them (so the
+batched branch runs; ζ = 0.3, and ζ = 0.05 with ν1 = 100 ≠ ν2, ϑ2 ≠ 1, λ > 0), and two
+single points of a p = q = 2 model at ζ = 1, α = 1.2, where the self-check doubles the rule's
+steps.
+
+Tolerances as in test_batched.py: the documented 1e-8 at every point, and per row MARGIN
+times the error measured (update MEASURED with `.venv/bin/python tests/test_heavy_damping.py`
+after a deliberate change of the engine's accuracy). Measured on the planted bugs of
+tools/mutants.toml: without the rule's damping term (the self-check still runs) the errors
+grow 3–20× on rows 1–3, without the self-check 60–70× on the ζ = 1 points; both stay below
+1e-8, which is why the measured bound is the sharp one. With c_max taken from the least
+damped mode instead of the most, the ζ = 1 points are off by 1.4e-6, beyond the claim.
+"""
+
+import csv
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_batched import CLAIM, FLOOR_RHO, FLOOR_TRACE, MARGIN, compare_row, spec_of
+
+from ujstab import floquet
+
+HEAVY_CSV = Path(__file__).parent / "data" / "reference_heavy.csv"
+
+# Worst (|Δ max|ρ||, |Δ tr Φ| / max(1, |tr Φ|)) per row, measured with
+# `.venv/bin/python tests/test_heavy_damping.py`.
+MEASURED = {0: (5.07e-12, 1.49e-11), 1: (8.13e-12, 1.23e-11), 2: (1.77e-11, 1.57e-12),
+            3: (1.99e-11, 1.58e-12)}
+
+
+def load_rows():
+    rows = defaultdict(list)
+    with open(HEAVY_CSV) as fh:
+        for r in csv.DictReader(fh):
+            rows[int(r["row"])].append(r)
+    return dict(rows)
+
+
+ROWS = load_rows()
+
+
+@pytest.fixture(scope="module")
+def errors():
+    return {row: compare_row(points) for row, points in ROWS.items()}
+
+
+def test_rows_are_heavily_damped_and_the_rows_run_batched(errors):
+    assert set(ROWS) == set(MEASURED)
+    for row, points in ROWS.items():
+        model = spec_of(points[0]).model()
+        omega_max, damping_rate = floquet.model_rates(model)
+        assert damping_rate > omega_max, row  # damping is the fast rate, not stiffness
+        group = errors[row][2]
+        if len(points) > 1:
+            assert np.all(group >= floquet._POLYNOMIAL_MIN_POINTS), (row, group)
+
+
+@pytest.mark.parametrize("row", sorted(ROWS))
+def test_heavily_damped_row_within_its_measured_accuracy(errors, row):
+    d_rho, d_trace, _, _, _ = errors[row]
+    assert d_rho.max() <= CLAIM
+    rho_bound = MARGIN * MEASURED[row][0] + FLOOR_RHO
+    trace_bound = MARGIN * MEASURED[row][1] + FLOOR_TRACE
+    assert d_rho.max() <= rho_bound, f"row {row}: |Δ max|ρ|| {d_rho.max():.2e} > {rho_bound:.2e}"
+    assert d_trace.max() <= trace_bound, \
+        f"row {row}: |Δ tr Φ| {d_trace.max():.2e} > {trace_bound:.2e}"
+
+
+if __name__ == "__main__":  # print the MEASURED table above
+    for row, points in ROWS.items():
+        d_rho, d_trace, _, _, _ = compare_row(points)
+        print(f"    {row}: ({d_rho.max():.2e}, {d_trace.max():.2e}),")
