@@ -285,42 +285,53 @@ def main():
 
 def converged(quick):
     """Section 6 (issue 12): configs/damped_converged.toml (p = q = 10, modes = "auto") at
-    200 x 100 on 2 jobs; the full p = q = 10 model on a few of the same rows, scaled to the
-    grid, and the reduced chart's accuracy against it on those rows."""
+    200 x 100 on 2 jobs. The full p = q = 10 model is computed on a subset (three rows, every
+    fifth Ω of them), the reduced model on the same points, both in this process: CPU ms per
+    point side by side, the full chart's time scaled from them, and the reduced chart's
+    accuracy against the full model on those points."""
     conf = load_config(ROOT / "configs" / "damped_converged.toml")
     nx, ny = (50, 20) if quick else (200, 100)
     grid = with_grid(conf, nx, ny)
     reduced_model = grid.model.model()
+    nodal = reduced_model.full
     print(f"6. converged damped fig2 (p = q = 10, modes = \"auto\" → {reduced_model.modes}, "
-          f"{reduced_model.n_free} coordinates instead of {reduced_model.full.n_free}) "
-          f"at {nx} x {ny}, 2 jobs")
+          f"{reduced_model.n_free} coordinates instead of {nodal.n_free}) at {nx} x {ny}, "
+          "2 jobs")
+    for name, m in (("reduced", reduced_model), ("full", nodal)):
+        w_max, c_max = floquet.model_rates(m)
+        print(f"   {name:>8}: {2 * m.n_free} states, highest frequency ω_max = {w_max:.1f}, "
+              f"largest damping rate c_max = {c_max:.1f} (they set the step count)")
     run_sweep(with_grid(conf, 8, 4), jobs=2)  # warm-up
     reduced = run_sweep(grid, jobs=2)
-    per_point = 1e3 * reduced.seconds / (nx * ny)
-    print(f"   reduced, whole chart: {reduced.seconds:.1f} s ({per_point:.2f} ms per point), "
+    print(f"   reduced, whole chart: {reduced.seconds:.1f} s wall on this machine "
+          f"({1e3 * reduced.seconds / (nx * ny):.2f} ms per point), "
           f"{100 * reduced.unstable_fraction:.1f} % unstable")
     rows = [ny // 6, ny // 2, (5 * ny) // 6]
-    alphas = reduced.alpha[rows]
-    nodal = reduced_model.full
-    omegas = reduced.omega
-    start = time.perf_counter()
-    full_rho = [np.abs(floquet.sorted_multipliers(floquet.monodromies(nodal, omegas, a)[0])[:, 0])
-                for a in alphas]
-    t_full = time.perf_counter() - start  # one core
-    start = time.perf_counter()
-    for a in alphas:
-        floquet.monodromies(reduced_model, omegas, a)
-    t_red = time.perf_counter() - start  # one core, same rows
-    scaled = t_full * ny / len(rows) / 2  # whole grid on 2 jobs
-    print(f"   rows α = {', '.join(f'{a:.3f}' for a in alphas)} rad, {nx} Ω each, one core: "
-          f"full {t_full:.1f} s, reduced {t_red:.2f} s: {t_full / t_red:.1f}x")
-    print(f"   full model, whole chart scaled from those rows to 2 jobs: {scaled:.0f} s "
-          f"({scaled / reduced.seconds:.1f}x the reduced chart)")
-    for a, row, rho in zip(alphas, rows, full_rho):
-        error = np.max(np.abs(reduced.rho_max[row] - rho))
-        differ = int(np.sum(reduced.unstable[row] != (rho > 1 + reduced.tolerance)))
-        print(f"   α = {a:.3f}: max|Δ max|ρ|| reduced vs full {error:.2e}, verdicts differ at "
-              f"{differ} of {nx} points")
+    columns = slice(2, None, 5)
+    omegas = reduced.omega[columns]
+    cpu, steps, rho = {}, {}, {}
+    for name, m in (("reduced", reduced_model), ("full", nodal)):
+        start = time.process_time()
+        out = [floquet.monodromies(m, omegas, a) for a in reduced.alpha[rows]]
+        cpu[name] = 1e3 * (time.process_time() - start) / (len(rows) * len(omegas))
+        steps[name] = np.mean([s for _, s in out])
+        rho[name] = [np.abs(floquet.sorted_multipliers(phi)[:, 0]) for phi, _ in out]
+    points = nx * ny
+    print(f"   rows α = {', '.join(f'{a:.3f}' for a in reduced.alpha[rows])} rad, every fifth Ω "
+          f"({len(omegas)} per row), one process, CPU ms per point:")
+    for name in ("reduced", "full"):
+        print(f"   {name:>8}: {cpu[name]:8.1f} ms per point, {steps[name]:6.0f} Magnus steps "
+              f"on average; whole chart on an idle 2-core machine ≈ "
+              f"{cpu[name] * points / 2e3:.0f} s")
+    print(f"   full / reduced: {cpu['full'] / cpu['reduced']:.1f}x per point "
+          "(goal for the chart: under 120 s)")
+    for a, row, full_rho, red_rho in zip(reduced.alpha[rows], rows, rho["full"], rho["reduced"]):
+        error = np.max(np.abs(reduced.rho_max[row, columns] - full_rho))
+        differ = int(np.sum(reduced.unstable[row, columns] != (full_rho > 1 + reduced.tolerance)))
+        same = np.max(np.abs(red_rho - reduced.rho_max[row, columns]))
+        print(f"   α = {a:.3f}: max|Δ max|ρ|| reduced vs full {error:.2e} (goal 5e-4 for "
+              f"α ≤ 0.8), verdicts differ at {differ} of {len(omegas)} points "
+              f"(chart vs recomputed reduced: {same:.0e})")
 
 
 if __name__ == "__main__":
