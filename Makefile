@@ -18,9 +18,9 @@ demo: $(STAMP)            ## set up, then run the main job: the seed's Fig. 2 ch
 	$(BIN)/ujstab sweep configs/fig2.toml --out outputs
 	@echo "chart: outputs/fig2.png   tables: outputs/fig2_grid.csv, outputs/fig2_zones.csv"
 
-test: $(STAMP)            ## lint (ruff), then run the whole test suite
+test: $(STAMP)            ## lint (ruff), then run the whole test suite, one process per core
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 test-heavy: $(STAMP)      ## fault injection on real clusters: killed workers, lost scheduler, signals (~2 min)
 	$(BIN)/python -m pytest -q -m heavy

@@ -1,5 +1,7 @@
 """Shared helpers for the tests."""
 
+import signal
+
 import pytest
 
 from ujstab.config import parse_config
@@ -16,6 +18,13 @@ def make_config():
 
 
 def pytest_configure(config):
+    # A shell starts its background jobs (`nohup make test &`, CI runners) with SIGINT ignored,
+    # and Python then never raises KeyboardInterrupt, in this process or in the ujstab processes
+    # the tests start. The Ctrl-C tests stand for a user at a terminal, where SIGINT has its
+    # default action: give this process Python's usual handler, which its children do not
+    # inherit (exec resets a caught signal to the default, but keeps an ignored one ignored).
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     config.addinivalue_line(
         "markers", "heavy: fault injection against real clusters and processes; left out of "
                    "make test unless selected (make test-heavy runs pytest -m heavy)")

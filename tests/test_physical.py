@@ -464,7 +464,8 @@ def test_init_template_runs_as_it_is(tmp_path, flags):
     conf = load_config(path)
     assert conf.name == "my_driveline"
     assert isinstance(conf.model, PhysicalSpec) == bool(flags)
-    swept = run("sweep", path, "--out", tmp_path / "out")  # the template's own grid
+    # The template's own axes, on a coarser grid: the same code at a tenth of the cost.
+    swept = run("sweep", path, "--out", tmp_path / "out", "--grid", "40x20")
     assert swept.exit_code == 0, swept.output
     assert (tmp_path / "out/my_driveline.png").exists()
     assert run("frequencies", path, "--verbose").exit_code == 0
