@@ -166,3 +166,94 @@ def multipliers(chain, omega):
     """Eigenvalues of the monodromy, sorted by decreasing modulus."""
     rho = np.linalg.eigvals(monodromy(chain, omega))
     return rho[np.argsort(-np.abs(rho), kind="stable")]
+
+
+# --- forced response (docs/theory.md §13.7) ---------------------------------------------------
+
+def forcing(chain, mats, tau):
+    """N(τ) = −R at the rigid kinematic motion (the residual the linearized equations are
+    forced by): R of the exact equations with every free node on its shaft's nominal angle,
+    speed and acceleration. Shape (n,)."""
+    nodes, free = layout(chain)
+    angle, speed, accel = nominal(chain, tau)
+    shaft = np.array([nodes[k][0] for k in free])
+    inputs = [np.asarray(b[shaft], dtype=complex)[None] for b in (angle, speed, accel)]
+    return -np.real(residual(chain, mats, *inputs, tau))[0]
+
+
+def full_deviation(chain, x, tau):
+    """Deviations y of every node from its nominal angle, to first order in x (n,): the free
+    nodes are x, the first node of shaft j + 1 is η_j x(end of shaft j), shaft 1's start 0."""
+    nodes, free = layout(chain)
+    position = {node: k for k, node in enumerate(nodes)}
+    column = {k: c for c, k in enumerate(free)}
+    y = np.zeros(len(nodes))
+    for k in free:
+        y[k] = x[column[k]]
+    angle, _, _ = nominal(chain, tau)
+    for j, alpha in enumerate(chain["alpha"]):
+        end = position[(j, 2 * chain["elements"][j])]
+        _, eta, _ = joint(angle[j] - chain["phase"][j], alpha)
+        y[position[(j + 1, 0)]] = np.real(eta) * y[end]
+    return y
+
+
+def signals(chain, x, tau):
+    """Twist of each shaft (end minus start), then the torque each joint's input shaft carries
+    at its end from its last element's strain, T/k1 = μ_s n (y_a − 4 y_b + 3 y_c) (the
+    derivative of the quadratic shape functions at the element's end)."""
+    nodes, _ = layout(chain)
+    position = {node: k for k, node in enumerate(nodes)}
+    y = full_deviation(chain, x, tau)
+    mu = [1.0] + list(chain["mu"])
+    twists, torques = [], []
+    for s, n in enumerate(chain["elements"]):
+        end = [y[position[(s, 2 * n - i)]] for i in (2, 1, 0)]
+        twists.append(end[2] - y[position[(s, 0)]])
+        if s < len(chain["alpha"]):
+            torques.append(mu[s] * n * (end[0] - 4.0 * end[1] + 3.0 * end[2]))
+    return np.array(twists + torques)
+
+
+def forced_response(chain, omega, samples=20001):
+    """The π-periodic solution of M x'' + C x' + K x = N (DOP853, rtol 1e-12): its state z0 at
+    τ = 0 and the peaks over a period of :func:`signals`, from ``samples`` dense samples."""
+    mass, damp, stiff = full_matrices(chain)
+    mats = (mass, damp / omega, stiff / omega**2)
+    n = len(layout(chain)[1])
+    d = 2 * n
+
+    def field(tau):
+        m, c, k = mck(chain, mats, tau)
+        a = np.zeros((2 * n, 2 * n))
+        a[:n, n:] = np.eye(n)
+        a[n:, :n] = -np.linalg.solve(m, k)
+        a[n:, n:] = -np.linalg.solve(m, c)
+        f = np.zeros(2 * n)
+        f[n:] = np.linalg.solve(m, forcing(chain, mats, tau))
+        return a, f
+
+    def rhs(tau, y):  # columns: the monodromy, then the response from rest
+        a, f = field(tau)
+        z = y.reshape(d, d + 1)
+        out = a @ z
+        out[:, d] += f
+        return out.ravel()
+
+    start = np.zeros((d, d + 1))
+    start[:, :d] = np.eye(d)
+    sol = scipy.integrate.solve_ivp(rhs, (0.0, PERIOD), start.ravel(), method="DOP853",
+                                    rtol=RTOL, atol=ATOL)
+    end = sol.y[:, -1].reshape(d, d + 1)
+    z0 = np.linalg.solve(np.eye(d) - end[:, :d], end[:, d])
+
+    def one(tau, z):
+        a, f = field(tau)
+        return a @ z + f
+
+    path = scipy.integrate.solve_ivp(one, (0.0, PERIOD), z0, method="DOP853", rtol=RTOL,
+                                     atol=ATOL, dense_output=True)
+    tau = np.linspace(0.0, PERIOD, samples)
+    states = path.sol(tau)
+    values = np.array([signals(chain, states[:n, i], t) for i, t in enumerate(tau)])
+    return z0, np.max(np.abs(values), axis=0), path.y[:, -1]

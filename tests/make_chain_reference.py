@@ -1,11 +1,15 @@
-"""Regenerate tests/data/chain_reference.json: multipliers of three-shaft chains computed by the
-independent derivation of tests/chain_reference.py alone (complex-step linearization of the
-exact constrained equations, DOP853 at rtol = atol = 1e-12). Nothing from ujstab is used.
+"""Regenerate tests/data/chain_reference.json (multipliers of three-shaft chains) and
+tests/data/chain_forced_reference.json (their periodic forced response, docs/theory.md §13.7),
+computed by the independent derivation of tests/chain_reference.py alone (complex-step
+linearization of the exact constrained equations, DOP853 at rtol = atol = 1e-12). Nothing from
+ujstab is used.
 
-    .venv/bin/python tests/make_chain_reference.py      # about a minute
+    .venv/bin/python tests/make_chain_reference.py           # both files, about two minutes
+    .venv/bin/python tests/make_chain_reference.py --forced  # the forced-response file only
 
-The file holds the chains, the speeds and the multipliers; tests/test_chain.py compares
-ujstab's Magnus-6 engine with them (and recomputes one point live, so the file stays honest).
+The files hold the chains, the speeds and the results; tests/test_chain.py and
+tests/test_chain_forced.py compare ujstab with them (and recompute parts live, so the files
+stay honest).
 """
 
 import json
@@ -36,7 +40,34 @@ POINTS = [("Z", Z, 0.6), ("Z", Z, 1.05), ("Z", Z, 2.2), ("B", B, 0.53), ("B", B,
           ("D", D, 0.53), ("D", D, 2.2)]
 
 
+# The forced response at 3 undamped and 3 damped points (in tongues and between them).
+FORCED_POINTS = [("Z", Z, 0.6), ("Z", Z, 2.2), ("B", B, 1.63), ("C", C, 0.9), ("C", C, 1.78),
+                 ("D", D, 2.2)]
+
+
+def forced():
+    out = []
+    for name, chain, omega in FORCED_POINTS:
+        start = time.perf_counter()
+        z0, peaks, back = ref.forced_response(chain, omega)
+        shafts = len(chain["elements"])
+        print(f"{name} Ω = {omega}: twists {peaks[:shafts]}, torques {peaks[shafts:]}, "
+              f"periodic to {abs(back - z0).max():.1e} ({time.perf_counter() - start:.1f} s)")
+        out.append({"name": name, "chain": chain, "omega": omega,
+                    "initial_state": [float(v) for v in z0],
+                    "twist": [float(v) for v in peaks[:shafts]],
+                    "torque": [float(v) for v in peaks[shafts:]]})
+    path = Path(__file__).parent / "data" / "chain_forced_reference.json"
+    path.write_text(json.dumps({"generated_by": "tests/make_chain_reference.py",
+                                "points": out}, indent=1) + "\n")
+    print(f"wrote {path}")
+
+
 def main():
+    if "--forced" in sys.argv[1:]:
+        forced()
+        return
+    forced()
     out = []
     for name, chain, omega in POINTS:
         start = time.perf_counter()

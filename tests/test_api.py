@@ -335,8 +335,22 @@ def test_forced_response_of_a_point_and_of_a_chart_agree():
     assert one.twist1.shape == (1,) and ujstab.Model().torque_unit is None
 
 
+def test_forced_response_of_a_chain_sets_the_joint_angles_as_analyze_point_does():
+    from ujstab import chain_forced
+
+    # α sets every joint; without it the joints keep their own angles (0.3 here)
+    found = ujstab.forced_response(CHAIN, [0.8, 1.7], 0.4)
+    assert found.twist.shape == (2, 3) and found.torque.shape == (2, 2)
+    chain = CHAIN.dimensionless()
+    direct = chain_forced.forced_responses(chain, [0.8, 1.7], 0.4)
+    np.testing.assert_array_equal(found.torque, direct.torque)
+    own = ujstab.forced_response(CHAIN, [0.8, 1.7])
+    np.testing.assert_array_equal(own.torque,
+                                  chain_forced.forced_responses(chain, [0.8, 1.7], 0.3).torque)
+    assert not np.allclose(own.torque, found.torque, rtol=1e-3)
+
+
 @pytest.mark.parametrize("call, argument", [
-    (lambda: ujstab.forced_response(CHAIN, 1.0, 0.3), "model"),
     (lambda: ujstab.forced_response(ujstab.Model(modes=(1, 1)), 1.0, 0.3), "model"),
     (lambda: ujstab.forced_response(ujstab.Model(), [1.0, math.nan], 0.3), "omega"),
     (lambda: ujstab.forced_response(ujstab.Model(), [], 0.3), "omega"),

@@ -238,7 +238,9 @@ def test_phase_sweep_writes_phase_columns_and_a_labeled_chart(tmp_path):
     assert len(rows) == 48 and float(rows[-1]["phase_deg"]) == pytest.approx(180.0)
     with open(tmp_path / "out" / "chain_zones.csv") as fh:
         header = next(csv.reader(fh))
-    assert header[-2:] == ["phase", "phase_deg"]
+    where = header.index("phase")
+    assert header[where : where + 2] == ["phase", "phase_deg"]
+    assert "peak_torque1" in header and "twist3" in rows[0] and "torque2" in rows[0]
     assert (tmp_path / "out" / "chain.png").stat().st_size > 10000
 
 

@@ -574,24 +574,35 @@ def analyze_point(model: Model | _cfg.Config, omega: float | None = None,
         raise ArgumentError("omega", str(exc)) from None
 
 
-def _chain_point(model, spec, solver, omega, alpha, rpm, alpha_deg):
-    """:func:`analyze_point` of a chain: α (if given) sets every joint's angle, or the joint a
-    config's [sweep] varies; without α the joints keep their own angles and the result's
-    ``alpha`` is the angle of the joint a sweep would vary (default the last)."""
+def _bound_chain(model, spec, speeds, alpha, rpm, alpha_deg):
+    """(chain, omegas, α) for points of a chain at ``speeds`` (Ω, or rpm with ``rpm`` set): α
+    (if given) sets every joint's angle, or the joint a config's [sweep] varies; without α
+    the joints keep their own angles and α is the angle of the joint a sweep would vary
+    (default the last). A reduced chain's "auto" modes follow the points' Ω range."""
     keep = alpha is None and alpha_deg is None
-    omega, alpha = _point(spec, omega, 0.0 if keep else alpha, rpm, alpha_deg)
+    points = [_point(spec, None if rpm is not None else v, 0.0 if keep else alpha,
+                     v if rpm is not None else None, alpha_deg) for v in speeds]
+    omegas, alpha = [w for w, _ in points], points[0][1]
     joint = model.sweep.joint if isinstance(model, _cfg.Config) and model.sweep else None
-    if spec.modes is not None:  # a reduced chain: "auto" chooses its modes for this Ω
-        if solver.about == "orbit":
-            from .reduction import EXACT_REFUSAL
-
-            raise ArgumentError("about", EXACT_REFUSAL)
-        spec = replace(spec, omega_range=(omega, omega))
+    if spec.modes is not None:
+        spec = replace(spec, omega_range=(min(omegas), max(omegas)))
     chain = _built(spec)
     if keep:
         chain, alpha = chain.with_axis("none"), float(chain.alpha[(joint or chain.joints) - 1])
     else:
         chain = chain.with_axis(joint or "all")
+    return chain, omegas, alpha
+
+
+def _chain_point(model, spec, solver, omega, alpha, rpm, alpha_deg):
+    """:func:`analyze_point` of a chain: α (if given) sets every joint's angle, or the joint a
+    config's [sweep] varies; without α the joints keep their own angles and the result's
+    ``alpha`` is the angle of the joint a sweep would vary (default the last)."""
+    if spec.modes is not None and solver.about == "orbit":
+        from .reduction import EXACT_REFUSAL
+
+        raise ArgumentError("about", EXACT_REFUSAL)
+    chain, (omega,), alpha = _bound_chain(model, spec, [omega], alpha, rpm, alpha_deg)
     if solver.about == "orbit":  # the reference shooting of docs/theory.md §13.5
         from . import chain_exact
 
@@ -622,20 +633,36 @@ def forced_response(model: Model | _cfg.Config, omega: float | Sequence[float] |
     ``twist1``, ``twist2`` (peak twist of shaft 1 and 2 [rad]), ``torque1`` (peak torque of
     shaft 1 at the joint [k1·rad]; × ``model.torque_unit`` gives N·m for a physical model)
     and ``response`` ("finite", or "resonant" where there is none or it exceeds
-    ujstab.forced.TWIST_BOUND, with NaN numbers). Two-shaft nodal models only.
+    ujstab.forced.TWIST_BOUND, with NaN numbers).
+
+    For a chain of shafts (docs/theory.md §13.7; nodal or reduced) it returns a
+    :class:`ujstab.chain_forced.ChainForcedResponse`, which also has ``twist`` (B, S) and
+    ``torque`` (B, J): every shaft's twist and the torque at every joint. ``alpha`` (if
+    given) sets the angle of every joint, or of the joint a config's [sweep] varies; without
+    it the joints keep their own angles. Not for reduced two-shaft models (yet).
     """
     from . import forced
 
     spec = _model_spec(model)
-    if getattr(spec, "joints", None) is not None or spec.modes is not None:
-        raise ArgumentError("model", "the forced response is computed for two-shaft nodal "
-                            "models only (not for chains or reduced models)")
+    chain = getattr(spec, "joints", None) is not None
+    if not chain and spec.modes is not None:
+        raise ArgumentError("model", "the forced response is computed for nodal two-shaft "
+                            "models and for chains (not for reduced two-shaft models)")
     solver = solver_settings(model, resolution=resolution)
     speeds = rpm if rpm is not None else omega
     many = isinstance(speeds, (Sequence, np.ndarray)) and not isinstance(speeds, str)
     values = list(np.ravel(speeds)) if many else [speeds]
     if many and not values:
         raise ArgumentError("rpm" if rpm is not None else "omega", "must not be empty")
+    if chain:
+        from . import chain_forced
+
+        system, omegas, angle = _bound_chain(model, spec, values, alpha, rpm, alpha_deg)
+        try:
+            return chain_forced.forced_responses(system, np.array(omegas), angle,
+                                                 solver.resolution)
+        except floquet.SolverRangeError as exc:
+            raise ArgumentError("omega", str(exc)) from None
     points = [_point(spec, None if rpm is not None else v, alpha,
                      v if rpm is not None else None, alpha_deg) for v in values]
     omegas, alpha = np.array([w for w, _ in points]), points[0][1]

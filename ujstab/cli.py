@@ -455,7 +455,9 @@ def _point_response(model, omega, alpha, conf, orbit, physical):
     from . import exact, forced
     from .model import Model
 
-    if type(model) is not Model:  # chains and reduced models: no forced response yet
+    if getattr(conf.model, "joints", None) is not None:
+        return _chain_point_response(model, omega, alpha, conf, orbit, physical)
+    if type(model) is not Model:  # reduced two-shaft models: no forced response yet
         return {}
     if orbit is not None:
         word = ("resonant" if max(orbit.peak_twist) > forced.TWIST_BOUND else "finite") \
@@ -475,11 +477,46 @@ def _point_response(model, omega, alpha, conf, orbit, physical):
     return out
 
 
+def _chain_point_response(chain, omega, alpha, conf, orbit, physical):
+    """The forced response of a chain at the point (docs/theory.md §13.7): the keys of
+    :func:`_point_response` plus ``twist`` (every shaft) and ``torque`` (every joint), and
+    ``torque_Nm`` for a physical chain. Not about the exact orbit (the chain's reference
+    shooting does not locate its peaks): {} there."""
+    from . import chain_forced
+    from .sweep import torque_unit_of
+
+    if orbit is not None:
+        return {}
+    found = chain_forced.forced_responses(chain, [omega], alpha, conf.solver.resolution)
+    word = str(found.response[0])
+    finite = word == "finite"
+    twist = [float(t) if finite else None for t in found.twist[0]]
+    torque = [float(t) if finite else None for t in found.torque[0]]
+    out = {"twist1": twist[0], "twist2": twist[1], "torque1": torque[0]}
+    unit = torque_unit_of(physical)
+    if unit is not None:
+        out["torque1_Nm"] = None if torque[0] is None else torque[0] * unit
+    out.update(twist=twist, torque=torque)
+    if unit is not None:
+        out["torque_Nm"] = [None if t is None else t * unit for t in torque]
+    out["response"] = word
+    return out
+
+
 def _response_line(response):
     if not response:
-        return "forced response: computed for two-shaft nodal models only"
+        return "forced response: computed about the kinematic motion only (not for reduced " \
+            "two-shaft models, nor about the exact orbit of a chain)"
     if response["response"] != "finite":
         return "forced response: resonant (none, or a twist beyond the bound; no numbers)"
+    if "torque" in response:  # a chain (docs/theory.md §13.7)
+        twists = ", ".join(f"{t:.4g}" for t in response["twist"])
+        line = (f"forced response: peak twist {twists} rad (shafts 1–{len(response['twist'])});"
+                " peak torque at joint " + ", ".join(
+                    f"{j + 1} {t:.4g}" for j, t in enumerate(response["torque"])) + " k1·rad")
+        if "torque_Nm" in response:
+            line += " = " + ", ".join(f"{t:.5g}" for t in response["torque_Nm"]) + " N·m"
+        return line
     line = (f"forced response: peak twist {response['twist1']:.4g} rad (shaft 1), "
             f"{response['twist2']:.4g} rad (shaft 2); peak joint torque of shaft 1 "
             f"{response['torque1']:.4g} k1·rad")

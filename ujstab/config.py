@@ -202,6 +202,7 @@ class PlotSpec:
     lines: str = "alpha0"
     shade: str = "binary"
     resolved_only: bool = True  # Eq. 26 lines only of modes the mesh resolves (ujstab/mesh.py)
+    torque_joint: int = 1  # shade = "torque" of a chain: the joint whose torque is shown
 
 
 @dataclass(frozen=True)
@@ -258,6 +259,8 @@ class Config:
                        "orders": orders if isinstance(orders, str) else list(orders),
                        "lines": self.plot.lines, "shade": self.plot.shade,
                        "resolved_only": self.plot.resolved_only}
+        if getattr(self.model, "joints", None) is not None:  # chains only (theory §13.7)
+            out["plot"]["torque_joint"] = self.plot.torque_joint
         return out
 
 
@@ -631,10 +634,12 @@ def _read_solver(reader, data):
     )
 
 
-def _read_plot(reader, data):
+def _read_plot(reader, data, joints=None):
+    """[plot]; ``joints`` is the number of joints of a chain (``torque_joint`` ≤ it; only a
+    chain's [plot] has that key), None for the two-shaft model."""
     table = reader.table(data, "plot")
     d = DEFAULTS["plot"]
-    reader.check_keys(table, list(d), "plot.")
+    reader.check_keys(table, list(d) + (["torque_joint"] if joints else []), "plot.")
     kinds = table.get("resonances", d["resonances"])
     if not isinstance(kinds, list):
         reader.fail("plot.resonances", f"must be a list, got {kinds!r}")
@@ -662,8 +667,13 @@ def _read_plot(reader, data):
     resolved_only = table.get("resolved_only", d["resolved_only"])
     if not isinstance(resolved_only, bool):
         reader.fail("plot.resolved_only", f"must be true or false, got {resolved_only!r}")
+    joint = table.get("torque_joint", 1)
+    if not (isinstance(joint, int) and not isinstance(joint, bool)
+            and 1 <= joint <= (joints or 1)):
+        reader.fail("plot.torque_joint", f"must be a joint number 1..{joints} (the joint whose "
+                    f"torque shade = \"torque\" shows), got {joint!r}")
     return PlotSpec(tuple(kinds), orders if orders == "auto" else tuple(orders),
-                    resolved_only=resolved_only, **choices)
+                    resolved_only=resolved_only, torque_joint=joint, **choices)
 
 
 NAME_MAX_BYTES = 160
@@ -723,7 +733,9 @@ def parse_config(data, path=None):
         model_spec = _bind_chain(model_spec, sweep)
     _check_models(reader, model_spec, sweep)
     config = Config(name, title, model_spec, sweep, _read_solver(reader, data),
-                    _read_plot(reader, data), None if path is None else str(path),
+                    _read_plot(reader, data, len(getattr(model_spec, "joints", None) or ())
+                               or None),
+                    None if path is None else str(path),
                     _read_compute(reader, data))
     if sweep is not None:
         config = with_omega_range(config, sweep.omega.start, sweep.omega.stop)

@@ -269,19 +269,27 @@ def write_grid_csv(result, path):
     """One row per grid point: omega, alpha, length_ratio, rho_max, stable, zone; then
     speed_rpm [rpm] for a physical model, alpha_deg [°] where α is reported in degrees, and
     orbit (converged / failed / resonant) for an analysis about the exact orbit; then the
-    forced response (:data:`RESPONSE_COLUMNS`, torque1_Nm for a physical model, response).
-    A point without an orbit has empty rho_max, stable and zone: it has no verdict. Where the
-    response is "resonant" its numbers are empty."""
+    forced response (:data:`RESPONSE_COLUMNS`, torque1_Nm for a physical model; for a chain
+    of S shafts and J joints also twist3 … twistS, torque2 … torqueJ and their _Nm; then
+    response). A point without an orbit has empty rho_max, stable and zone: it has no verdict.
+    Where the response is "resonant" its numbers are empty."""
     rpm, degrees = result.speed_rpm, result.alpha_deg
     orbit = result.about == "orbit"
     phase = result.phase  # a chain's phase sweep: ψ [rad] and [°] of the swept joint
     forced = result.twist1 is not None
     newton = result.torque1_nm
+    # a chain's other shafts and joints (docs/theory.md §13.7): (name, (ny, nx) values)
+    more = [] if result.twists is None or not forced else \
+        [(f"twist{s + 1}", result.twists[..., s]) for s in range(2, result.twists.shape[-1])] \
+        + [(f"torque{j + 1}", result.torques[..., j]) for j in range(1, result.torques.shape[-1])]
+    if more and newton is not None:
+        more += [(f"torque{j}_Nm", result.joint_torque(j))
+                 for j in range(2, result.torques.shape[-1] + 1)]
     columns = GRID_COLUMNS + (() if rpm is None else ("speed_rpm",)) \
         + (() if degrees is None else ("alpha_deg",)) + (("orbit",) if orbit else ()) \
         + (() if phase is None else ("phase", "phase_deg")) \
-        + ((RESPONSE_COLUMNS + (() if newton is None else ("torque1_Nm",)) + ("response",))
-           if forced else ())
+        + ((RESPONSE_COLUMNS + (() if newton is None else ("torque1_Nm",))
+            + tuple(name for name, _ in more) + ("response",)) if forced else ())
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(columns)
@@ -309,6 +317,7 @@ def write_grid_csv(result, path):
                                _fmt(result.torque1[row, col]))
                     if newton is not None:
                         status += (_fmt(newton[row, col]),)
+                    status += tuple(_fmt(values[row, col]) for _, values in more)
                     status += (str(result.response[row, col]),)
                 writer.writerow((_fmt(w), a, r) + verdict + extra + extra_row + status)
 
@@ -438,13 +447,13 @@ def _chart_axes(config, result):
 RESONANT_COLOUR = "#7a0177"  # forced response resonant: no number (shade = "torque")
 
 
-def _shade_torque(fig, ax, result, xs, ys):
-    """``shade = "torque"``: peak joint torque of shaft 1 on a log colour scale (N·m for a
-    physical model), resonant points in their own colour, unstable zones hatched and
-    outlined over it (docs/theory.md §11)."""
-    newton = result.torque1_nm
-    torque = result.torque1 if newton is None else newton
-    unit = "k1·rad" if newton is None else "N·m"
+def _shade_torque(fig, ax, result, xs, ys, joint=1):
+    """``shade = "torque"``: peak torque at joint ``joint`` (``[plot] torque_joint``; shaft 1's
+    at the joint for two shafts) on a log colour scale (N·m for a physical model), resonant
+    points in their own colour, unstable zones hatched and outlined over it (docs/theory.md
+    §11, §13.7)."""
+    torque = result.joint_torque(joint)
+    unit = "k1·rad" if result.torque_unit is None else "N·m"
     values = np.ma.masked_invalid(torque)
     positive = values[values > 0]
     top = float(positive.max()) if positive.count() else 1.0
@@ -464,8 +473,10 @@ def _shade_torque(fig, ax, result, xs, ys):
         ax.contour(xs, ys, unstable, levels=[0.5], colors="white", linewidths=0.6)
     bar = fig.colorbar(mesh, ax=ax, location="bottom", shrink=0.6, aspect=40, pad=0.02,
                        extend="min")
-    bar.set_label(f"peak dynamic torque of shaft 1 at the joint [{unit}]  (periodic forced "
-                  "response, docs/theory.md §11)", fontsize=8)
+    where = "of shaft 1 at the joint" if result.torques is None else \
+        f"at joint {joint} (shaft {joint}'s end)"
+    bar.set_label(f"peak dynamic torque {where} [{unit}]  (periodic forced response, "
+                  f"docs/theory.md §{11 if result.torques is None else '13.7'})", fontsize=8)
     bar.ax.tick_params(labelsize=7)
 
 
@@ -497,7 +508,7 @@ def _shade(fig, ax, config, result, xs, ys):
         ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_where(~result.failed, result.failed),
                       cmap=ListedColormap([FAILED_COLOUR]), vmin=0, vmax=1, rasterized=True)
     if config.plot.shade == "torque" and result.torque1 is not None:
-        _shade_torque(fig, ax, result, xs, ys)
+        _shade_torque(fig, ax, result, xs, ys, config.plot.torque_joint)
         return True
     if config.plot.shade == "binary" or not unstable.any():
         ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_where(~unstable, unstable),

@@ -66,6 +66,10 @@ class SweepResult:
     torque_unit : k1 [N·m/rad] of a physical model (torque1 × torque_unit is in N·m), else None.
     phase : (ny,) ψ of the swept joint in each row for a phase sweep of a chain
         (docs/theory.md §13), else None. [rad]
+    twists, torques : (ny, nx, S) and (ny, nx, J) for a chain about the kinematic motion:
+        the peak twist of every shaft and the peak torque every joint's input shaft carries
+        at it (docs/theory.md §13.7; twist1, twist2, torque1 are their first entries), NaN
+        where there is no number; else None. [rad], [k1·rad]
     """
 
     omega: np.ndarray
@@ -89,6 +93,8 @@ class SweepResult:
     response: np.ndarray | None = None
     orbit: np.ndarray | None = None
     torque_unit: float | None = None
+    twists: np.ndarray | None = None
+    torques: np.ndarray | None = None
 
     @property
     def torque1_nm(self):
@@ -96,6 +102,15 @@ class SweepResult:
         if self.torque_unit is None or self.torque1 is None:
             return None
         return self.torque1 * self.torque_unit
+
+    def joint_torque(self, joint=1):
+        """(ny, nx) peak torque at joint ``joint`` (1 for a two-shaft model), in N·m for a
+        physical model, else k1·rad; None without a forced response."""
+        values = self.torque1 if joint == 1 or self.torques is None \
+            else self.torques[..., joint - 1]
+        if values is None or self.torque_unit is None:
+            return values
+        return values * self.torque_unit
 
     @property
     def speed_rpm(self):
@@ -182,17 +197,24 @@ def compute_response_row(model_spec, solver, omegas, alpha, length_ratio):
     dop853 reference with ``method = "dop853"`` (the response is then still Magnus-6).
     Returns (multipliers, zones, steps, converged, response) with response a dict of
     (nx,) arrays: twist1, twist2, torque1 (NaN where resonant) and response ("finite" /
-    "resonant"); None for models other than the two-shaft nodal one (chains, reduced
-    models), whose charts have no response columns.
+    "resonant"); for a chain (docs/theory.md §13.7, nodal or reduced) also "twist" (nx, S)
+    and "torque" (nx, J), every shaft's twist and every joint's torque. None for reduced
+    two-shaft models, whose charts have no response columns.
     """
     from . import forced  # only kinematic sweeps need it
     from .model import Model
 
     model = model_spec.model(length_ratio)
-    if type(model) is not Model:  # chains, reduced models: no forced response (yet)
+    chain = getattr(model_spec, "joints", None) is not None
+    if type(model) is not Model and not chain:  # reduced two-shaft models: no response yet
         return compute_row(model_spec, solver, omegas, alpha, length_ratio) + (
             np.ones(len(omegas), bool), None)
-    found = forced.forced_responses(model, omegas, alpha, solver.resolution)
+    if chain:
+        from . import chain_forced
+
+        found = chain_forced.forced_responses(model, omegas, alpha, solver.resolution)
+    else:
+        found = forced.forced_responses(model, omegas, alpha, solver.resolution)
     phi, steps = found.monodromy, found.steps
     if solver.method != "magnus6":
         phi, steps = floquet.monodromies(model, omegas, alpha, solver.resolution, solver.method)
@@ -200,6 +222,8 @@ def compute_response_row(model_spec, solver, omegas, alpha, length_ratio):
     zones = [floquet.classify(r, solver.tolerance)[1] for r in rho]
     response = {"twist1": found.twist1, "twist2": found.twist2, "torque1": found.torque1,
                 "response": found.response.astype("<U8")}
+    if chain:
+        response.update(twist=found.twist, torque=found.torque)
     return (rho, np.array(zones, dtype="<U11"), steps, np.ones(len(omegas), bool), response)
 
 
@@ -404,6 +428,16 @@ def run_sweep(config, jobs=2, progress=None, backend=None):
     return run_plans([plan_sweep(config)], backend, progress)[0]
 
 
+def torque_unit_of(physical):
+    """k1 = G1 I1/l1 [N·m/rad] of a physical model or chain (torque1 × k1 is in N·m), else
+    None."""
+    if physical is None:
+        return None
+    if hasattr(physical, "derived"):
+        return physical.derived().stiffness1
+    return physical.shafts[0].shaft.stiffness  # a chain: shaft 1 sets the units
+
+
 def assemble(plan, outputs, seconds):
     """The :class:`SweepResult` of ``plan`` from the outputs of its tasks (in task order)."""
     config, omegas, rows = plan.config, plan.omegas, plan.rows
@@ -426,10 +460,12 @@ def assemble(plan, outputs, seconds):
                 for key in ("twist1", "twist2", "torque1", "response")}
     orbit = np.stack([c[4]["orbit"] for c in computed]) \
         if known and config.solver.about == "orbit" else None
+    for key in ("twists", "torques"):  # every shaft and joint of a chain (theory §13.7)
+        response[key] = np.stack([c[4][key[:-1]] for c in computed]) \
+            if known and all(key[:-1] in c[4] for c in computed) else None
     return SweepResult(
         **response, orbit=orbit,
-        torque_unit=physical.derived().stiffness1 if known and physical is not None
-        and hasattr(physical, "derived") else None,
+        torque_unit=torque_unit_of(physical) if known else None,
         omega=omegas, y_name=sweep.y_name, alpha=alpha, length_ratio=ratio,
         multipliers=rho, rho_max=np.abs(rho[..., 0]),
         zone=np.stack([c[1] for c in computed]), steps=np.stack([c[2] for c in computed]),

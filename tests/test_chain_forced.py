@@ -1,0 +1,196 @@
+"""The periodic forced response of chains of shafts and joints (docs/theory.md §13.7).
+
+Oracles: the two-shaft forced response of docs/theory.md §11 (a two-shaft chain is that model;
+a chain with a straight second joint is it with shafts 2 and 3 merged), the independent
+derivation of tests/chain_reference.py (the residual of the exact constrained equations at the
+kinematic motion, live; the periodic solution by DOP853 at rtol 1e-12, stored by
+tests/make_chain_reference.py), time-shift invariance, and the classic Z arrangement (no
+excitation left beyond a light rigid intermediate shaft).
+"""
+
+import json
+import math
+from pathlib import Path
+
+import chain_reference as ref
+import numpy as np
+import pytest
+
+from ujstab import chain as ch
+from ujstab import chain_forced, chain_reduction, floquet, forced
+from ujstab import model as mdl
+
+REFERENCE = Path(__file__).parent / "data" / "chain_forced_reference.json"
+STORED = json.loads(REFERENCE.read_text())["points"]
+DAMPED_CHAIN = ch.Chain(elements=(2, 1, 1), gamma=(0.9, 0.7), mu=(1.1, 1.4), lam=(0.05, 0.1),
+                        zeta=0.02, nu=(0.1, 0.05, 0.2), theta=(0.8, 1.2), alpha=(0.55, 0.45),
+                        phase=(0.0, 1.2), axis="none")
+
+
+def chain_of(spec):
+    return ch.Chain(tuple(spec["elements"]), tuple(spec["gamma"]), tuple(spec["mu"]),
+                    tuple(spec["lam"]), spec["zeta"], tuple(spec["nu"]), tuple(spec["theta"]),
+                    tuple(spec["alpha"]), tuple(spec["phase"]), axis="none")
+
+
+def relative(a, b):
+    return float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / np.max(np.abs(b)))
+
+
+@pytest.mark.parametrize("model", [
+    mdl.Model(elements=(2, 3), gamma2=0.7, mu2=1.3, lam=0.05),
+    mdl.Model(elements=(2, 3), gamma2=0.7, mu2=1.3, lam=0.05, zeta=0.01, nu1=0.3, nu2=0.2,
+              theta2=0.8)], ids=["undamped", "damped"])
+def test_two_shaft_chain_has_the_two_shaft_response(model):
+    omegas = np.array([0.6, 1.3, 2.2, 3.1])
+    one = forced.forced_responses(model, omegas, 0.5)
+    other = chain_forced.forced_responses(ch.Chain.from_model(model), omegas, 0.5)
+    for key in ("twist1", "twist2", "torque1"):
+        assert relative(getattr(other, key), getattr(one, key)) <= 1e-12, key  # measured 7e-14
+    assert relative(other.initial_state, one.initial_state) <= 1e-12
+    assert np.array_equal(other.response, one.response)
+    assert np.max(np.abs(other.monodromy - one.monodromy)) <= 1e-12
+
+
+def test_residual_forcing_is_what_the_exact_equations_leave_at_the_kinematic_motion():
+    # ujstab: −Gᵀ(Mf a + Cf v) from the chain's G and nominal speeds. Reference: the residual R
+    # of the exact constrained equations (absolute angles, no G) with every node on its
+    # shaft's nominal motion. Damped (drag), unequal angles, a general phase.
+    spec = {"elements": [2, 1, 1], "gamma": [0.9, 0.7], "mu": [1.1, 1.4], "theta": [0.8, 1.2],
+            "nu": [0.1, 0.05, 0.2], "lam": [0.05, 0.1], "alpha": [0.55, 0.45],
+            "phase": [0.0, 1.2], "zeta": 0.02}
+    chain = chain_of(spec)
+    omega = 1.7
+    mass, damp, stiff = ref.full_matrices(spec)
+    mats = (mass, damp / omega, stiff / omega**2)
+    tau = np.array([0.0, 0.37, 1.1, 2.05, 2.9])
+    inertial, drag = chain_forced.residual_forcing(chain, 0.0, tau)
+    expected = np.array([ref.forcing(spec, mats, t) for t in tau])
+    assert np.max(np.abs(inertial + drag / omega - expected)) <= 1e-13 * np.max(np.abs(expected))
+
+
+@pytest.mark.parametrize("point", STORED, ids=[f"{p['name']}-{p['omega']}" for p in STORED])
+def test_three_shaft_response_matches_the_independent_derivation(point):
+    found = chain_forced.forced_responses(chain_of(point["chain"]), [point["omega"]], 0.0)
+    assert found.response[0] == "finite"
+    assert relative(found.initial_state[0], point["initial_state"]) <= 1e-7  # measured ≤ 1e-9
+    # the reference's peaks are the largest of 20001 samples (measured ≤ 1.2e-8 apart)
+    assert relative(found.twist[0], point["twist"]) <= 1e-6
+    assert relative(found.torque[0], point["torque"]) <= 1e-6
+
+
+def test_stored_reference_has_damped_and_undamped_points():
+    assert sum(p["chain"]["zeta"] > 0 for p in STORED) >= 3
+    assert sum(p["chain"]["zeta"] == 0 for p in STORED) >= 3
+
+
+@pytest.mark.parametrize("zeta", [0.0, 0.03])
+def test_straight_second_joint_merges_shafts_2_and_3(zeta):
+    # α_2 = 0 with shafts 2 and 3 of one material and equal element length: the two-shaft
+    # model whose shaft 2 is both. The free coordinates are the same nodes in the same order,
+    # so the periodic states agree entry by entry; shaft 1's twist and torque are the model's.
+    chain = ch.Chain(elements=(1, 1, 2), gamma=(0.5, 1.0), mu=(2.0, 1.0),
+                     lam=(0.1, 0.0), zeta=zeta, nu=(0.1, 0.0, 0.0), theta=(0.7, 0.7),
+                     alpha=(0.0, 0.0), phase=(0.0, 1.1), axis=1)
+    model = mdl.Model(elements=(1, 3), gamma2=1.5, mu2=1 / 1.5, lam=0.1, zeta=zeta, nu1=0.1,
+                      theta2=0.7)
+    omegas = np.array([1.1, 1.9, 3.3])
+    one = forced.forced_responses(model, omegas, 0.5)
+    other = chain_forced.forced_responses(chain, omegas, 0.5)
+    assert relative(other.initial_state, one.initial_state) <= 1e-9  # measured 1e-13
+    assert relative(other.torque1, one.torque1) <= 1e-9
+    assert relative(other.twist1, one.twist1) <= 1e-9
+
+
+def test_common_phase_shift_is_a_time_shift():
+    base = DAMPED_CHAIN
+    shifted = ch.Chain(**{**{f: getattr(base, f) for f in ("elements", "gamma", "mu", "lam",
+                                                            "zeta", "nu", "theta", "alpha")},
+                          "phase": (0.9, 2.1), "axis": "none"})
+    omegas = np.array([0.8, 2.3])
+    a = chain_forced.forced_responses(base, omegas, 0.0)
+    b = chain_forced.forced_responses(shifted, omegas, 0.0)
+    # the same peaks, located on shifted meshes (to about 1e-7, docs/theory.md §11.3)
+    assert relative(b.twist, a.twist) <= 1e-6  # measured 1e-8
+    assert relative(b.torque, a.torque) <= 1e-6
+
+
+@pytest.mark.parametrize("omega", [0.5, 0.7])
+def test_z_arrangement_leaves_no_torque_beyond_a_light_rigid_intermediate_shaft(omega):
+    # γ2 = 0.01, μ2 = 100: in phase the joints compose to the identity and nothing drives
+    # shaft 3, so joint 2 carries (almost) no torque and shaft 3 (almost) no twist; crossed,
+    # the two fluctuations add and shaft 3 is driven as by one joint at twice the excitation.
+    # What is left in phase is of the order of shaft 2's 1 % inertia and compliance (measured
+    # torque ratios 0.008 at Ω = 0.5 and 0.034 at 0.7, twist ratios 0.008 and 0.02).
+    def chain(psi):
+        return ch.Chain(elements=(1, 1, 1), gamma=(0.01, 1.0), mu=(100.0, 1.0),
+                        lam=(0.0, 0.0), alpha=(0.5, 0.5), phase=(0.0, psi), axis="none")
+
+    in_phase = chain_forced.forced_responses(chain(math.pi / 2), [omega], 0.0)
+    crossed = chain_forced.forced_responses(chain(0.0), [omega], 0.0)
+    assert in_phase.torque[0, 1] <= 0.05 * crossed.torque[0, 1]
+    assert in_phase.twist[0, 2] <= 0.05 * crossed.twist[0, 2]
+
+
+def test_reduced_chain_converges_to_the_nodal_response():
+    omegas = np.array([0.9, 2.4])
+    nodal = chain_forced.forced_responses(DAMPED_CHAIN, omegas, 0.0)
+    errors = []
+    for modes in ((0, 0, 0), (1, 1, 1), (99, 99, 99)):
+        reduced = chain_reduction.reduce_chain(DAMPED_CHAIN, modes)
+        found = chain_forced.forced_responses(reduced, omegas, 0.0)
+        errors.append(relative(found.torque, nodal.torque))
+    assert errors[-1] <= 1e-8  # every mode kept: the nodal chain in other coordinates
+    assert errors[0] > errors[1] > errors[2]
+
+
+def test_monodromy_is_the_stability_engines():
+    omegas = np.array([0.55, 1.78, 3.0])
+    found = chain_forced.forced_responses(DAMPED_CHAIN, omegas, 0.0)
+    phi, steps = floquet.monodromies(DAMPED_CHAIN, omegas, 0.0)
+    assert np.array_equal(found.steps, steps)
+    assert np.max(np.abs(found.monodromy - phi)) <= 1e-12
+
+
+def test_chain_chart_has_every_shaft_and_joint_in_its_grid(tmp_path):
+    # The truck chain of configs/truck_two_joint.toml on a small grid, shaded by the torque
+    # at joint 2: the grid CSV carries twist3 and torque2 (and N·m), equal to what the API's
+    # forced_response gives for the same points.
+    import csv
+
+    from click.testing import CliRunner
+
+    import ujstab
+    from ujstab.cli import main
+
+    text = Path(__file__).parents[1].joinpath("configs", "truck_two_joint.toml").read_text()
+    text = text.split("[sweep]")[0] + (
+        '[sweep]\nspeed_rpm = [6000, 30000, 3]\nalpha_deg = [5, 15, 2]\n'
+        '[plot]\nshade = "torque"\ntorque_joint = 2\n')
+    path = tmp_path / "t.toml"
+    path.write_text(text.replace('name = "truck_two_joint"', 'name = "t"'))
+    result = CliRunner().invoke(main, ["sweep", str(path), "--out", str(tmp_path / "out"),
+                                       "--jobs", "1", "--dpi", "20"])
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader(open(tmp_path / "out" / "t_grid.csv")))
+    for key in ("twist3", "torque2", "torque2_Nm"):
+        assert key in rows[0]
+    conf = ujstab.load_config(path)
+    unit = conf.model.shafts[0].shaft.stiffness  # k1 [N·m/rad]
+    for alpha_deg in (5.0, 15.0):
+        mine = [r for r in rows if abs(float(r["alpha_deg"]) - alpha_deg) < 1e-9]
+        assert len(mine) == 3
+        found = ujstab.forced_response(conf, rpm=[float(r["speed_rpm"]) for r in mine],
+                                       alpha_deg=alpha_deg)
+        for k, r in enumerate(mine):
+            assert float(r["twist3"]) == pytest.approx(found.twist[k, 2], rel=1e-12)
+            assert float(r["torque2"]) == pytest.approx(found.torque[k, 1], rel=1e-12)
+            assert float(r["torque2_Nm"]) == pytest.approx(found.torque[k, 1] * unit,
+                                                           rel=1e-12)
+    written = (tmp_path / "out" / "t.toml").read_text()
+    assert "torque_joint = 2" in written
+    bad = tmp_path / "bad.toml"
+    bad.write_text(path.read_text().replace("torque_joint = 2", "torque_joint = 3"))
+    result = CliRunner().invoke(main, ["sweep", str(bad), "--out", str(tmp_path / "no")])
+    assert result.exit_code == 2 and "plot.torque_joint" in result.output, result.output
+    assert len(result.output.strip().splitlines()) == 1
