@@ -194,3 +194,27 @@ def test_chain_chart_has_every_shaft_and_joint_in_its_grid(tmp_path):
     result = CliRunner().invoke(main, ["sweep", str(bad), "--out", str(tmp_path / "no")])
     assert result.exit_code == 2 and "plot.torque_joint" in result.output, result.output
     assert len(result.output.strip().splitlines()) == 1
+
+
+def test_task_cache_keeps_every_shaft_and_joint(tmp_path):
+    # A resumed chain chart must have the same columns as one computed at once.
+    import importlib
+
+    from ujstab import cache
+    from ujstab import config as cfg
+
+    sweep = importlib.import_module("ujstab.sweep")
+    path = tmp_path / "c.toml"
+    path.write_text('name = "c"\n[model]\nzeta = 0.01\n[[model.shaft]]\n[[model.shaft]]\n'
+                    '[[model.shaft]]\n[[model.joint]]\nalpha = 0.3\n[[model.joint]]\n'
+                    'alpha = 0.3\nphase = 1.9\n[sweep]\nomega = [0.8, 2.0, 3]\n'
+                    'alpha = [0.2, 0.4, 2]\n')
+    plan = sweep.plan_sweep(cfg.load_config(path))
+    output = sweep.compute_task(*plan.args(0))
+    key = cache.task_key(plan, 0)
+    back = cache.decode(cache.encode(key, output), key, len(plan.chunks[0]), len(plan.omegas))
+    assert back is not None
+    for row, again in zip(output, back):
+        assert sorted(again[4]) == sorted(row[4]) and "torque" in row[4]
+        for name, values in row[4].items():
+            assert np.array_equal(again[4][name], values, equal_nan=values.dtype.kind == "f")

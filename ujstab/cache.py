@@ -31,6 +31,7 @@ _DIGEST = hashlib.sha256().digest_size
 _ARRAYS = ("rho", "zone", "steps", "converged")
 _RESPONSE = ("twist1", "twist2", "torque1", "response")  # the forced response (theory §11)
 _ORBIT = "orbit"  # about = "orbit" only
+_CHAIN = ("twist", "torque")  # a chain's every shaft and joint (theory §13.7), (rows, nx, k)
 _RUN_FILE = "run.json"
 
 
@@ -62,7 +63,8 @@ def encode(key, output):
     arrays = {name: np.stack([row[k] for row in output]) for k, name in enumerate(_ARRAYS)}
     responses = [row[4] for row in output]
     if any(r is not None for r in responses):
-        names = _RESPONSE + ((_ORBIT,) if _ORBIT in responses[0] else ())
+        names = _RESPONSE + ((_ORBIT,) if _ORBIT in responses[0] else ()) \
+            + (_CHAIN if _CHAIN[0] in responses[0] else ())
         arrays.update({name: np.stack([r[name] for r in responses]) for name in names})
     buffer = io.BytesIO()
     np.savez(buffer, key=np.array(key), **arrays)
@@ -86,7 +88,9 @@ def decode(data, key, rows, columns):
         with np.load(io.BytesIO(payload), allow_pickle=False) as npz:
             names = set(npz.files)
             if names not in ({"key", *_ARRAYS}, {"key", *_ARRAYS, *_RESPONSE},
-                             {"key", *_ARRAYS, *_RESPONSE, _ORBIT}) or str(npz["key"]) != key:
+                             {"key", *_ARRAYS, *_RESPONSE, _ORBIT},
+                             {"key", *_ARRAYS, *_RESPONSE, *_CHAIN}) \
+                    or str(npz["key"]) != key:
                 return None
             arrays = {name: npz[name] for name in names - {"key"}}
     except (ValueError, OSError, KeyError, EOFError):
@@ -100,7 +104,10 @@ def decode(data, key, rows, columns):
         return None
     if _RESPONSE[0] in arrays and not _valid_response(arrays, shape):
         return None
-    names = [n for n in _RESPONSE + (_ORBIT,) if n in arrays]
+    if any(n in arrays and not (arrays[n].ndim == 3 and arrays[n].shape[:2] == shape
+                                and arrays[n].dtype == np.float64) for n in _CHAIN):
+        return None
+    names = [n for n in _RESPONSE + (_ORBIT,) + _CHAIN if n in arrays]
     return [(rho[r], zone[r], steps[r], converged[r],
              {n: arrays[n][r] for n in names} if names else None) for r in range(rows)]
 
