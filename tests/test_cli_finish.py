@@ -76,6 +76,18 @@ def test_progress_lines_when_stderr_is_not_a_terminal(capsys):
     assert "left" in lines[5] and "\r" not in "".join(lines)
 
 
+def test_progress_after_resume_counts_only_the_computed_points(capsys):
+    clock = [100.0]
+    progress = _Progress(clock=lambda: clock[0])
+    progress.cached(60)  # --resume: 60 of 100 points came from the task cache
+    progress(60, 100)
+    clock[0] += 10.0
+    progress(70, 100)  # 10 points computed in 10 s: the 30 left take about 30 s
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0] == "60/100 points (60%), 0 s elapsed, from the cache"
+    assert lines[1] == "70/100 points (70%), 10 s elapsed, about 30 s left"
+
+
 def test_resolved_toml_records_the_version(tmp_path, small):
     assert run("sweep", small, "--out", tmp_path / "o", "--jobs", 1).exit_code == 0
     resolved = tmp_path / "o" / "small.toml"

@@ -541,7 +541,10 @@ def test_sigterm_stops_the_pool_and_writes_nothing(tmp_path):
     proc.send_signal(signal.SIGTERM)
     code, out, err = finish(proc)
     assert code == 143 and "Traceback" not in err, err
-    assert "terminated (SIGTERM)" in err.strip().splitlines()[-1], err
+    # one line, begun like every other signal's ("ujstab: interrupted"), progress lines aside
+    lines = [line for line in err.strip().splitlines()
+             if not re.match(r"^\d+/\d+ points \(", line) and not line.startswith("warning:")]
+    assert len(lines) == 1 and lines[0].startswith("ujstab: terminated (SIGTERM); "), err
     # no outputs, staging directory or lock is left; only issue 15's resumable task cache
     # (OUT/.NAME.partial/, kept for --resume) may stay
     assert [p.name for p in (tmp_path / "o").iterdir()] in ([], [".fig2.partial"])

@@ -127,3 +127,67 @@ def test_a_lock_left_by_a_dead_process_does_not_block(tmp_path):
     with OutputLock(tmp_path, "run") as lock:
         assert lock.held
     assert not (tmp_path / ".run.lock").exists()
+
+
+def write_tree_set(directory, text, members=("a", "b")):
+    """A set of one summary file and a folder "run" of member folders (like a study)."""
+    with OutputSet(directory, "run") as out:
+        tree = out.tree("run")
+        for member in members:
+            (tree / member).mkdir()
+            (tree / member / "chart.png").write_text(f"{text} {member}")
+        out.path("run_study.csv").write_text(f"{text} summary")
+    return out
+
+
+def tree_contents(directory):
+    return {str(p.relative_to(directory)): p.read_text() for p in sorted(directory.rglob("*"))
+            if p.is_file()}, sorted(p.name for p in directory.iterdir() if p.name[0] == ".")
+
+
+def test_a_tree_replaces_the_whole_old_directory(tmp_path):
+    write_tree_set(tmp_path, "old", ("a", "b"))
+    out = write_tree_set(tmp_path, "new", ("b", "c"))
+    assert tree_contents(tmp_path) == ({"run/b/chart.png": "new b", "run/c/chart.png": "new c",
+                                        "run_study.csv": "new summary"}, [])
+    assert out.written == [tmp_path / "run", tmp_path / "run_study.csv"]
+
+
+def test_a_failure_after_the_tree_is_swapped_in_restores_the_old_tree(tmp_path, monkeypatch):
+    write_tree_set(tmp_path, "old", ("a", "b"))
+    before = tree_contents(tmp_path)
+    real = os.replace
+
+    def flaky(src, dst):  # the summary's move into place fails, after the folder's succeeded
+        if dst == tmp_path / "run_study.csv" and src.parent.name == "new":
+            raise OSError(28, "No space left on device")
+        real(src, dst)
+
+    monkeypatch.setattr(outputs.os, "replace", flaky)
+    with pytest.raises(OutputError, match="old files are unchanged"):
+        write_tree_set(tmp_path, "new", ("b", "c"))
+    monkeypatch.setattr(outputs.os, "replace", real)
+    assert tree_contents(tmp_path) == before
+
+
+def test_a_run_killed_after_its_tree_moved_is_rolled_back_by_the_next(tmp_path):
+    write_tree_set(tmp_path, "old", ("a",))
+    before = tree_contents(tmp_path)
+    stage = tmp_path / ".run.stage.dead"  # SIGKILL after the folder was swapped in
+    (stage / "new").mkdir(parents=True)
+    (stage / "old").mkdir()
+    os.replace(tmp_path / "run", stage / "old" / "run")
+    (tmp_path / "run" / "z").mkdir(parents=True)
+    (tmp_path / "run" / "z" / "chart.png").write_text("new z")
+    (stage / "new" / "run_study.csv").write_text("new summary")
+    (stage / "journal.json").write_text(json.dumps(
+        {"files": [["run", True, True], ["run_study.csv", True, False]], "committed": False}))
+    assert outputs.recover(tmp_path, "run") == 1
+    assert tree_contents(tmp_path) == before
+
+
+def test_a_file_where_the_tree_goes_is_refused(tmp_path):
+    (tmp_path / "run").write_text("in the way")
+    with pytest.raises(OutputError, match="other than a directory"):
+        write_tree_set(tmp_path, "new")
+    assert tree_contents(tmp_path) == ({"run": "in the way"}, [])

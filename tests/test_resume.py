@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from ujstab.backends import LocalBackend, run_plans
 from ujstab.cache import TaskCache, cache_dir, decode, encode, task_key
 from ujstab.cli import main
 from ujstab.config import parse_config
@@ -118,6 +119,7 @@ def test_interrupted_sweep_resumes_to_the_same_bytes(reference, tmp_path, how):
                  if not line.startswith("warning:")  # nor are plain progress lines
                  and not re.match(r"^\d+/\d+ points \(", line)]
         assert len(lines) == 1 and "--resume" in lines[0] and "Traceback" not in err, err
+        assert lines[0].startswith("ujstab: " if code in (130, 143) else "Error: "), err
     assert not (out / "slow.png").exists() and not (out / "slow_grid.csv").exists()
     kept = len(list(cache_dir(out, "slow").glob("*.task")))
     assert 1 <= kept < 6, "the run was not interrupted half-way"
@@ -134,6 +136,17 @@ def _cached_plan():
                                                  "alpha": [0.1, 0.5, 4]}})
     plan = plan_sweep(conf)
     return plan, compute_task(*plan.args(0))
+
+
+def test_resumed_progress_is_told_the_cached_points(tmp_path):
+    plan, output = _cached_plan()
+    cache = TaskCache(tmp_path / "cache").open(resume=False)
+    cache.store(plan, 0, output)
+    told, reports = [], []
+    run_plans([plan], LocalBackend(1), lambda done, total: reports.append(done), cache,
+              started=lambda *counts: told.append(counts))
+    assert told == [(1, len(plan.chunks), plan.points(0))]
+    assert reports[0] == plan.points(0) and reports[-1] == plan.points(0) * len(plan.chunks)
 
 
 def test_entries_round_trip_and_bad_ones_are_rejected(tmp_path):

@@ -1,6 +1,7 @@
 """`ujstab study`: one chart per varied value, a summary table and small multiples."""
 
 import csv
+import os
 from pathlib import Path
 
 import pytest
@@ -126,3 +127,79 @@ def test_bad_study_is_one_line_exit_2(tmp_path, case):
     lines = result.output.strip().splitlines()
     assert len(lines) == 1 and str(path) in lines[0] and key in lines[0], result.output
     assert not (tmp_path / "out").exists()
+
+
+@pytest.fixture(scope="module")
+def old_study(tmp_path_factory):
+    """An old study "t" on disk, and a new study file of the same name with other values."""
+    root = tmp_path_factory.mktemp("two")
+    (root / "b.toml").write_text(BASE.replace("28]", "12]").replace("8]", "4]"))
+    for name, values in (("old", "[0.0, 0.02]"), ("new", "[0.0, 0.05]")):
+        (root / f"{name}.toml").write_text(f'name = "t"\nbase = "b.toml"\n[vary]\n'
+                                           f"zeta = {values}\n")
+    result = run("study", root / "old.toml", "--out", root / "out", "--jobs", 1)
+    assert result.exit_code == 0, result.output
+    return root
+
+
+def _two_studies(old_study, tmp_path):
+    import shutil
+
+    shutil.copytree(old_study, tmp_path, dirs_exist_ok=True)
+    return files(tmp_path / "out")
+
+
+def test_a_failed_study_commit_keeps_every_old_file_and_the_cache(old_study, tmp_path,
+                                                                  monkeypatch):
+    from ujstab import outputs
+
+    old = _two_studies(old_study, tmp_path)
+    out, real = tmp_path / "out", outputs.os.replace
+
+    def flaky(src, dst):  # the last move of the commit fails: the new folder t/ is in place
+        if Path(dst) == out / "t_study.toml" and Path(src).parent.name == "new":
+            raise OSError(28, "No space left on device")
+        real(src, dst)
+
+    monkeypatch.setattr(outputs.os, "replace", flaky)
+    result = run("study", tmp_path / "new.toml", "--out", out, "--jobs", 1)
+    monkeypatch.setattr(outputs.os, "replace", real)
+    assert result.exit_code == 1, result.output
+    line = result.output.strip().splitlines()[-1]
+    assert line.startswith("Error: ") and "old files are unchanged" in line, line
+    assert "--resume" in line, line
+    now = files(out)
+    assert {k: v for k, v in now.items() if not k.startswith(".t.partial/")} == old
+    # the cache outlives a failed commit: --resume computes nothing again
+    result = run("study", tmp_path / "new.toml", "--out", out, "--jobs", 1, "--resume")
+    assert result.exit_code == 0, result.output
+    assert "resuming: 4 of 4 tasks" in result.output
+    assert sorted(p.name for p in out.iterdir()) == ["t", "t_study.csv", "t_study.png",
+                                                    "t_study.toml"]
+    assert sorted(p.name for p in (out / "t").iterdir()) == ["zeta=0", "zeta=0.05"]
+
+
+def test_a_signal_during_the_study_commit_waits_for_the_whole_set(old_study, tmp_path,
+                                                                  monkeypatch):
+    import signal
+
+    from ujstab import outputs
+
+    _two_studies(old_study, tmp_path)
+    out, real = tmp_path / "out", outputs.os.replace
+
+    def interrupted(src, dst):  # Ctrl-C as the member folders are swapped in
+        if Path(dst) == out / "t" and Path(src).parent.name == "new":
+            os.kill(os.getpid(), signal.SIGINT)
+        real(src, dst)
+
+    monkeypatch.setattr(outputs.os, "replace", interrupted)
+    result = run("study", tmp_path / "new.toml", "--out", out, "--jobs", 1)
+    monkeypatch.setattr(outputs.os, "replace", real)
+    assert result.exit_code == 130, result.output
+    assert result.output.strip().splitlines()[-1].startswith(
+        "ujstab: interrupted; it came after the outputs were complete"), result.output
+    assert sorted(p.name for p in out.iterdir()) == ["t", "t_study.csv", "t_study.png",
+                                                    "t_study.toml"]  # no cache, no stage
+    assert sorted(p.name for p in (out / "t").iterdir()) == ["zeta=0", "zeta=0.05"]
+    assert "0.05" in (out / "t_study.csv").read_text()

@@ -256,7 +256,8 @@ def run_plans(plans, backend, progress=None, cache=None, started=None):
     progress : optional ``progress(points_done, points_total)``, called as tasks finish.
     cache : optional :class:`ujstab.cache.TaskCache`; tasks found in it are not recomputed,
         every task computed is written to it as soon as it is back.
-    started : optional ``started(tasks_from_cache, tasks_total)``, called before computing.
+    started : optional ``started(tasks_from_cache, tasks_total, points_from_cache)``, called
+        before computing (a progress display counts only the other points as work done now).
     """
     from .sweep import assemble, compute_task
 
@@ -273,7 +274,8 @@ def run_plans(plans, backend, progress=None, cache=None, started=None):
                 outputs[p][i] = found
                 done += plan.points(i)
     if started is not None:
-        started(sum(len(p.chunks) for p in plans) - len(todo), sum(len(p.chunks) for p in plans))
+        started(sum(len(p.chunks) for p in plans) - len(todo), sum(len(p.chunks) for p in plans),
+                done)
     if progress is not None and done:
         progress(done, total)
     for k, output in backend.run(compute_task, [plans[p].args(i) for p, i in todo]):

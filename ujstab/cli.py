@@ -579,15 +579,24 @@ class _Progress:
     (a log file, a batch job) one plain line at the first report, which gives an early ETA, and
     at every further tenth of the points."""
 
-    def __init__(self, label="points"):
+    def __init__(self, label="points", clock=time.perf_counter):
         self.tty = sys.stderr.isatty()
         self.label = label
-        self.start = time.perf_counter()
+        self.clock = clock
+        self.start = clock()
         self.next_tenth = 0  # the first report with points done is always printed
+        self.skipped = 0  # points taken from the task cache (--resume): no work done now
+
+    def cached(self, points):
+        """``points`` are done already (from the task cache): the rate and the time left
+        count only the points computed from now on."""
+        self.skipped = points
+        self.start = self.clock()
 
     def __call__(self, done, total):
-        elapsed = time.perf_counter() - self.start
-        rate = done / elapsed if elapsed > 0 else 0.0
+        elapsed = self.clock() - self.start
+        fresh = done - self.skipped
+        rate = fresh / elapsed if elapsed > 0 and fresh > 0 else 0.0
         left = (total - done) / rate if rate > 0 else float("nan")
         if self.tty:
             width = 30
@@ -599,8 +608,10 @@ class _Progress:
             return
         if done == 0 or 10 * done < self.next_tenth * total:
             return
-        self.next_tenth = 10 * done // total + 1
-        eta = "done" if done == total else f"about {_duration(left)} left"
+        # after the report of the cached points, the first computed ones give the early ETA
+        self.next_tenth = 0 if fresh <= 0 else 10 * done // total + 1
+        eta = "done" if done == total else "from the cache" if fresh <= 0 \
+            else f"about {_duration(left)} left"
         click.echo(f"{done}/{total} {self.label} ({100 * done / total:.0f}%), "
                    f"{_duration(elapsed)} elapsed, {eta}", err=True)
 
@@ -687,7 +698,7 @@ def sweep(config, out_dir, jobs, grid, force, scheduler, resume, about, fmt, dpi
     # read and written under it (ujstab/outputs.py).
     with OutputSet(out_dir, conf.name) as out:
         (result,), written, where = execute(
-            [plan_sweep(conf)], backend, out_dir, conf.name, resume, _Progress(),
+            [plan_sweep(conf)], backend, out, resume, _Progress(),
             lambda results: write_sweep_outputs(conf, results[0], out, fmt, dpi))
     click.echo(_summary(conf.name, result, where, written[0]))
 
@@ -716,7 +727,7 @@ def compare(config, out_dir, jobs, grid, force, scheduler, resume, fmt, dpi):
     plans = [plan_sweep(cfg.with_overrides(conf, about=about)) for about in cfg.ABOUT]
     with OutputSet(out_dir, f"{conf.name}_compare") as out:  # the cache under its lock
         (kinematic, orbit), (written, disagree), _ = execute(
-            plans, backend, out_dir, f"{conf.name}_compare", resume, _Progress(),
+            plans, backend, out, resume, _Progress(),
             lambda results: write_compare_outputs(conf, *results, out, fmt, dpi))
     ny, nx = kinematic.shape
     click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}); verdicts disagree at "

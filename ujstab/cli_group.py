@@ -69,7 +69,8 @@ class LazyGroup(click.Group):
             where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
             code = _fail(f"{_one_line(exc.format_message())}{where}", EXIT_BAD_INPUT)
         except click.ClickException as exc:
-            code = _fail(_one_line(exc.format_message()), exc.exit_code)
+            code = _fail(_one_line(exc.format_message()), exc.exit_code,
+                         prefix=getattr(exc, "prefix", "Error: "))
         except (click.Abort, KeyboardInterrupt):
             code = _fail("interrupted", EXIT_INTERRUPTED, prefix="ujstab: ")
         except (OutputError, OutputLockedError, WorkerError, ResourceError) as exc:

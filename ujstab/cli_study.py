@@ -29,12 +29,19 @@ from .cli_options import chart_options
 SCHEDULER_ENV = "UJSTAB_SCHEDULER"
 
 
-class RunError(click.ClickException):
-    """A run that stopped: one line on stderr and the given exit code."""
+SIGNAL_PREFIX = "ujstab: "
+"""How the line of a run stopped by a signal begins, at whatever moment the signal came (the
+same as ujstab/__main__.py's "ujstab: interrupted"); errors begin with "Error: "."""
 
-    def __init__(self, message, exit_code=1):
+
+class RunError(click.ClickException):
+    """A run that stopped: one line on stderr, beginning with ``prefix``, and the given exit
+    code."""
+
+    def __init__(self, message, exit_code=1, prefix="Error: "):
         super().__init__(message)
         self.exit_code = exit_code
+        self.prefix = prefix
 
 
 class Terminated(KeyboardInterrupt):
@@ -102,38 +109,57 @@ def _sigterm_raises():
         signal.signal(signal.SIGTERM, previous)
 
 
-def execute(plans, backend, out_dir, name, resume, progress, write):
-    """Run ``plans`` on ``backend`` with the task cache OUT/.NAME.partial/, then ``write``
-    the results (``write(results)`` returns what it wrote). The cache is removed only after
-    ``write`` succeeded. Returns (results, written, where the tasks ran)."""
-    cache = TaskCache(cache_dir(out_dir, name))
+def execute(plans, backend, out, resume, progress, write):
+    """Run ``plans`` on ``backend`` with the task cache OUT/.NAME.partial/ of the open
+    :class:`ujstab.outputs.OutputSet` ``out`` (whose lock guards the cache), ``write(results)``
+    the results into ``out`` and commit it. The cache is removed only after the commit
+    succeeded, in the same signal-free stretch, so a write or commit that fails (or a signal
+    before it) keeps every finished task for --resume. Returns (results, what ``write``
+    returned, where the tasks ran)."""
+    from .errors import OutputError
+    from .outputs import deferred_signals
+
+    out_dir = out.directory
+    cache = TaskCache(cache_dir(out_dir, out.name))
     tasks = sum(len(p.chunks) for p in plans)
     where = backend.describe()
+    committed = []
+
+    def started(reused, total, points):
+        _started(cache, reused, total, resume)
+        if hasattr(progress, "cached"):
+            progress.cached(points)
+
     try:
         with _sigterm_raises():
             with backend:  # connect first: an unreachable cluster leaves nothing behind
-                cache.open(resume, description=f"{name}: {tasks} tasks")
+                cache.open(resume, description=f"{out.name}: {tasks} tasks")
                 where = backend.describe()
                 if isinstance(backend, DaskBackend) and backend.workers()[0] == 0:
                     click.echo(f"note: the cluster at {backend.address} has no workers yet; "
                                "the tasks wait for them", err=True)
-                results = run_plans(plans, backend, progress, cache,
-                                    started=lambda reused, total: _started(
-                                        cache, reused, total, resume))
+                results = run_plans(plans, backend, progress, cache, started=started)
             written = write(results)
+            with deferred_signals():  # a signal now takes effect once both are done
+                out.commit()
+                committed.append(True)
+                cache.remove()
     except Terminated:
         _newline(progress)
-        raise RunError(f"terminated (SIGTERM); {_kept(cache, tasks)}", 143) from None
+        raise RunError(f"terminated (SIGTERM); {_kept(cache, tasks, committed)}", 143,
+                       prefix=SIGNAL_PREFIX) from None
     except KeyboardInterrupt:
         _newline(progress)
-        raise RunError(f"interrupted; {_kept(cache, tasks)}", 130) from None
+        raise RunError(f"interrupted; {_kept(cache, tasks, committed)}", 130,
+                       prefix=SIGNAL_PREFIX) from None
     except BackendError as exc:
         _newline(progress)
+        raise RunError(f"{exc}; {_kept(cache, tasks)}", 1) from None
+    except OutputError as exc:
         raise RunError(f"{exc}; {_kept(cache, tasks)}", 1) from None
     except OSError as exc:
         raise RunError(f"cannot write the outputs into {out_dir}: {exc}; "
                        f"{_kept(cache, tasks)}", 1) from None
-    cache.remove()
     return results, written, where
 
 
@@ -147,7 +173,9 @@ def _started(cache, reused, total, resume):
                    "computing everything", err=True)
 
 
-def _kept(cache, tasks):
+def _kept(cache, tasks, committed=()):
+    if committed:
+        return "it came after the outputs were complete and in place"
     done = cache.entries()
     if done == 0:
         if not cache.directory.exists() or not any(cache.directory.glob("*.task")):
@@ -219,22 +247,21 @@ def study(study_file, out_dir, jobs, grid, scheduler, resume, fmt, dpi):
     backend = backend_for(scheduler, jobs, spec.compute, study_file)
     plans = [plan_sweep(v.config) for v in spec.variants]
 
-    from pathlib import Path
-
     from .outputs import OutputSet
 
     # The study's name is locked before computing; its task cache OUT/.NAME.partial/ is read
-    # and written under that lock, and its files appear together (ujstab/outputs.py).
+    # and written under that lock. Its outputs are one set (ujstab/outputs.py): NAME_study.*
+    # and the folder NAME/ of every chart, built in the staging area and swapped in whole, so
+    # a reader finds the new study or the old one, never a mix.
     with OutputSet(out_dir, spec.name) as out:
         def write(results):
+            members = out.tree(spec.name)
             for variant, result in zip(spec.variants, results):
-                write_sweep_outputs(variant.config, result,
-                                    Path(out_dir) / spec.name / variant.label, fmt, dpi)
+                write_sweep_outputs(variant.config, result, members / variant.label, fmt, dpi)
             return write_study_outputs(spec, results, probes, out, fmt, dpi)
 
-        results, rows, where = execute(plans, backend, out_dir, spec.name, resume,
-                                       cli._Progress(), write)
-    written = out.written
+        results, rows, where = execute(plans, backend, out, resume, cli._Progress(), write)
+    written = out.written[1:]  # NAME_study.csv first; out.written[0] is the folder NAME/
     points = sum(r.shape[0] * r.shape[1] for r in results)
     shares = ", ".join(f"{100 * r['unstable_share']:.1f}" for r in rows)
     click.echo(f"{spec.name}: {len(results)} charts, {points} points, unstable {shares} %, "

@@ -10,6 +10,12 @@ new ones. :class:`OutputSet` gives that guarantee:
         write_grid(out.path("fig2_grid.csv"))
     out.written                                     # the final paths, after a commit
 
+A set may also hold whole directories (``out.tree("fig2_members")``): the directory is built
+in the staging area and replaces the old one as a single entry of the set, so a parameter
+study's member folders and its summary files change together. ``out.commit()`` commits
+before the ``with`` block ends (the lock is kept until it ends), for a caller that must know
+the outputs are in place before it cleans up something else (the task cache).
+
 How. Files are written into a staging directory ``.NAME.stage.XXXX/`` inside the target
 directory (same file system, so renames are atomic). The commit first checks that nothing
 but regular files (or symlinks) stands where the outputs go, writes a journal of the planned
@@ -172,18 +178,24 @@ def recover(directory, name):
 
 
 def _roll_back(directory, stage, files):
-    """Restore each planned file to its old state, whichever step of its move was reached.
+    """Restore each planned entry to its old state, whichever step of its move was reached.
 
-    files : list of [filename, had_old]. Per file the commit did (1) final → old/ when there
-    was an old file, then (2) new/ → final.
+    files : list of [filename, had_old] or [filename, had_old, is_tree] (a directory entry).
+    Per entry the commit did (1) final → old/ when there was an old one, then (2) new/ → final.
     """
-    for filename, had_old in files:
+    for filename, had_old, *tree in files:
         final, new, old = directory / filename, stage / _NEW / filename, stage / _OLD / filename
+        step2 = not os.path.lexists(new) and os.path.lexists(final)
         if had_old:
-            if os.path.lexists(old):  # step 1 done: the old file is safe in old/
+            if os.path.lexists(old):  # step 1 done: the old entry is safe in old/
+                if tree and tree[0] and step2:  # a directory cannot be renamed over another
+                    os.replace(final, new)
                 os.replace(old, final)
-        elif not os.path.lexists(new) and os.path.lexists(final):  # step 2 done
-            final.unlink()
+        elif step2:
+            if tree and tree[0] and not final.is_symlink():
+                shutil.rmtree(final)
+            else:
+                final.unlink()
 
 
 class OutputSet:
@@ -206,6 +218,8 @@ class OutputSet:
         self.lock = OutputLock(self.directory, name)
         self.written = []
         self._files = []
+        self._trees = set()
+        self._committed = False
         self._stage = None
         self._keep_stage = False  # a failed roll-back: the stage holds the old files
 
@@ -233,11 +247,30 @@ class OutputSet:
             self._files.append(filename)
         return self._stage / _NEW / filename
 
+    def tree(self, dirname):
+        """A directory ``dirname`` (a plain basename) of the set, created empty in the staging
+        area: fill it with files and subdirectories. At the commit it replaces the whole old
+        directory of that name, whatever that held."""
+        path = self.path(dirname)
+        path.mkdir()
+        self._trees.add(dirname)
+        return path
+
+    def commit(self):
+        """Put the set in place now (see the class docstring); leaving the ``with`` block
+        afterwards only releases the lock. Raises :class:`OutputError` after a roll-back."""
+        if self._stage is None:
+            raise RuntimeError("OutputSet.commit() is only valid inside the with block")
+        if not self._committed:
+            with deferred_signals():
+                self._commit()
+                self._committed = True
+        return self.written
+
     def __exit__(self, exc_type, exc, tb):
         try:
             if exc_type is None:
-                with deferred_signals():
-                    self._commit()
+                self.commit()
         finally:
             with deferred_signals():
                 self._cleanup()
@@ -252,14 +285,19 @@ class OutputSet:
                 mode = os.lstat(final).st_mode
             except FileNotFoundError:
                 continue
-            if not (stat.S_ISREG(mode) or stat.S_ISLNK(mode)):
+            if filename in self._trees:
+                if not stat.S_ISDIR(mode):
+                    raise OutputError(f"{final}: something other than a directory is in the "
+                                      "way; move it, then run again")
+            elif not (stat.S_ISREG(mode) or stat.S_ISLNK(mode)):
                 raise OutputError(f"{final}: something other than a file is in the way; "
                                   "move it, then run again")
-        plan = [[f, os.path.lexists(final)] for f, final in zip(self._files, finals)]
+        plan = [[f, os.path.lexists(final), f in self._trees]
+                for f, final in zip(self._files, finals)]
         journal = self._stage / _JOURNAL
         _write_synced(journal, {"files": plan, "committed": False})
         try:
-            for filename, had_old in plan:
+            for filename, had_old, _ in plan:
                 final = self.directory / filename
                 if had_old:
                     os.replace(final, self._stage / _OLD / filename)
