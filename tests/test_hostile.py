@@ -402,10 +402,13 @@ def test_a_directory_in_the_way_leaves_the_old_set(tmp_path):
     (out / "s_zones.csv").unlink()
     (out / "s_zones.csv").mkdir()
     path.write_text(path.read_text().replace("0.5, 2.0", "0.6, 2.0"))
-    assert_one_line(run("sweep", path, "--out", out, "--jobs", 1), 1, "in the way")
+    result = run("sweep", path, "--out", out, "--jobs", 1)
+    assert_one_line(result, 1, "in the way")
     after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     assert after == {k: v for k, v in before.items() if k != "s_zones.csv"}
-    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+    # no staging or lock file is left; the finished tasks are kept for --resume
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == [".s.partial"]
+    assert "--resume" in result.output
 
 
 def test_simulate_start_orbit_without_an_orbit_is_a_failed_run(tmp_path):
@@ -531,7 +534,10 @@ def test_ctrl_c_at_start_exits_130_in_one_line(tmp_path, delay):
     proc.send_signal(signal.SIGINT)
     code, out, err = finish(proc)
     assert code == 130 and "Traceback" not in err, err
-    assert err.strip().splitlines() == ["ujstab: interrupted"]
+    # one line; on a loaded machine the signal may land once the sweep runs (then it says
+    # what is kept: "ujstab: interrupted; no task had finished"), begun alike either way
+    lines = [line for line in err.strip().splitlines() if not line.startswith("warning:")]
+    assert len(lines) == 1 and re.match(r"^ujstab: interrupted(;|$)", lines[0]), err
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
 
 
