@@ -244,12 +244,18 @@ def expm_batch(x):
     x4 = x2 @ x2
     coef = 1.0 / np.cumprod(np.concatenate([[1.0], np.arange(1.0, 17.0)]))
 
-    def block(k):  # Σ_{i<4} coef[4k+i] x^i
-        return coef[4 * k] * eye + coef[4 * k + 1] * x + coef[4 * k + 2] * x2 + coef[4 * k + 3] * x3
+    def block(k):  # Σ_{i<4} coef[4k+i] x^i (in place: the same sums, fewer temporaries)
+        out = coef[4 * k + 1] * x
+        out += coef[4 * k] * eye
+        out += coef[4 * k + 2] * x2
+        out += coef[4 * k + 3] * x3
+        return out
 
-    result = block(3) + coef[16] * x4
+    result = block(3)
+    result += coef[16] * x4
     for k in (2, 1, 0):
-        result = block(k) + x4 @ result
+        result = x4 @ result
+        result += block(k)
     for _ in range(squarings):
         result = result @ result
     return result

@@ -321,19 +321,18 @@ def _generator_polynomial(mat, vec, h):
 
 def _affine_steps(x, mat, vec, h, generator=None):
     """Step propagators w ← E_k w + c_k over one mesh for the points of speed variable x
-    (B,): E (B, S, d, d), c (B, S, d).
+    (B,), as augmented steps [E_k | c_k] (B, S, d, d + 1).
 
     The augmented state matrix [[A_w, f], [0, 0]] is, like A_w, a polynomial in x, so the
     stability engine's Magnus-6 generator polynomial applies to it: its matrix part is the
     engine's (same operations), its vector part is formed alongside
-    (:class:`_AffinePolynomial`); the exponential is taken by :func:`expm_affine`. With
-    ``generator`` (this mesh's slice of :func:`_generator_polynomial`) the generators are
-    evaluated from it; without, they are formed per point from the evaluated state matrix
-    (cheaper for a few points, as the stability engine does).
+    (:class:`_AffinePolynomial`); the exponential is taken by :func:`expm_augmented`. With
+    ``generator`` (this mesh's slice of :func:`_generator_polynomial`, as one polynomial of
+    [Ω_k | v_k]) the generators are evaluated from it; without, they are formed per point
+    from the evaluated state matrix (cheaper for a few points, as the stability engine does).
     """
     steps, d = mat.shape[1], mat.shape[-1]
-    mats = np.empty((len(x), steps, d, d))
-    vecs = np.empty((len(x), steps, d))
+    out = np.empty((len(x), steps, d, d + 1))
     chunk = max(1, floquet._MAX_BATCH // steps)
     for lo in range(0, len(x), chunk):
         part = x[lo : lo + chunk]
@@ -343,61 +342,79 @@ def _affine_steps(x, mat, vec, h, generator=None):
             gen = floquet._magnus6(*[_AffineArray(am[..., i, :, :], av[..., i, :])
                                      for i in range(3)], h[:, None, None],
                                    _AffineArray.commutator)
-            mats[lo : lo + chunk], vecs[lo : lo + chunk] = expm_affine(gen.mat, gen.vec)
+            gen = np.concatenate([gen.mat, gen.vec[..., None]], axis=-1)
         else:
-            mats[lo : lo + chunk], vecs[lo : lo + chunk] = expm_affine(
-                generator.mat.evaluate(part), generator.vec.evaluate(part))
-    return mats, vecs
+            gen = generator.evaluate(part)
+        out[lo : lo + chunk] = expm_augmented(gen)
+    return out
 
 
 def expm_affine(x, v):
     """exp([[x, v], [0, 0]]) = [[E, c], [0, 1]] for stacks x (..., d, d) and v (..., d).
 
-    E is computed exactly as :func:`ujstab.floquet.expm_batch` does (the same scaling by the
-    1-norm of x, degree-16 Taylor polynomial and squarings), so it has the same bits;
-    c = φ1(x) v with φ1(x) = Σ_j x^j/(j + 1)!, by the same Paterson–Stockmeyer scheme on
-    vectors and the squaring rule c ← E c + c. The truncation error of c relative to |v| is
-    that of E (below 3e-15), whatever the size of v. Returns (E, c).
+    Returns (E, c): views of :func:`expm_augmented` applied to [x | v].
     """
-    norm = np.max(np.sum(np.abs(x), axis=-2))
+    augmented = expm_augmented(np.concatenate([x, v[..., None]], axis=-1))
+    return augmented[..., :-1], augmented[..., -1]
+
+
+def expm_augmented(generator):
+    """exp of [[x, v], [0, 0]] given by its top rows [x | v] (..., d, d + 1): the top rows
+    [E | c] of [[E, c], [0, 1]], (..., d, d + 1).
+
+    E is computed as :func:`ujstab.floquet.expm_batch` does (the same scaling by the 1-norm of
+    x, degree-16 Taylor polynomial and squarings, with the same products), so it agrees with
+    it to round-off (bit for bit where the BLAS forms the first d columns of a d × (d + 1)
+    product as it forms a d × d one, as it does for the seed's sizes). c = φ1(x) v with
+    φ1(x) = Σ_j x^j/(j + 1)! rides along as the last column of every product: the
+    Paterson–Stockmeyer powers [x^i | x^(i−1) v], the Horner steps x⁴ [E | c] and the
+    squarings E [E | c] + [0 | c]. So the particular solution costs one column more per
+    product instead of separate matrix–vector passes. The truncation error of c relative to
+    |v| is that of E (below 3e-15), whatever the size of v.
+    """
+    d = generator.shape[-2]
+    norm = np.max(np.sum(np.abs(generator[..., :d]), axis=-2))
     squarings = max(0, int(np.ceil(np.log2(norm)))) if norm > 1.0 else 0
-    x = x / 2.0**squarings
-    v = v / 2.0**squarings
-    eye = np.eye(x.shape[-1])
-    x2 = x @ x
-    x3 = x2 @ x
-    x4 = x2 @ x2
+    p1 = generator / 2.0**squarings  # [x | v]
+    p2 = p1[..., :d] @ p1  # [x² | x v]
+    p3 = p2[..., :d] @ p1  # [x³ | x² v]
+    p4 = p2[..., :d] @ p2  # [x⁴ | x³ v]
+    p0 = np.zeros(d + 1)[None].repeat(d, axis=0)
+    p0[:, :d] = np.eye(d)  # [I | 0]
     coef = _TAYLOR
+    # E = Σ_{j≤16} x^j/j! and c = Σ_{j≤15} x^j v/(j + 1)!, in blocks of four powers; the
+    # vector column of block k needs one term more (x³ v/(4k + 4)!, the last column of p4)
+    # than the columns [x^i | x^(i−1) v] give.
 
-    def block(k):  # Σ_{i<4} coef[4k+i] x^i
-        return coef[4 * k] * eye + coef[4 * k + 1] * x + coef[4 * k + 2] * x2 + coef[4 * k + 3] * x3
+    def block(k):  # [Σ_{i<4} coef[4k+i] x^i | Σ_{i<4} coef[4k+i+1] x^i v]
+        out = coef[4 * k + 1] * p1
+        out += coef[4 * k] * p0
+        out += coef[4 * k + 2] * p2
+        out += coef[4 * k + 3] * p3
+        return out
 
-    result = block(3) + coef[16] * x4
+    x4 = p4[..., :d]
+    result = block(3)
+    result += coef[16] * p4
     for k in (2, 1, 0):
-        result = block(k) + x4 @ result
-    u = (v, _matvec(x, v), _matvec(x2, v), _matvec(x3, v))
-
-    def vector_block(k):  # Σ_{i<4} coef[4k+i+1] x^i v
-        return (coef[4 * k + 1] * u[0] + coef[4 * k + 2] * u[1] + coef[4 * k + 3] * u[2]
-                + coef[4 * k + 4] * u[3])
-
-    c = vector_block(3)
-    for k in (2, 1, 0):
-        c = vector_block(k) + _matvec(x4, c)
+        result = x4 @ result
+        result += block(k)
+        result[..., d] += coef[4 * k + 4] * p4[..., d]
     for _ in range(squarings):
-        c = _matvec(result, c) + c
-        result = result @ result
-    return result, c
+        squared = result[..., :d] @ result
+        squared[..., d] += result[..., d]
+        result = squared
+    return result
 
 
 _TAYLOR = 1.0 / np.cumprod(np.concatenate([[1.0], np.arange(1.0, 17.0)]))  # 1/k!, k ≤ 16
 
 
-def _pad(mats, vecs):
-    """Append an identity step (E = I, c = 0) along the step axis."""
-    eye = np.broadcast_to(np.eye(mats.shape[-1]), (len(mats), 1) + mats.shape[2:])
-    return (np.concatenate([mats, eye], axis=1),
-            np.concatenate([vecs, np.zeros((len(vecs), 1, vecs.shape[-1]))], axis=1))
+def _identity_steps(count, d, lead):
+    """``count`` identity steps [I | 0] with leading shape (lead, count, d, d + 1)."""
+    eye = np.zeros((d, d + 1))
+    eye[:, :d] = np.eye(d)
+    return np.broadcast_to(eye, (lead, count, d, d + 1))
 
 
 def product_tree(mats, vecs):
@@ -407,24 +424,37 @@ def product_tree(mats, vecs):
     Returns ((Φ, c), levels): the one-period map w(S) = Φ w(0) + c and the tree's levels,
     which :func:`prefix_states` walks back down.
     """
+    total, levels = _augmented_tree(np.concatenate([mats, vecs[..., None]], axis=-1))
+    return (total[:, :, :-1], total[:, :, -1]), levels
+
+
+def _augmented_tree(steps):
+    """:func:`product_tree` on augmented steps [E_k | c_k] (B, S, d, d + 1): one product
+    E' [E | c] + [0 | c'] per pair. Returns ([Φ | c] (B, d, d + 1), levels)."""
+    d = steps.shape[-2]
     levels = []
-    while mats.shape[1] > 1:
-        if mats.shape[1] % 2:
-            mats, vecs = _pad(mats, vecs)
-        levels.append((mats, vecs))
-        vecs = _matvec(mats[:, 1::2], vecs[:, 0::2]) + vecs[:, 1::2]
-        mats = mats[:, 1::2] @ mats[:, 0::2]
-    return (mats[:, 0], vecs[:, 0]), levels
+    while steps.shape[1] > 1:
+        if steps.shape[1] % 2:
+            steps = np.concatenate([steps, _identity_steps(1, d, len(steps))], axis=1)
+        levels.append(steps)
+        later = steps[:, 1::2]
+        pair = later[..., :d] @ steps[:, 0::2]
+        pair[..., d] += later[..., d]
+        steps = pair
+    return steps[:, 0], levels
 
 
 def prefix_states(levels, total, start, count):
     """States at all ``count`` + 1 step points from ``start`` (B, d): a down-sweep of the
-    product tree (log S batched products instead of S sequential ones). (B, S + 1, d)."""
+    product tree (log S batched products instead of S sequential ones). (B, S + 1, d).
+    ``total`` is (Φ, c) of the whole tree."""
     states = start[:, None, :]  # states at the starts of the blocks of the current level
-    for mats, vecs in reversed(levels):
-        states = states[:, : mats.shape[1] // 2]  # drop the states of padding blocks
-        inner = _matvec(mats[:, 0::2], states) + vecs[:, 0::2]  # after each left child
-        states = np.stack([states, inner], axis=2).reshape(len(start), -1, start.shape[-1])
+    d = start.shape[-1]
+    for steps in reversed(levels):
+        states = states[:, : steps.shape[1] // 2]  # drop the states of padding blocks
+        left = steps[:, 0::2]
+        inner = _matvec(left[..., :d], states) + left[..., d]  # after each left child
+        states = np.stack([states, inner], axis=2).reshape(len(start), -1, d)
     last = _matvec(total[0], start) + total[1]
     return np.concatenate([states[:, :count], last[:, None]], axis=1)
 
@@ -436,14 +466,15 @@ def _safe_inverse(matrix):
         return np.full(matrix.shape, np.inf)
 
 
-def _group_response(model, mats, vecs, mesh):
-    """Periodic forced response from the step propagators of one mesh (B points): canonical
-    Φ, cond(I − Φ), solvable mask, the period's step points (T + 1,) and the canonical states
-    there (B, T + 1, 2n)."""
+def _group_response(model, steps, mesh):
+    """Periodic forced response from the augmented step propagators [E_k | c_k] of one mesh
+    (B points, (B, S, d, d + 1)): canonical Φ, cond(I − Φ), solvable mask, the period's step
+    points (T + 1,) and the canonical states there (B, T + 1, 2n)."""
     n = model.n_free
     d = 2 * n
-    size = len(mats)
-    (phi, c), levels = product_tree(mats, vecs)
+    size = len(steps)
+    total, levels = _augmented_tree(steps)
+    phi, c = total[..., :d], total[..., d]
     half = (phi, c)
     if not model.damped:
         # Φ(π) = R Φ_h⁻¹ R Φ_h and c(π) = R Φ_h⁻¹ (R + I) c_h (reversibility, theory §11).
@@ -463,7 +494,7 @@ def _group_response(model, mats, vecs, mesh):
     condition = np.abs(system).sum(axis=1).max(axis=1) * np.abs(inverse).sum(axis=1).max(axis=1)
     solvable = np.isfinite(condition) & (condition < CONDITION_LIMIT)
     w0[solvable] = _matvec(inverse[solvable], c[solvable])
-    states = prefix_states(levels, half, w0, mats.shape[1])
+    states = prefix_states(levels, half, w0, steps.shape[1])
     tau = mesh
     if not model.damped:  # w(π − τ) = −R w(τ): x odd, p even about the half period
         mirrored = states[:, -2::-1].copy()
@@ -535,6 +566,8 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
     step_index = np.concatenate([np.arange(bounds[g], bounds[g + 1]) for g in big] or
                                 [np.zeros(0, int)])
     generator = _generator_polynomial(mat[:, step_index], vec[:, step_index], h[step_index])
+    # one polynomial of the augmented generators' top rows [Ω_k | v_k], (k', S, d, d + 1)
+    generator = np.concatenate([generator.mat.coef, generator.vec.coef[..., None]], axis=-1)
     start_of = dict(zip(big, np.cumsum([0] + [bounds[g + 1] - bounds[g] for g in big])))
     # Per mesh: the periodic solution and the brackets of its peaks; the peaks are then
     # refined for all points at once, from pieces evaluated once on all step points.
@@ -547,10 +580,9 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
         if g in start_of:
             first = start_of[g]
             last = first + hi - lo
-            part = _AffinePolynomial(floquet._MatrixPolynomial(generator.mat.coef[:, first:last]),
-                                     floquet._MatrixPolynomial(generator.vec.coef[:, first:last]))
-        mats, vecs = _affine_steps(x[where], mat[:, lo:hi], vec[:, lo:hi], h[lo:hi], part)
-        phi, cond, solvable, tau, states = _group_response(model, mats, vecs, meshes[g])
+            part = floquet._MatrixPolynomial(generator[:, first:last])
+        steps_of = _affine_steps(x[where], mat[:, lo:hi], vec[:, lo:hi], h[lo:hi], part)
+        phi, cond, solvable, tau, states = _group_response(model, steps_of, meshes[g])
         canonical[where], condition[where] = phi, cond
         w0[where[solvable]] = states[solvable, 0]
         if not solvable.any():
