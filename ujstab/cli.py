@@ -455,7 +455,9 @@ def _point_response(model, omega, alpha, conf, orbit, physical):
     from . import exact, forced
     from .model import Model
 
-    if type(model) is not Model:  # chains and reduced models: no forced response yet
+    if getattr(conf.model, "joints", None) is not None:
+        return _chain_point_response(model, omega, alpha, conf, orbit, physical)
+    if type(model) is not Model:  # reduced two-shaft models: no forced response yet
         return {}
     if orbit is not None:
         word = ("resonant" if max(orbit.peak_twist) > forced.TWIST_BOUND else "finite") \
@@ -475,11 +477,46 @@ def _point_response(model, omega, alpha, conf, orbit, physical):
     return out
 
 
+def _chain_point_response(chain, omega, alpha, conf, orbit, physical):
+    """The forced response of a chain at the point (docs/theory.md §13.7): the keys of
+    :func:`_point_response` plus ``twist`` (every shaft) and ``torque`` (every joint), and
+    ``torque_Nm`` for a physical chain. Not about the exact orbit (the chain's reference
+    shooting does not locate its peaks): {} there."""
+    from . import chain_forced
+    from .sweep import torque_unit_of
+
+    if orbit is not None:
+        return {}
+    found = chain_forced.forced_responses(chain, [omega], alpha, conf.solver.resolution)
+    word = str(found.response[0])
+    finite = word == "finite"
+    twist = [float(t) if finite else None for t in found.twist[0]]
+    torque = [float(t) if finite else None for t in found.torque[0]]
+    out = {"twist1": twist[0], "twist2": twist[1], "torque1": torque[0]}
+    unit = torque_unit_of(physical)
+    if unit is not None:
+        out["torque1_Nm"] = None if torque[0] is None else torque[0] * unit
+    out.update(twist=twist, torque=torque)
+    if unit is not None:
+        out["torque_Nm"] = [None if t is None else t * unit for t in torque]
+    out["response"] = word
+    return out
+
+
 def _response_line(response):
     if not response:
-        return "forced response: computed for two-shaft nodal models only"
+        return "forced response: computed about the kinematic motion only (not for reduced " \
+            "two-shaft models, nor about the exact orbit of a chain)"
     if response["response"] != "finite":
         return "forced response: resonant (none, or a twist beyond the bound; no numbers)"
+    if "torque" in response:  # a chain (docs/theory.md §13.7)
+        twists = ", ".join(f"{t:.4g}" for t in response["twist"])
+        line = (f"forced response: peak twist {twists} rad (shafts 1–{len(response['twist'])});"
+                " peak torque at joint " + ", ".join(
+                    f"{j + 1} {t:.4g}" for j, t in enumerate(response["torque"])) + " k1·rad")
+        if "torque_Nm" in response:
+            line += " = " + ", ".join(f"{t:.5g}" for t in response["torque_Nm"]) + " N·m"
+        return line
     line = (f"forced response: peak twist {response['twist1']:.4g} rad (shaft 1), "
             f"{response['twist2']:.4g} rad (shaft 2); peak joint torque of shaft 1 "
             f"{response['torque1']:.4g} k1·rad")
@@ -579,15 +616,24 @@ class _Progress:
     (a log file, a batch job) one plain line at the first report, which gives an early ETA, and
     at every further tenth of the points."""
 
-    def __init__(self, label="points"):
+    def __init__(self, label="points", clock=time.perf_counter):
         self.tty = sys.stderr.isatty()
         self.label = label
-        self.start = time.perf_counter()
+        self.clock = clock
+        self.start = clock()
         self.next_tenth = 0  # the first report with points done is always printed
+        self.skipped = 0  # points taken from the task cache (--resume): no work done now
+
+    def cached(self, points):
+        """``points`` are done already (from the task cache): the rate and the time left
+        count only the points computed from now on."""
+        self.skipped = points
+        self.start = self.clock()
 
     def __call__(self, done, total):
-        elapsed = time.perf_counter() - self.start
-        rate = done / elapsed if elapsed > 0 else 0.0
+        elapsed = self.clock() - self.start
+        fresh = done - self.skipped
+        rate = fresh / elapsed if elapsed > 0 and fresh > 0 else 0.0
         left = (total - done) / rate if rate > 0 else float("nan")
         if self.tty:
             width = 30
@@ -599,8 +645,10 @@ class _Progress:
             return
         if done == 0 or 10 * done < self.next_tenth * total:
             return
-        self.next_tenth = 10 * done // total + 1
-        eta = "done" if done == total else f"about {_duration(left)} left"
+        # after the report of the cached points, the first computed ones give the early ETA
+        self.next_tenth = 0 if fresh <= 0 else 10 * done // total + 1
+        eta = "done" if done == total else "from the cache" if fresh <= 0 \
+            else f"about {_duration(left)} left"
         click.echo(f"{done}/{total} {self.label} ({100 * done / total:.0f}%), "
                    f"{_duration(elapsed)} elapsed, {eta}", err=True)
 
@@ -687,7 +735,7 @@ def sweep(config, out_dir, jobs, grid, force, scheduler, resume, about, fmt, dpi
     # read and written under it (ujstab/outputs.py).
     with OutputSet(out_dir, conf.name) as out:
         (result,), written, where = execute(
-            [plan_sweep(conf)], backend, out_dir, conf.name, resume, _Progress(),
+            [plan_sweep(conf)], backend, out, resume, _Progress(),
             lambda results: write_sweep_outputs(conf, results[0], out, fmt, dpi))
     click.echo(_summary(conf.name, result, where, written[0]))
 
@@ -716,7 +764,7 @@ def compare(config, out_dir, jobs, grid, force, scheduler, resume, fmt, dpi):
     plans = [plan_sweep(cfg.with_overrides(conf, about=about)) for about in cfg.ABOUT]
     with OutputSet(out_dir, f"{conf.name}_compare") as out:  # the cache under its lock
         (kinematic, orbit), (written, disagree), _ = execute(
-            plans, backend, out_dir, f"{conf.name}_compare", resume, _Progress(),
+            plans, backend, out, resume, _Progress(),
             lambda results: write_compare_outputs(conf, *results, out, fmt, dpi))
     ny, nx = kinematic.shape
     click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}); verdicts disagree at "

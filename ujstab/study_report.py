@@ -24,12 +24,13 @@ from .report import (
     _fmt,
     drawn_lines,
     label_orders,
+    resolved_modes,
     row_lines,
     write_chart,
     zones,
 )
 from .resonance import natural_frequencies, resonance_lines
-from .study import SYMBOLS, value_text
+from .study import symbol, value_text
 
 _DEFAULT_PROBES = 4  # tongues reported by default: the lowest k = 1 subharmonic / sum lines
 _PROBE_TYPES = ("subharmonic", "sum")  # the types that destabilize (docs/theory.md §7)
@@ -79,7 +80,7 @@ def summarize(study, results, probes):
             row["length_ratio_at_omega_min"] = None if not len(columns) else \
                 float(result.length_ratio[np.flatnonzero(unstable[:, columns[0]])[0]])
         lines = row_lines(variant.config, result)
-        found = zones(result, lines)
+        found = zones(result, lines, resolved_modes(variant.config, result))
         for label in probes:
             line = next((x for x in lines[0] if x.label == label), None)
             row[f"{label}_omega"] = None if line is None else float(line.omega)
@@ -149,7 +150,7 @@ def study_chart(study, results, rows):
                 ax.plot(omega * chart_axes.x_scale, ys, lw=0.7, alpha=0.8, **style)
         ax.set_xlim(xs[0], xs[-1])
         ax.set_ylim(ys[0], ys[-1])
-        text = ", ".join(f"{SYMBOLS.get(key, key)} = {value_text(v)}"
+        text = ", ".join(f"{symbol(key)} = {value_text(v)}"
                          for key, v in zip(study.keys, variant.values))
         ax.set_title(f"{text}: {100 * row['unstable_share']:.1f} % unstable", fontsize=8.5,
                      parse_math=False)
