@@ -18,9 +18,9 @@ demo: $(STAMP)            ## set up, then run the main job: the seed's Fig. 2 ch
 	$(BIN)/ujstab sweep configs/fig2.toml --out outputs
 	@echo "chart: outputs/fig2.png   tables: outputs/fig2_grid.csv, outputs/fig2_zones.csv"
 
-test: $(STAMP)            ## lint (ruff), then run the whole test suite
+test: $(STAMP)            ## lint (ruff), then run the whole test suite, one process per core
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 test-heavy: $(STAMP)      ## fault injection on real clusters: killed workers, lost scheduler, signals (~2 min)
 	$(BIN)/python -m pytest -q -m heavy
@@ -35,6 +35,7 @@ bench-cluster: $(STAMP)   ## joblib vs Dask LocalCluster throughput of "Running 
 	$(BIN)/python benchmarks/cluster.py
 
 FIGURES := fig2 fig3a fig3b fig4a fig4b damped truck_two_joint truck_two_joint_phasing \
+           truck_two_joint_phasing_torque \
            fig2_torque truck_driveshaft_torque fig2_converged damped_converged
 
 figures: $(STAMP)         ## reproduce the seed's Tables I-II and Figs. 2-4 into outputs/ (~30 min, mostly the converged charts)
