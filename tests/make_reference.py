@@ -1,12 +1,13 @@
 """Precompute independent reference values for the chart tests (run: `make reference`).
 
 Every number written here comes from ``tests/reference.py`` alone — its own assembly of
-docs/theory.md §3–5 and scipy's DOP853 at rtol = atol = 1e-12 — never from ujstab's engine. The
-tests then run ujstab live and compare:
+docs/theory.md §3–5 and §11 and scipy's DOP853 at rtol = atol = 1e-12 — never from ujstab's
+engine. The tests then run ujstab live and compare:
 
 * ``tests/data/reference_rows.csv`` (test_batched.py): rows computed the way a sweep computes
-  them (``ujstab.sweep.compute_row``: 64 Ω per row, so the points share step meshes and run the
-  batched polynomial branch of floquet.py), for six models spanning p, q = 1..3, λ > 0,
+  them (``ujstab.sweep.compute_response_row``, the charts' path, and ``compute_row``: 64 Ω per
+  row, so the points share step meshes and run the batched polynomial branches of forced.py
+  and floquet.py), for six models spanning p, q = 1..3, λ > 0,
   damped with ν1 ≠ ν2 and ϑ2 ≠ 1, and undamped. One line per compared point: the row's
   model, α and Ω axis, the point's index in the row, max|ρ| and tr Φ of the reference.
   The compared indices were chosen once by hand: evenly spread over each row plus the points
@@ -20,6 +21,11 @@ tests then run ujstab live and compare:
 * ``tests/data/reference_heavy.csv`` (test_heavy_damping.py): heavily damped rows and points
   (ζ up to 1, ν up to 100, docs/theory.md §14), where the step rule's damping term and the
   step-doubling self-check set the steps; same columns as reference_rows.csv.
+
+* ``tests/data/reference_forced.csv`` (test_batched.py): the periodic forced response of
+  docs/theory.md §11 (peaks of twist1, twist2, torque1) at every other point of
+  reference_rows.csv, from ``reference.forced_response`` (its own forcing N(τ), DOP853, a
+  bounded search for each peak on the dense output).
 
 * ``tests/data/reference_orbits.csv`` (test_exact.py): periodic orbits of the exact
   equations (docs/theory.md §9–10) and their multipliers from ``tests/reference_exact.py`` (its own
@@ -48,6 +54,7 @@ ROWS_CSV = DATA / "reference_rows.csv"
 GOLDEN_CSV = DATA / "reference_golden.csv"
 ORBITS_CSV = DATA / "reference_orbits.csv"
 HEAVY_CSV = DATA / "reference_heavy.csv"
+FORCED_CSV = DATA / "reference_forced.csv"
 
 # The models of the rows: (p, q, γ2, μ2, λ, ζ, ν1, ν2, ϑ2).
 MODELS = {
@@ -145,6 +152,24 @@ def reference_rows(rows=ROWS, models=MODELS):
     return out
 
 
+def reference_forced(rows=ROWS, models=MODELS):
+    """The forced response (docs/theory.md §11) at every other compared point of ``rows``."""
+    out = []
+    for row, (name, alpha, (start, stop, num), indices) in enumerate(rows):
+        par = models[name]
+        omegas = np.linspace(start, stop, num)
+        for i in indices[::2]:
+            _, peaks, drift = ref.forced_response(par, omegas[i], alpha)
+            out.append({"row": row, "model": name,
+                        **{c: getattr(par, c) for c in PARAM_COLUMNS},
+                        "alpha": alpha, "omega_start": start, "omega_stop": stop,
+                        "omega_num": num, "index": i, "omega": repr(float(omegas[i])),
+                        "twist1": repr(float(peaks[0])), "twist2": repr(float(peaks[1])),
+                        "torque1": repr(float(peaks[2])), "drift": f"{drift:.1e}"})
+        print(f"forced row {row}: {len(indices[::2])} points", file=sys.stderr)
+    return out
+
+
 def axis(value, num):
     """A config axis [start, stop, n] at the golden size ``num``, or a fixed scalar."""
     if isinstance(value, list):
@@ -239,7 +264,7 @@ def write(path, rows):
     print(f"wrote {path}: {len(rows)} points", file=sys.stderr)
 
 
-def main(which=("rows", "golden", "orbits", "heavy")):
+def main(which=("rows", "golden", "orbits", "heavy", "forced")):
     DATA.mkdir(exist_ok=True)
     if "rows" in which:
         write(ROWS_CSV, reference_rows())
@@ -249,7 +274,9 @@ def main(which=("rows", "golden", "orbits", "heavy")):
         write(ORBITS_CSV, reference_orbits())
     if "heavy" in which:
         write(HEAVY_CSV, reference_rows(HEAVY_ROWS, HEAVY_MODELS))
+    if "forced" in which:
+        write(FORCED_CSV, reference_forced())
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or ("rows", "golden", "orbits", "heavy"))
+    main(sys.argv[1:] or ("rows", "golden", "orbits", "heavy", "forced"))

@@ -1,4 +1,4 @@
-"""An independent implementation of docs/theory.md §3–6, for the cross-check tests.
+"""An independent implementation of docs/theory.md §3–6 and §11, for the cross-check tests.
 
 Written from the text of docs/theory.md alone; it imports nothing from ``ujstab`` (a
 ``ujstab.Model`` can still be passed in: :func:`params_of` reads its attributes by name). Everything
@@ -17,6 +17,7 @@ from functools import lru_cache
 import numpy as np
 import scipy.integrate
 import scipy.linalg
+import scipy.optimize
 
 PERIOD = np.pi  # the coefficients have period π in τ (docs/theory.md §5)
 RTOL = 1e-12
@@ -234,6 +235,92 @@ def natural_frequencies(par):
     mf, _, khat = full_matrices(par, 1.0)  # at Ω = 1, Kf is K̂
     g = selector(par, 1.0)
     return np.sqrt(scipy.linalg.eigh(g.T @ khat @ g, g.T @ mf @ g, eigvals_only=True))
+
+
+# ---------------------------------------------------------------------------------------------
+# §11 forced response about the kinematic motion
+
+
+def forcing(par, omega, alpha, tau):
+    """N(τ) = −Gᵀ [η' Mf 1₂ + Cf (1₁ + η 1₂)] of docs/theory.md §11.1, shape (n,): what the
+    rigid kinematic motion (shaft 1 at unit speed, shaft 2 at speed η) leaves unbalanced."""
+    mf, cf, _ = full_matrices(par, float(omega))
+    _, phi0, shaft2 = indices(par)
+    eta, eta1, _ = eta_derivatives(tau, alpha)
+    ones1 = np.zeros(mf.shape[0])
+    ones1[:phi0] = 1.0  # θ_0..θ_2p
+    ones2 = np.zeros(mf.shape[0])
+    ones2[shaft2] = 1.0  # φ_0..φ_2q
+    return -selector(par, eta).T @ (eta1 * (mf @ ones2) + cf @ (ones1 + eta * ones2))
+
+
+def forced_rhs(par, omega, alpha):
+    """z' = A(τ) z + [0; M⁻¹ N(τ)] for z = [x; x'], for scipy."""
+    n = 2 * par.p + 2 * par.q
+
+    def rhs(tau, z):
+        m, c, k = mck(par, omega, alpha, tau)
+        out = np.empty(2 * n)
+        out[:n] = z[n:]
+        out[n:] = np.linalg.solve(m, forcing(par, omega, alpha, tau) - k @ z[:n] - c @ z[n:])
+        return out
+
+    return rhs
+
+
+def response_signals(par, alpha, tau, x):
+    """θ_2p − θ_0, φ_2q − φ_0 (φ_0 = η θ_2p) and T1/k1 = p (θ_2p−2 − 4 θ_2p−1 + 3 θ_2p) of
+    docs/theory.md §11.3 along x of shape (T, n) (free coordinates, θ_0 = 0), shape (T, 3)."""
+    p = par.p
+
+    def theta(j):  # free index of θ_j is j − 1; θ_0 is held at 0
+        return x[:, j - 1] if j >= 1 else np.zeros(len(x))
+
+    eta, _, _ = eta_derivatives(np.asarray(tau), alpha)
+    twist1 = theta(2 * p)
+    twist2 = x[:, -1] - eta * theta(2 * p)
+    torque1 = p * (theta(2 * p - 2) - 4.0 * theta(2 * p - 1) + 3.0 * theta(2 * p))
+    return np.stack([twist1, twist2, torque1], axis=1)
+
+
+def forced_response(par, omega, alpha, samples=4001):
+    """The π-periodic forced response of docs/theory.md §11: (z0, peaks, drift).
+
+    The one-period map z(π) = Φ z(0) + c comes from DOP853 (rtol = atol = 1e-12) on the
+    monodromy and on the forced equations from z = 0; the periodic state solves (I − Φ) z0 = c.
+    The peaks max_τ |twist1|, |twist2|, |torque1| are located on ``samples`` points of the
+    dense output over one period and each sharpened by a bounded scalar search around its best
+    sample. ``drift`` is |z(π) − z0| / |z0| of the integration from z0 (its own accuracy)."""
+    par = params_of(par)
+    n = 2 * par.p + 2 * par.q
+    rhs = forced_rhs(par, omega, alpha)
+    phi = monodromy(par, omega, alpha)
+    run = scipy.integrate.solve_ivp(rhs, (0.0, PERIOD), np.zeros(2 * n), method="DOP853",
+                                    rtol=RTOL, atol=ATOL)
+    assert run.success, run.message
+    z0 = np.linalg.solve(np.eye(2 * n) - phi, run.y[:, -1])
+    # One period and a little more, so that a peak near τ = 0 ≡ π has both neighbours.
+    tail = 4 * PERIOD / (samples - 1)
+    sol = scipy.integrate.solve_ivp(rhs, (0.0, PERIOD + tail), z0, method="DOP853",
+                                    rtol=RTOL, atol=ATOL, dense_output=True)
+    assert sol.success, sol.message
+    drift = float(np.max(np.abs(sol.sol(PERIOD) - z0)) / np.max(np.abs(z0)))
+    tau = np.linspace(0.0, PERIOD, samples)
+    signals = np.abs(response_signals(par, alpha, tau, sol.sol(tau)[:n].T))
+    step = tau[1] - tau[0]
+    peaks = []
+    for k in range(3):
+        best = int(np.argmax(signals[:, k]))
+        centre = tau[best] if best > 0 else PERIOD
+
+        def minus(t, k=k):
+            return -abs(response_signals(par, alpha, [t], sol.sol(t)[:n][None])[0, k])
+
+        found = scipy.optimize.minimize_scalar(minus, bounds=(centre - step, centre + step),
+                                               method="bounded",
+                                               options={"xatol": 1e-12 * PERIOD})
+        peaks.append(max(-found.fun, signals[best, k]))
+    return z0, np.array(peaks), drift
 
 
 # ---------------------------------------------------------------------------------------------

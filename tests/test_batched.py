@@ -1,23 +1,30 @@
 """The path that draws every chart, against the independent reference.
 
-Rows are computed live exactly as a sweep computes them (``ujstab.sweep.compute_row``, 64 Ω
-per row, so the points share step meshes and floquet.py runs its batched polynomial branch),
-and compared at 90 points with max|ρ| and tr Φ of ``tests/reference.py`` integrated by
-DOP853 at rtol = atol = 1e-12, precomputed in tests/data/reference_rows.csv.
-Regenerate that file with `make reference` (tests/make_reference.py, the reference alone);
+Rows are computed live exactly as a sweep computes them (``ujstab.sweep.compute_response_row``,
+the charts' path through forced.py, 64 Ω per row, so the points share step meshes and the
+batched polynomial branch runs), and compared at 90 points with max|ρ| and tr Φ of
+``tests/reference.py`` integrated by DOP853 at rtol = atol = 1e-12, precomputed in
+tests/data/reference_rows.csv, and at 46 of them with the peaks of the periodic forced response
+(twist1, twist2, torque1; docs/theory.md §11) of ``reference.forced_response``, precomputed in
+tests/data/reference_forced.csv. The stability engine's own row path
+(``ujstab.sweep.compute_row``, floquet.py, which chains and reduced models use) must give the
+chart path's multipliers to round-off.
+Regenerate the data with `make reference` (tests/make_reference.py, the reference alone);
 update MEASURED below with `.venv/bin/python tests/test_batched.py` after a deliberate change
 of the engine's accuracy.
 
 Two levels of tolerance:
-* the documented accuracy, |Δ max|ρ|| ≤ 1e-8 at every point (floquet.py's docstring);
-* the measured accuracy: per row, the worst |Δ max|ρ|| and |Δ tr Φ| / max(1, |tr Φ|) may not
-  exceed MARGIN times what was measured (plus the reference's own noise, FLOOR_*), so a
-  change that makes the charts measurably less accurate fails here even while it stays
-  within 1e-8 — halving the steps, a step rule with fewer steps per radian, the step ladder
-  rounded down (each 2–60× worse on some rows), or any slip in the batched formulas.
-The reference's own error, from rtol 1e-13 runs: ≤ 3e-14 on max|ρ|, ≤ 3e-11 on tr Φ.
+* the documented accuracy, |Δ max|ρ|| ≤ 1e-8 at every point (floquet.py's docstring), and the
+  forced response's peaks within 2e-7 relative (docs/theory.md §11.3; worst measured 1.3e-7,
+  twist1 of row 2 at Ω = 5.81, which falls to 2e-10 at resolution 2: the engine's error);
+* the measured accuracy: per row, the worst |Δ max|ρ||, |Δ tr Φ| / max(1, |tr Φ|) and peak
+  error may not exceed MARGIN times what was measured (plus the reference's own noise,
+  FLOOR_*), so a change that makes the charts measurably less accurate fails here even while
+  it stays within the claim — halving the steps, a step rule with fewer steps per radian, the
+  step ladder rounded down (each 2–60× worse on some rows), or any slip in the batched formulas.
+The reference's own error, from rtol 1e-13 runs: ≤ 3e-14 on max|ρ|, ≤ 3e-11 on tr Φ; its
+periodic forced state returns to itself within 7e-11 of its size (the ``drift`` column).
 """
-
 import csv
 from collections import defaultdict
 from pathlib import Path
@@ -26,29 +33,32 @@ import numpy as np
 import pytest
 
 import reference as ref
-from ujstab import floquet
+from ujstab import floquet, forced
 from ujstab.config import ModelSpec, SolverSpec
-from ujstab.sweep import compute_row
+from ujstab.sweep import compute_response_row, compute_row
 
 ROWS_CSV = Path(__file__).parent / "data" / "reference_rows.csv"
+FORCED_CSV = Path(__file__).parent / "data" / "reference_forced.csv"
 CLAIM = 1e-8  # documented max|ρ| accuracy of magnus6 at resolution 1
 MARGIN = 1.5
 FLOOR_RHO = 1e-12  # reference noise on max|ρ| (≤ 3e-14) with room
 FLOOR_TRACE = 5e-11  # reference noise on tr Φ (≤ 3e-11) with room
+FORCED_CLAIM = 2e-7  # documented peak accuracy of the forced response, relative (theory §11.3)
+FLOOR_FORCED = 5e-10  # reference noise on the peaks (periodic to ≤ 7e-11) with room
 
-# Worst errors per row (row: (|Δ max|ρ||, |Δ tr Φ| / max(1, |tr Φ|))), measured at commit
-# b60a17f with `.venv/bin/python tests/test_batched.py`.
+# Worst errors per row (row: (|Δ max|ρ||, |Δ tr Φ| / max(1, |tr Φ|))), measured on main after
+# issue 11's damped step rule with `.venv/bin/python tests/test_batched.py`.
 MEASURED = {
     0: (1.96e-09, 2.17e-09), 1: (7.33e-09, 2.97e-09), 2: (1.16e-10, 2.10e-10),
-    3: (9.21e-10, 1.06e-09), 4: (4.78e-12, 1.10e-11), 5: (5.48e-10, 7.19e-11),
-    6: (4.32e-11, 2.78e-10), 7: (1.70e-10, 3.97e-10), 8: (2.58e-10, 1.15e-10),
-    9: (1.30e-11, 7.46e-11),
+    3: (4.13e-10, 4.74e-10), 4: (3.10e-13, 2.06e-12), 5: (2.09e-10, 3.11e-11),
+    6: (1.45e-11, 3.72e-11), 7: (1.70e-10, 3.97e-10), 8: (1.09e-10, 5.22e-11),
+    9: (6.31e-13, 2.86e-12),
 }
 
 
-def load_rows():
+def load_rows(path=ROWS_CSV):
     rows = defaultdict(list)
-    with open(ROWS_CSV) as fh:
+    with open(path) as fh:
         for r in csv.DictReader(fh):
             rows[int(r["row"])].append(r)
     return dict(rows)
@@ -60,13 +70,17 @@ def spec_of(r):
                      nu1=float(r["nu1"]), nu2=float(r["nu2"]), theta2=float(r["theta2"]))
 
 
-def compare_row(points):
-    """Errors of the live row at the reference points: (Δρ, Δtr rel, group sizes, ref, mine)."""
+def live_row(points, row_function=compute_response_row):
+    """The row of ``points`` computed as a sweep does: (Ω axis, the row function's output)."""
     first = points[0]
     omegas = np.linspace(float(first["omega_start"]), float(first["omega_stop"]),
                          int(first["omega_num"]))
-    rho, _, steps = compute_row(spec_of(first), SolverSpec(), omegas, float(first["alpha"]),
+    return omegas, row_function(spec_of(first), SolverSpec(), omegas, float(first["alpha"]),
                                 None)
+
+
+def errors_at(points, omegas, rho, steps):
+    """Errors of a live row at the reference points: (Δρ, Δtr rel, group sizes, ref, mine)."""
     idx = np.array([int(r["index"]) for r in points])
     np.testing.assert_allclose(omegas[idx], [float(r["omega"]) for r in points], rtol=0,
                                atol=1e-14)
@@ -80,12 +94,53 @@ def compare_row(points):
     return d_rho, d_trace, np.array([counts[s] for s in steps[idx]]), rho_ref, mine
 
 
+def compare_row(points, row_function=compute_response_row):
+    """:func:`errors_at` of the row computed live by ``row_function``."""
+    omegas, out = live_row(points, row_function)
+    return errors_at(points, omegas, out[0], out[2])
+
+
 ROWS = load_rows()
 
 
+FORCED = load_rows(FORCED_CSV)
+PEAKS = ("twist1", "twist2", "torque1")
+# Worst peak error per row, max over the finite points and the three peaks of
+# |ours − reference| / reference, measured with `.venv/bin/python tests/test_batched.py`.
+FORCED_MEASURED = {0: 3.09e-08, 1: 7.28e-08, 2: 1.28e-07, 3: 2.84e-09, 4: 2.45e-09,
+                   5: 2.16e-08, 6: 2.48e-09, 7: 1.56e-08, 8: 4.87e-09, 9: 3.19e-10}
+# Rows whose stability-engine path (compute_row) is compared with the chart path: undamped
+# 2×3 (reversible half period), undamped 3×3, and damped 2×2 with ν1 ≠ ν2, ϑ2 ≠ 1.
+ENGINE_ROWS = (2, 7, 9)
+
+
 @pytest.fixture(scope="module")
-def errors():
-    return {row: compare_row(points) for row, points in ROWS.items()}
+def charts():
+    """Each reference row computed by the charts' path: {row: (Ω axis, compute_response_row)}."""
+    return {row: live_row(points) for row, points in ROWS.items()}
+
+
+@pytest.fixture(scope="module")
+def errors(charts):
+    return {row: errors_at(ROWS[row], omegas, out[0], out[2])
+            for row, (omegas, out) in charts.items()}
+
+
+def forced_errors(points, omegas, response):
+    """(relative peak errors (k, 3) at the finite points, verdicts expected, verdicts found)."""
+    idx = np.array([int(r["index"]) for r in points])
+    np.testing.assert_allclose(omegas[idx], [float(r["omega"]) for r in points], rtol=0,
+                               atol=1e-14)
+    ref_peaks = np.array([[float(r[k]) for k in PEAKS] for r in points])
+    ours = np.stack([response[k][idx] for k in PEAKS], axis=1)
+    # The engine calls a response resonant (no number) beyond a twist of TWIST_BOUND; points
+    # within 5 % of the bound are not judged.
+    twist = ref_peaks[:, :2].max(axis=1)
+    clear = np.abs(twist - forced.TWIST_BOUND) > 0.05 * forced.TWIST_BOUND
+    expected = np.where(twist > forced.TWIST_BOUND, "resonant", "finite")[clear]
+    found = response["response"][idx][clear]
+    finite = (twist < forced.TWIST_BOUND) & clear & (response["response"][idx] == "finite")
+    return np.abs(ours[finite] / ref_peaks[finite] - 1), expected, found
 
 
 def test_reference_rows_cover_what_the_charts_need():
@@ -133,6 +188,42 @@ def test_verdicts_match_the_reference(errors):
     assert unstable >= 30  # the comparison covers growth rates, not only |ρ| = 1
 
 
+def test_the_engine_row_path_gives_the_chart_path_multipliers(charts):
+    # compute_row (floquet.py's batched branch) and compute_response_row (forced.py's augmented
+    # products) share step counts and meshes; the multipliers agree to round-off.
+    for row in ENGINE_ROWS:
+        omegas, chart = charts[row]
+        rho, _, steps = compute_row(spec_of(ROWS[row][0]), SolverSpec(), omegas,
+                                    float(ROWS[row][0]["alpha"]), None)
+        np.testing.assert_array_equal(steps, chart[2])
+        np.testing.assert_allclose(rho, chart[0], rtol=0, atol=1e-12, err_msg=f"row {row}")
+
+
+def test_forced_rows_are_the_reference_rows():
+    assert set(FORCED) == set(ROWS) == set(FORCED_MEASURED)
+    for row, points in FORCED.items():
+        same = ("model", "alpha", "omega_start", "omega_stop", "omega_num")
+        assert all(r[k] == ROWS[row][0][k] for r in points for k in same), row
+        assert max(float(r["drift"]) for r in points) <= 1e-10, row
+
+
+@pytest.mark.parametrize("row", sorted(FORCED))
+def test_forced_response_peaks_against_the_reference(charts, row):
+    omegas, out = charts[row]
+    d_peak, expected, found = forced_errors(FORCED[row], omegas, out[4])
+    np.testing.assert_array_equal(found, expected, err_msg=f"row {row}: resonant or finite")
+    assert len(d_peak) >= 1
+    bound = MARGIN * FORCED_MEASURED[row] + FLOOR_FORCED
+    assert d_peak.max() <= FORCED_CLAIM
+    assert d_peak.max() <= bound, f"row {row}: peak error {d_peak.max():.2e} > {bound:.2e}"
+
+
+def test_forced_comparison_covers_finite_and_resonant_points(charts):
+    verdicts = np.concatenate([forced_errors(FORCED[row], omegas, out[4])[1]
+                               for row, (omegas, out) in charts.items()])
+    assert np.sum(verdicts == "finite") >= 30 and np.sum(verdicts == "resonant") >= 4
+
+
 # --- reduced models (docs/theory.md §12), reference live -------------------------------------
 # The reference integrates the Galerkin projection of docs/theory.md §5 onto the reduced model's
 # basis (P0, t) with its own matrices (reference.mck with ``basis``), so this checks the
@@ -141,7 +232,7 @@ def test_verdicts_match_the_reference(errors):
 # falls on a mesh shared by ≥ 8 points is compared (≈ 0.1 s each).
 REDUCED_ROWS = [  # (ModelSpec, α, Ω axis, measured worst (|Δ max|ρ||, |Δ tr Φ| rel))
     (ModelSpec(elements=(4, 4), lam=0.1, zeta=0.01, nu1=0.1, nu2=0.3, theta2=0.7,
-               modes=(2, 3)), 0.8, (2.0, 5.0, 32), (1.19e-10, 1.40e-10)),
+               modes=(2, 3)), 0.8, (2.0, 5.0, 32), (5.32e-11, 6.29e-11)),
     (ModelSpec(elements=(3, 4), gamma2=1.2, mu2=0.8, lam=0.1, modes=(2, 2)), 1.1,
      (1.5, 4.5, 32), (1.18e-10, 8.36e-11)),
 ]
@@ -175,10 +266,15 @@ def test_reduced_model_rows_against_the_reference(spec, alpha, axis, measured):
 
 
 if __name__ == "__main__":  # print the measured tables above
-    measured = {row: compare_row(points) for row, points in ROWS.items()}
+    live = {row: live_row(points) for row, points in ROWS.items()}
+    measured = {row: errors_at(ROWS[row], omegas, out[0], out[2])
+                for row, (omegas, out) in live.items()}
     for row, (d_rho, d_trace, _, _, _) in measured.items():
         print(f"    {row}: ({d_rho.max():.2e}, {d_trace.max():.2e}),")
     print(f"worst |Δ max|ρ|| = {max(e[0].max() for e in measured.values()):.2e}")
+    print("FORCED_MEASURED = {" + ", ".join(
+        f"{row}: {forced_errors(FORCED[row], omegas, out[4])[0].max():.2e}"
+        for row, (omegas, out) in live.items()) + "}")
     for spec, alpha, axis, _ in REDUCED_ROWS:
         d_rho, d_trace, _ = compare_reduced(spec, alpha, axis)
         print(f"reduced {spec.elements} {spec.modes}: ({d_rho.max():.2e}, {d_trace.max():.2e})"

@@ -7,7 +7,8 @@ empirical fits, so both are checked here against ``tests/reference.py`` + DOP853
 tests/make_reference.py): two rows of 32 Ω computed the way a sweep computes them (so the
 batched branch runs; ζ = 0.3, and ζ = 0.05 with ν1 = 100 ≠ ν2, ϑ2 ≠ 1, λ > 0), and two
 single points of a p = q = 2 model at ζ = 1, α = 1.2, where the self-check doubles the rule's
-steps.
+steps. Each is computed by both row paths, the charts' (``compute_response_row``, forced.py)
+and the stability engine's (``compute_row``, floquet.py), which run the self-check each.
 
 Tolerances as in test_batched.py: the documented 1e-8 at every point, and per row MARGIN
 times the error measured (update MEASURED with `.venv/bin/python tests/test_heavy_damping.py`
@@ -27,6 +28,7 @@ import pytest
 from test_batched import CLAIM, FLOOR_RHO, FLOOR_TRACE, MARGIN, compare_row, spec_of
 
 from ujstab import floquet
+from ujstab.sweep import compute_response_row, compute_row
 
 HEAVY_CSV = Path(__file__).parent / "data" / "reference_heavy.csv"
 
@@ -45,11 +47,15 @@ def load_rows():
 
 
 ROWS = load_rows()
+# Both row paths settle their step counts by the same rule and self-check: the charts'
+# (forced.py) and the stability engine's (floquet.py, also `ujstab point` for one Ω).
+PATHS = {"chart": compute_response_row, "engine": compute_row}
 
 
 @pytest.fixture(scope="module")
 def errors():
-    return {row: compare_row(points) for row, points in ROWS.items()}
+    return {(path, row): compare_row(points, PATHS[path]) for row, points in ROWS.items()
+            for path in PATHS}
 
 
 def test_rows_are_heavily_damped_and_the_rows_run_batched(errors):
@@ -58,14 +64,15 @@ def test_rows_are_heavily_damped_and_the_rows_run_batched(errors):
         model = spec_of(points[0]).model()
         omega_max, damping_rate = floquet.model_rates(model)
         assert damping_rate > omega_max, row  # damping is the fast rate, not stiffness
-        group = errors[row][2]
+        group = errors["chart", row][2]
         if len(points) > 1:
             assert np.all(group >= floquet._POLYNOMIAL_MIN_POINTS), (row, group)
 
 
 @pytest.mark.parametrize("row", sorted(ROWS))
-def test_heavily_damped_row_within_its_measured_accuracy(errors, row):
-    d_rho, d_trace, _, _, _ = errors[row]
+@pytest.mark.parametrize("path", sorted(PATHS))
+def test_heavily_damped_row_within_its_measured_accuracy(errors, path, row):
+    d_rho, d_trace, _, _, _ = errors[path, row]
     assert d_rho.max() <= CLAIM
     rho_bound = MARGIN * MEASURED[row][0] + FLOOR_RHO
     trace_bound = MARGIN * MEASURED[row][1] + FLOOR_TRACE
@@ -75,6 +82,7 @@ def test_heavily_damped_row_within_its_measured_accuracy(errors, row):
 
 
 if __name__ == "__main__":  # print the MEASURED table above
-    for row, points in ROWS.items():
-        d_rho, d_trace, _, _, _ = compare_row(points)
-        print(f"    {row}: ({d_rho.max():.2e}, {d_trace.max():.2e}),")
+    for path, function in PATHS.items():
+        for row, points in ROWS.items():
+            d_rho, d_trace, _, _, _ = compare_row(points, function)
+            print(f"    {row}: ({d_rho.max():.2e}, {d_trace.max():.2e}),  # {path}")
