@@ -190,13 +190,15 @@ def test_verdicts_match_the_reference(errors):
 
 def test_the_engine_row_path_gives_the_chart_path_multipliers(charts):
     # compute_row (floquet.py's batched branch) and compute_response_row (forced.py's augmented
-    # products) share step counts and meshes; the multipliers agree to round-off.
+    # products) share step counts and meshes; the multipliers agree to round-off (as sets:
+    # undamped, they lie on the unit circle, where round-off may reorder equal moduli).
     for row in ENGINE_ROWS:
         omegas, chart = charts[row]
         rho, _, steps = compute_row(spec_of(ROWS[row][0]), SolverSpec(), omegas,
                                     float(ROWS[row][0]["alpha"]), None)
         np.testing.assert_array_equal(steps, chart[2])
-        np.testing.assert_allclose(rho, chart[0], rtol=0, atol=1e-12, err_msg=f"row {row}")
+        worst = max(ref.match_sets(a, b) for a, b in zip(rho, chart[0]))
+        assert worst <= 1e-12, f"row {row}: multipliers differ by {worst:.2e}"
 
 
 def test_forced_rows_are_the_reference_rows():
