@@ -55,3 +55,23 @@ def test_torque_is_the_end_strain_of_shaft_1(p):
     assert c[: 2 * p] @ s == pytest.approx(1.0, abs=1e-14)
     assert c[: 2 * p] @ s**2 == pytest.approx(2.0, abs=1e-14)
     assert c[: 2 * p] @ (3 * s**2 - s) == pytest.approx(5.0, abs=1e-13)
+
+
+@pytest.mark.parametrize("model", [Model(), DAMPED], ids=["undamped", "damped"])
+def test_chunks_and_slabs_do_not_change_the_response(model, monkeypatch):
+    # Memory bounds (chunks of points, meshes longer than a slab done slab by slab in two
+    # passes) must not change the numbers beyond round-off: tiny chunks and slabs of 5 steps
+    # against the default single pass over each mesh.
+    omegas = np.linspace(2.9, 3.1, 12)
+    whole = forced.forced_responses(model, omegas, 0.6)
+    shared = np.unique(whole.steps, return_counts=True)[1]
+    assert shared.max() >= floquet._POLYNOMIAL_MIN_POINTS, "not the batched branch"
+    monkeypatch.setattr(forced, "_BATCH_ENTRIES", 1)
+    monkeypatch.setattr(floquet, "slab_steps", lambda states: 5)
+    sliced = forced.forced_responses(model, omegas, 0.6)
+    assert np.all(whole.steps // (1 if model.damped else 2) > 5), "no mesh was split"
+    np.testing.assert_allclose(sliced.monodromy, whole.monodromy, rtol=0, atol=1e-12)
+    for key in ("twist1", "twist2", "torque1", "initial_state"):
+        expected = getattr(whole, key)
+        np.testing.assert_allclose(getattr(sliced, key), expected, rtol=1e-9,
+                                   atol=1e-12 * np.abs(expected).max())

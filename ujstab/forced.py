@@ -52,6 +52,9 @@ CONDITION_LIMIT = 1e12
 round-off (an undamped forced resonance) and the periodic solution is not determined."""
 RESPONSES = ("finite", "resonant")
 _REFINE = 16  # sub-grid points per step in the refinement of a peak
+_BATCH_ENTRIES = floquet._MAX_BATCH
+"""Matrix entries of step propagators held at once per chunk of points (10 MB, the product
+tree's levels about as much again)."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -278,31 +281,53 @@ def refined_peaks(signals_at, times, x, dx, ddx, alpha):
 # ---------------------------------------------------------------------------------------------
 # The periodic solution
 
-def _step_pieces(model, alpha, counts):
-    """The stability engine's meshes for the step counts ``counts`` and the augmented state
-    matrix at their Gauss nodes, for all meshes at once.
+def _step_pieces(model, alpha, starts, h):
+    """The augmented state matrix at the Gauss nodes of the steps that start at ``starts``
+    (S,) with lengths ``h`` (S,): the state matrix pieces (k, S, 3, d, d) and the forcing
+    pieces (k, S, 3, d), split by powers of x = 1/Ω (1/Ω² undamped: k = 2, else 3).
 
-    Everything here is pointwise in the steps, so the meshes are concatenated along the step
-    axis: one evaluation of the model per row instead of one per mesh (a row meets 10–20
-    step counts). Returns (meshes, bounds, mat, vec, h): the meshes (list of (S_g + 1,)),
-    the step offsets of each mesh in the concatenation (G + 1,), the state matrix pieces
-    (k, S, 3, d, d) and the forcing pieces (k, S, 3, d) split by powers of x = 1/Ω (1/Ω²
-    undamped: k = 2, else 3), and the step lengths (S,).
-    """
+    Everything here is pointwise in the steps, so the steps of several meshes can be
+    evaluated together: one evaluation of the model for the meshes of a slab instead of one
+    per mesh (a row meets 10–20 step counts)."""
     d = 2 * model.n_free
-    reversible = not model.damped
-    stop = mdl.PERIOD / 2 if reversible else mdl.PERIOD
-    meshes = [floquet.step_mesh(alpha, int(c) // 2 if reversible else int(c), stop)
-              for c in counts]
-    bounds = np.cumsum([0] + [len(t) - 1 for t in meshes])
-    h = np.concatenate([np.diff(t) for t in meshes])
-    starts = np.concatenate([t[:-1] for t in meshes])
     nodes = (starts[:, None] + floquet._GAUSS3[None] * h[:, None]).ravel()
     mat = mdl.canonical_pieces(model, alpha, nodes).reshape(3, len(h), 3, d, d)
     vec = _canonical_forcing(model, alpha, nodes).reshape(3, len(h), 3, d)
-    if reversible:  # A = P0 + P2/Ω²: a polynomial in 1/Ω² (P1 = 0)
+    if not model.damped:  # A = P0 + P2/Ω²: a polynomial in 1/Ω² (P1 = 0)
         mat, vec = mat[[0, 2]], vec[[0, 2]]
-    return meshes, bounds, mat, vec, h
+    return mat, vec
+
+
+def _slab_steps(model, alpha, meshes, batched):
+    """For each mesh of ``meshes`` (points (S_g + 1,), steps in all at most a slab), a
+    function x ↦ the augmented step propagators [E_k | c_k] (B, S_g, d, d + 1) of that
+    mesh for speed variables x (B,).
+
+    The Ω-independent pieces of all the meshes are evaluated once here, and so, for the
+    meshes flagged in ``batched`` (enough points on them), are the polynomial coefficients
+    of their generators, as the stability engine does per mesh
+    (:func:`ujstab.floquet._slab_propagators`).
+    """
+    bounds = np.cumsum([0] + [len(t) - 1 for t in meshes])
+    h = np.concatenate([np.diff(t) for t in meshes])
+    mat, vec = _step_pieces(model, alpha, np.concatenate([t[:-1] for t in meshes]), h)
+    big = [g for g in range(len(meshes)) if batched[g]]
+    generator = None
+    if big:
+        index = np.concatenate([np.arange(bounds[g], bounds[g + 1]) for g in big])
+        poly = _generator_polynomial(mat[:, index], vec[:, index], h[index])
+        # one polynomial of the augmented generators' top rows [Ω_k | v_k], (k', S, d, d + 1)
+        generator = np.concatenate([poly.mat.coef, poly.vec.coef[..., None]], axis=-1)
+        first = dict(zip(big, np.cumsum([0] + [bounds[g + 1] - bounds[g] for g in big])))
+
+    def steps_of(g):
+        lo, hi = bounds[g], bounds[g + 1]
+        part = None
+        if batched[g]:
+            part = floquet._MatrixPolynomial(generator[:, first[g] : first[g] + hi - lo])
+        return lambda x: _affine_steps(x, mat[:, lo:hi], vec[:, lo:hi], h[lo:hi], part)
+
+    return [steps_of(g) for g in range(len(meshes))]
 
 
 def _speed_variable(model, omegas):
@@ -333,7 +358,7 @@ def _affine_steps(x, mat, vec, h, generator=None):
     """
     steps, d = mat.shape[1], mat.shape[-1]
     out = np.empty((len(x), steps, d, d + 1))
-    chunk = max(1, floquet._MAX_BATCH // steps)
+    chunk = max(1, floquet._MAX_BATCH // (steps * d * d))
     for lo in range(0, len(x), chunk):
         part = x[lo : lo + chunk]
         if generator is None:
@@ -466,16 +491,21 @@ def _safe_inverse(matrix):
         return np.full(matrix.shape, np.inf)
 
 
-def _group_response(model, steps, mesh):
-    """Periodic forced response from the augmented step propagators [E_k | c_k] of one mesh
-    (B points, (B, S, d, d + 1)): canonical Φ, cond(I − Φ), solvable mask, the period's step
-    points (T + 1,) and the canonical states there (B, T + 1, 2n)."""
+def _compose(later, earlier):
+    """[E' | c'] after [E | c]: [E' E | E' c + c'], for stacks (..., d, d + 1)."""
+    d = later.shape[-2]
+    out = later[..., :d] @ earlier
+    out[..., d] += later[..., d]
+    return out
+
+
+def _periodic_start(model, total):
+    """The periodic solution's start from the map [Φ | c] over the mesh (B, d, d + 1); the
+    mesh is half a period for undamped models. Returns the canonical one-period Φ (B, d, d),
+    cond(I − Φ) (B,), the solvable mask (B,) and w0 (B, d) (zero where not solvable)."""
     n = model.n_free
     d = 2 * n
-    size = len(steps)
-    total, levels = _augmented_tree(steps)
     phi, c = total[..., :d], total[..., d]
-    half = (phi, c)
     if not model.damped:
         # Φ(π) = R Φ_h⁻¹ R Φ_h and c(π) = R Φ_h⁻¹ (R + I) c_h (reversibility, theory §11).
         r = floquet.reversal(n)
@@ -485,7 +515,7 @@ def _group_response(model, steps, mesh):
         c = np.einsum("ij,bjk,bk->bi", r, inverse, jump)
         phi = r @ inverse @ r @ phi
     system = np.eye(d) - phi
-    w0 = np.zeros((size, d))
+    w0 = np.zeros((len(total), d))
     try:
         inverse = np.linalg.inv(system)
     except np.linalg.LinAlgError:  # an exactly singular one among them: one at a time
@@ -494,14 +524,87 @@ def _group_response(model, steps, mesh):
     condition = np.abs(system).sum(axis=1).max(axis=1) * np.abs(inverse).sum(axis=1).max(axis=1)
     solvable = np.isfinite(condition) & (condition < CONDITION_LIMIT)
     w0[solvable] = _matvec(inverse[solvable], c[solvable])
-    states = prefix_states(levels, half, w0, steps.shape[1])
-    tau = mesh
-    if not model.damped:  # w(π − τ) = −R w(τ): x odd, p even about the half period
-        mirrored = states[:, -2::-1].copy()
-        mirrored[:, :, :n] *= -1.0
-        states = np.concatenate([states, mirrored], axis=1)
-        tau = np.concatenate([mesh, mdl.PERIOD - mesh[-2::-1]])
-    return phi, condition, solvable, tau, states
+    return phi, condition, solvable, w0
+
+
+def _chunk_points(count, d):
+    """Points per chunk on a mesh of ``count`` steps: about :data:`_BATCH_ENTRIES` matrix
+    entries of step propagators at once."""
+    return max(1, _BATCH_ENTRIES // (count * d * d))
+
+
+def _mesh_responses(model, x, count, steps_of):
+    """The periodic forced response of the points of speed variables x (B,) that share one
+    step mesh of ``count`` steps, whose augmented step propagators ``steps_of(x)`` gives
+    (:func:`_slab_steps`), in chunks of points: yields (first, Φ, cond, solvable, states)
+    per chunk, ``first`` the chunk's first index into x and states the canonical states at
+    the mesh points (b, S + 1, 2n). A chunk holds about :data:`_BATCH_ENTRIES` matrix entries
+    of step propagators (and the product tree's levels over them)."""
+    d = 2 * model.n_free
+    chunk = _chunk_points(count, d)
+    for lo in range(0, len(x), chunk):
+        total, levels = _augmented_tree(steps_of(x[lo : lo + chunk]))
+        phi, condition, solvable, w0 = _periodic_start(model, total)
+        states = prefix_states(levels, (total[..., :d], total[..., d]), w0, count)
+        yield lo, phi, condition, solvable, states
+
+
+def _long_mesh_responses(model, alpha, x, tau, batched):
+    """:func:`_mesh_responses` for a mesh ``tau`` longer than a slab
+    (:func:`ujstab.floquet.slab_steps`; only large models need such meshes), slab by slab so
+    that memory stays bounded: the slabs' maps first (each slab's pieces evaluated once for
+    all points), then, from the periodic start, the states slab by slab (the steps computed
+    a second time). Yields one chunk of all points."""
+    d = 2 * model.n_free
+    count = len(tau) - 1
+    slab = floquet.slab_steps(d)
+    chunk = _chunk_points(slab, d)
+    starts = range(0, len(x), chunk)
+    bounds = list(range(0, count, slab)) + [count]
+    total = None
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        (steps_of,) = _slab_steps(model, alpha, [tau[a : b + 1]], [batched])
+        part = np.concatenate([_augmented_tree(steps_of(x[lo : lo + chunk]))[0] for lo in starts])
+        total = part if total is None else _compose(part, total)
+    phi, condition, solvable, w0 = _periodic_start(model, total)
+    states = np.empty((len(x), count + 1, d))
+    states[:, 0] = w0
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        (steps_of,) = _slab_steps(model, alpha, [tau[a : b + 1]], [batched])
+        for lo in starts:
+            part, levels = _augmented_tree(steps_of(x[lo : lo + chunk]))
+            states[lo : lo + chunk, a : b + 1] = prefix_states(
+                levels, (part[..., :d], part[..., d]), states[lo : lo + chunk, a], b - a)
+    yield 0, phi, condition, solvable, states
+
+
+def _slab_batches(counts, meshes, slab):
+    """The step counts in groups whose meshes have at most ``slab`` steps together (a mesh
+    longer than a slab alone), so that their pieces are evaluated together."""
+    batches, current, total = [], [], 0
+    for count, mesh in zip(counts, meshes):
+        steps = len(mesh) - 1
+        if current and total + steps > slab:
+            batches.append(current)
+            current, total = [], 0
+        current.append(count)
+        total += steps
+    return batches + ([current] if current else [])
+
+
+def _whole_period(model, mesh, states):
+    """Times (T + 1,) and, for states (B, S + 1, 2n) on the mesh, the states (B, T + 1, 2n)
+    over one period: for undamped models the mesh is half a period and
+    w(π − τ) = −R w(τ) (x odd, p even about the half period)."""
+    if model.damped:
+        return mesh, states
+    n = model.n_free
+    tau = np.concatenate([mesh, mdl.PERIOD - mesh[-2::-1]])
+    if states is None:
+        return tau, None
+    mirrored = states[:, -2::-1].copy()
+    mirrored[:, :, :n] *= -1.0
+    return tau, np.concatenate([states, mirrored], axis=1)
 
 
 def _mesh_derivatives(model, alpha, tau):
@@ -556,46 +659,44 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
             low = omegas[where][[np.argmin(omegas[where])]]
             probe = floquet._canonical_monodromies(model, low, alpha, int(count))
             steps[where], _ = floquet._self_checked(model, low, alpha, int(count), probe, d)
-    counts = np.unique(steps)
-    meshes, bounds, mat, vec, h = _step_pieces(model, alpha, counts)
     x = _speed_variable(model, omegas)
-    # Meshes with enough points get their generators from one polynomial over all their
-    # steps (as the stability engine does per mesh); the others per point.
-    group_size = np.array([np.sum(steps == count) for count in counts])
-    big = np.flatnonzero(group_size >= floquet._POLYNOMIAL_MIN_POINTS)
-    step_index = np.concatenate([np.arange(bounds[g], bounds[g + 1]) for g in big] or
-                                [np.zeros(0, int)])
-    generator = _generator_polynomial(mat[:, step_index], vec[:, step_index], h[step_index])
-    # one polynomial of the augmented generators' top rows [Ω_k | v_k], (k', S, d, d + 1)
-    generator = np.concatenate([generator.mat.coef, generator.vec.coef[..., None]], axis=-1)
-    start_of = dict(zip(big, np.cumsum([0] + [bounds[g + 1] - bounds[g] for g in big])))
-    # Per mesh: the periodic solution and the brackets of its peaks; the peaks are then
-    # refined for all points at once, from pieces evaluated once on all step points.
+    reversible = not model.damped
+    stop = mdl.PERIOD / 2 if reversible else mdl.PERIOD
+    # Per mesh, in chunks of points: the periodic solution and the brackets of its peaks;
+    # the peaks are then refined for all points at once, from pieces evaluated once on the
+    # step points that bracket a peak.
     index, brackets, around, times, periods = [], [], [], [], []
     offset = 0
-    for g, count in enumerate(counts):
-        where = np.flatnonzero(steps == count)
-        lo, hi = bounds[g], bounds[g + 1]
-        part = None
-        if g in start_of:
-            first = start_of[g]
-            last = first + hi - lo
-            part = floquet._MatrixPolynomial(generator[:, first:last])
-        steps_of = _affine_steps(x[where], mat[:, lo:hi], vec[:, lo:hi], h[lo:hi], part)
-        phi, cond, solvable, tau, states = _group_response(model, steps_of, meshes[g])
-        canonical[where], condition[where] = phi, cond
-        w0[where[solvable]] = states[solvable, 0]
-        if not solvable.any():
-            continue
-        states = states[solvable]
-        signals = response_signals(model, alpha, tau, states[..., :n])
-        nodes, bracket_times = peak_brackets(np.broadcast_to(tau, states.shape[:2]), signals)
-        index.append(where[solvable])
-        around.append(np.take_along_axis(states[:, None], nodes[..., None], axis=2))
-        brackets.append(nodes + offset)
-        times.append(bracket_times)
-        periods.append(tau)
-        offset += len(tau)
+    counts = [int(c) for c in np.unique(steps)]
+    meshes = {c: floquet.step_mesh(alpha, c // 2 if reversible else c, stop) for c in counts}
+    members = {c: np.flatnonzero(steps == c) for c in counts}
+    batched = {c: len(members[c]) >= floquet._POLYNOMIAL_MIN_POINTS for c in counts}
+    slab = floquet.slab_steps(d)
+    for batch in _slab_batches(counts, [meshes[c] for c in counts], slab):
+        long = len(meshes[batch[0]]) - 1 > slab
+        if not long:
+            steps_of = _slab_steps(model, alpha, [meshes[c] for c in batch],
+                                   [batched[c] for c in batch])
+        for g, count in enumerate(batch):
+            where, mesh = members[count], meshes[count]
+            found = (_long_mesh_responses(model, alpha, x[where], mesh, batched[count]) if long
+                     else _mesh_responses(model, x[where], len(mesh) - 1, steps_of[g]))
+            for first, phi, cond, solvable, states in found:
+                part = where[first : first + len(phi)]
+                canonical[part], condition[part] = phi, cond
+                if not solvable.any():
+                    continue
+                tau, states = _whole_period(model, mesh, states[solvable])
+                w0[part[solvable]] = states[:, 0]
+                signals = response_signals(model, alpha, tau, states[..., :n])
+                nodes, bracket_times = peak_brackets(np.broadcast_to(tau, states.shape[:2]),
+                                                     signals)
+                index.append(part[solvable])
+                around.append(np.take_along_axis(states[:, None], nodes[..., None], axis=2))
+                brackets.append(nodes + offset)
+                times.append(bracket_times)
+            periods.append(_whole_period(model, mesh, None)[0])
+            offset += len(periods[-1])
     peaks = np.full((size, 3), np.nan)
     if index:
         index = np.concatenate(index)
