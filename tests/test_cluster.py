@@ -16,11 +16,10 @@ import time
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
+from cli_runs import files, run
 from distributed import Client, LocalCluster
 
 from ujstab import cli
-from ujstab.cli import main
 
 SWEEP = """name = "tiny"
 [model]
@@ -38,15 +37,6 @@ zeta = [0.0, 0.01]
 """
 BIN = Path(sys.executable).parent
 
-DPI = ("--dpi", 20)
-
-
-def run(*args, env=None):
-    """Invoke the CLI; charts at 20 dpi (drawing dominates these tests' time, and every run
-    compared byte for byte is drawn alike)."""
-    return CliRunner().invoke(main, [str(a) for a in (*args, *DPI)], env=env)
-
-
 PROGRESS = re.compile(r"^\d+/\d+ points \(")
 
 
@@ -55,13 +45,6 @@ def error_lines(output):
     plain progress lines (stderr is not a terminal here)."""
     return [line for line in output.strip().splitlines()
             if not line.startswith("warning:") and not PROGRESS.match(line)]
-
-
-def files(directory):
-    """{relative path: bytes} of every file under ``directory``."""
-    root = Path(directory)
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
-            if p.is_file()}
 
 
 @pytest.fixture(scope="module")

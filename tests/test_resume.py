@@ -16,11 +16,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from cli_runs import DPI, files, run
 
 from ujstab.backends import LocalBackend, run_plans
 from ujstab.cache import TaskCache, cache_dir, decode, encode, task_key
-from ujstab.cli import main
 from ujstab.config import parse_config
 from ujstab.sweep import compute_task, plan_sweep
 
@@ -32,21 +31,6 @@ omega = [0.3, 5.0, 60]
 alpha = [0.2, 1.0, 12]
 """
 EXE = Path(sys.executable).parent / "ujstab"
-
-DPI = ("--dpi", 20)
-
-
-def run(*args):
-    """Invoke the CLI; charts at 20 dpi (drawing dominates these tests' time, and every run
-    compared byte for byte is drawn alike)."""
-    return CliRunner().invoke(main, [str(a) for a in (*args, *DPI)])
-
-
-def files(directory):
-    root = Path(directory)
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
-            if p.is_file()}
-
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):

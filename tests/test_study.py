@@ -6,9 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from cli_runs import files, run
 
-from ujstab.cli import main
 from ujstab.study import load_study
 
 BASE = """name = "b"
@@ -19,21 +18,6 @@ length_ratio = 1.0
 omega = [0.3, 3.0, 28]
 alpha = [0.05, 1.0, 8]
 """
-
-DPI = ("--dpi", 20)
-
-
-def run(*args):
-    """Invoke the CLI; charts at 20 dpi (drawing dominates these tests' time, and every run
-    compared byte for byte is drawn alike)."""
-    return CliRunner().invoke(main, [str(a) for a in (*args, *DPI)])
-
-
-def files(directory):
-    root = Path(directory)
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
-            if p.is_file()}
-
 
 @pytest.fixture(scope="module")
 def study_run(tmp_path_factory):
