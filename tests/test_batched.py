@@ -156,14 +156,6 @@ def test_reference_rows_cover_what_the_charts_need():
     assert all(len(pts) >= 7 and int(pts[0]["omega_num"]) >= 8 for pts in ROWS.values())
 
 
-def test_compared_points_run_the_batched_branch(errors):
-    # The damped step rule (docs/theory.md §14.1) gives the lowest Ω of a damped row meshes of
-    # their own, so there a few compared points run the per-point branch; most must not.
-    for row, (_, _, group, _, _) in errors.items():
-        batched = group >= floquet._POLYNOMIAL_MIN_POINTS
-        assert batched.sum() >= len(group) - 2 and batched.sum() >= 5, (row, group)
-
-
 def test_rho_max_within_the_documented_accuracy(errors):
     worst = max(e[0].max() for e in errors.values())
     assert worst <= CLAIM, f"worst |Δ max|ρ|| = {worst:.2e}"
@@ -265,6 +257,16 @@ def test_reduced_model_rows_against_the_reference(spec, alpha, axis, measured):
     assert d_rho.max() <= CLAIM
     assert d_rho.max() <= MARGIN * measured[0] + FLOOR_RHO, f"{d_rho.max():.2e}"
     assert d_trace.max() <= MARGIN * measured[1] + FLOOR_TRACE, f"{d_trace.max():.2e}"
+
+
+# Structural, so it comes after the oracle tests: `make mutants` (pytest -x) then reports what a
+# change of the step rule or of the matrices does to the accuracy, not only to the step counts.
+def test_compared_points_run_the_batched_branch(errors):
+    # The damped step rule (docs/theory.md §14.1) gives the lowest Ω of a damped row meshes of
+    # their own, so there a few compared points run the per-point branch; most must not.
+    for row, (_, _, group, _, _) in errors.items():
+        batched = group >= floquet._POLYNOMIAL_MIN_POINTS
+        assert batched.sum() >= len(group) - 2 and batched.sum() >= 5, (row, group)
 
 
 if __name__ == "__main__":  # print the measured tables above

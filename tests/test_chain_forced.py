@@ -84,6 +84,32 @@ def test_stored_reference_has_damped_and_undamped_points():
     assert sum(p["chain"]["zeta"] == 0 for p in STORED) >= 3
 
 
+def test_no_number_where_an_undamped_chain_resonates():
+    # Forcing twice per revolution meets mode 2 near its harmonic line Ω = ω2/2 (Eq. 26); ω2
+    # of the straight chain comes from the independent derivation (generalized eigenvalues
+    # of its M and K at α = 0). Undamped at α = 0.3 the response grows without bound there,
+    # so a fine scan (0.05 % apart) must meet points beyond TWIST_BOUND, reported as resonant
+    # with no numbers. Measured: resonant on 0.782–0.791 (within 0.6 % of ω2/2 = 0.7864),
+    # largest finite twist 0.997 against 0.14–0.19 at the scan's ends.
+    spec = {"elements": [1, 1, 1], "gamma": [0.8, 1.1], "mu": [1.25, 0.9], "theta": [1.0, 1.0],
+            "nu": [0.0, 0.0, 0.0], "lam": [0.05, 0.05], "alpha": [0.0, 0.0],
+            "phase": [0.0, 1.2], "zeta": 0.0}
+    mass, damp, stiff = ref.full_matrices(spec)
+    m, _, k = ref.mck(spec, (mass, damp, stiff), 0.0)
+    line = math.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(m, k)).real)[1]) / 2
+    chain = chain_of(dict(spec, alpha=[0.3, 0.3]))
+    omegas = line * np.linspace(0.97, 1.03, 121)
+    found = chain_forced.forced_responses(chain, omegas, 0.0)
+    resonant = found.resonant
+    assert resonant.any() and not resonant.all()
+    assert np.all(np.abs(omegas[resonant] / line - 1.0) <= 0.01)
+    assert np.all(np.isnan(found.twist[resonant])) and np.all(np.isnan(found.torque[resonant]))
+    assert np.all(np.isfinite(found.twist[~resonant])) and np.all(np.isfinite(
+        found.torque[~resonant]))
+    assert np.all(found.twist[~resonant] <= forced.TWIST_BOUND)
+    assert np.nanmax(found.twist) > 3 * max(found.twist[0].max(), found.twist[-1].max())
+
+
 @pytest.mark.parametrize("zeta", [0.0, 0.03])
 def test_straight_second_joint_merges_shafts_2_and_3(zeta):
     # α_2 = 0 with shafts 2 and 3 of one material and equal element length: the two-shaft

@@ -145,6 +145,29 @@ def test_rho_max_matches_dop853_reference(model, omega, alpha):
     assert np.abs(result.monodromy - phi_ref).max() < MONODROMY_TOLERANCE * scale
 
 
+# The whole monodromy against the reference where the step rule is tight, relative to
+# max|Φ_ref|, at most twice what was measured on this tree (the reference's own error, rtol
+# 1e-13 against 1e-12, is ≤ 7e-12):
+# * at the steepest joint angle the speed ratio η peaks sharply (η(π/2)/η(0) = 1/cos²α ≈ 34
+#   at α = 1.4) and the step mesh uniform in s = τ + F(τ) (docs/theory.md §6.4) puts the
+#   steps there: a mesh uniform in τ errs 29× (undamped) and 25× (damped) more at the same
+#   step count;
+# * for p = 2, q = 3 at Ω = 1, α = 0.5 the count is set by the fastest mode (ω_max π/Ω): a
+#   step rule with 1.2 steps per radian instead of 1.6 (112 steps instead of 160) errs 8.3×
+#   more.
+STEEP_POINTS = [(SEED, 1.0, 1.4, 2.19e-10), (SEED_DAMPED, 1.0, 1.4, 8.37e-11),
+                (FINE, 1.0, 0.5, 2.93e-10)]
+
+
+@pytest.mark.parametrize("model, omega, alpha, measured", STEEP_POINTS,
+                         ids=["steep", "steep-damped", "p2q3-fast-modes"])
+def test_whole_monodromy_within_its_measured_accuracy(model, omega, alpha, measured):
+    phi_ref = ref.monodromy(model, omega, alpha)
+    found = floquet.analyze_point(model, omega, alpha).monodromy
+    error = np.abs(found - phi_ref).max() / np.abs(phi_ref).max()
+    assert error <= 2.0 * measured + 1e-11, f"{error:.2e}"
+
+
 # A coarse chart: 9 Ω (geometric, 0.12–8) × 5 α for the seed model, alternating damped and
 # undamped, and a smaller one for the refined model. max|ρ| only, same 1e-8.
 CHART_POINTS = [
