@@ -257,3 +257,58 @@ def forced_response(chain, omega, samples=20001):
     states = path.sol(tau)
     values = np.array([signals(chain, states[:n, i], t) for i, t in enumerate(tau)])
     return z0, np.max(np.abs(values), axis=0), path.y[:, -1]
+
+
+# --- the exact periodic orbit's peaks (docs/theory.md §13.5, §13.7) ---------------------------
+
+def exact_acceleration(chain, mats, big_x, v, tau):
+    """X″ of the exact equations R(X, X′, X″, τ) = 0 at one state (X, X′) (n,) each: R is
+    linear in X″, so one complex step along every X″ direction gives both M = ∂R/∂X″ and
+    R(X, X′, 0)."""
+    n = len(big_x)
+    probe = residual(chain, mats, np.repeat(big_x[None].astype(complex), n, axis=0),
+                     np.repeat(v[None].astype(complex), n, axis=0), 1j * _STEP * np.eye(n), tau)
+    mass = np.imag(probe).T / _STEP
+    return -np.linalg.solve(mass, np.real(probe[0]))
+
+
+def exact_signals(chain, big_x, tau):
+    """Twist of each shaft and torque at each joint (as :func:`signals`) for the absolute
+    angles X (n,) of the free nodes at τ: the first node of shaft j + 1 at ψ_j + F(X_end − ψ_j),
+    shaft 1's start at τ."""
+    nodes, free = layout(chain)
+    position = {node: k for k, node in enumerate(nodes)}
+    y = np.zeros(len(nodes))
+    y[0] = tau
+    y[free] = big_x
+    for j, alpha in enumerate(chain["alpha"]):
+        psi = chain["phase"][j]
+        f, _, _ = joint(y[position[(j, 2 * chain["elements"][j])]] - psi, alpha)
+        y[position[(j + 1, 0)]] = psi + np.real(f)
+    mu = [1.0] + list(chain["mu"])
+    twists, torques = [], []
+    for s, n in enumerate(chain["elements"]):
+        end = [y[position[(s, 2 * n - i)]] for i in (2, 1, 0)]
+        twists.append(end[2] - y[position[(s, 0)]])
+        if s < len(chain["alpha"]):
+            torques.append(mu[s] * n * (end[0] - 4.0 * end[1] + 3.0 * end[2]))
+    return np.array(twists + torques)
+
+
+def orbit_peaks(chain, omega, start, samples=20001):
+    """Integrate the exact equations over one period from ``start`` = [X(0); X′(0)] (2n,)
+    (DOP853, rtol 1e-12) and return (state at π, peaks of :func:`exact_signals` over
+    ``samples`` dense samples). On a periodic orbit the state at π is start + [π; 0]."""
+    mass, damp, stiff = full_matrices(chain)
+    mats = (mass, damp / omega, stiff / omega**2)
+    n = len(start) // 2
+
+    def rhs(tau, z):
+        return np.concatenate([z[n:], exact_acceleration(chain, mats, z[:n], z[n:], tau)])
+
+    sol = scipy.integrate.solve_ivp(rhs, (0.0, PERIOD), start, method="DOP853", rtol=RTOL,
+                                    atol=ATOL, dense_output=True)
+    tau = np.linspace(0.0, PERIOD, samples)
+    states = sol.sol(tau)
+    values = np.array([exact_signals(chain, states[:n, i], t) for i, t in enumerate(tau)])
+    return sol.y[:, -1], np.max(np.abs(values), axis=0)

@@ -244,6 +244,33 @@ def test_phase_sweep_writes_phase_columns_and_a_labeled_chart(tmp_path):
     assert (tmp_path / "out" / "chain.png").stat().st_size > 10000
 
 
+def test_orbit_point_and_sweep_report_every_shaft_and_joint(tmp_path):
+    # About the exact orbit a chain's point and sweep carry its forced response as the
+    # kinematic ones do (docs/theory.md §13.7): every shaft's twist and every joint's torque,
+    # the orbit's own peaks (checked against tests/chain_reference.py in test_chain_forced.py).
+    path = write_chain(tmp_path, '[sweep]\nomega = [1.0, 1.2, 2]\nalpha = [0.0, 0.2, 2]\n')
+    out = json.loads(run("point", path, "--omega", 1.2, "--alpha", 0.2, "--about", "orbit",
+                         "--json").output)
+    assert out["response"] == "finite" and out["converged"]
+    assert out["twist"] == out["peak_twist"] and len(out["torque"]) == 2
+    assert (out["twist1"], out["torque1"]) == (out["twist"][0], out["torque"][0])
+    text = run("point", path, "--omega", 1.2, "--alpha", 0.2, "--about", "orbit").output
+    assert "forced response: peak twist" in text and "peak torque at joint 1" in text
+    result = run("sweep", path, "--about", "orbit", "--out", tmp_path / "out", "--jobs", 1,
+                 "--dpi", 20)
+    assert result.exit_code == 0, result.output
+    with open(tmp_path / "out" / "chain_grid.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["orbit"] for r in rows] == ["converged"] * 4
+    assert all(r["response"] == "finite" for r in rows)
+    # α = 0, undamped: the kinematic motion is the orbit, nothing is twisted (to round-off)
+    assert all(float(r[k]) <= 1e-12 for r in rows[:2] for k in ("twist3", "torque2"))
+    # the sweep continues the orbit from Ω = 1.0: the same orbit to Newton's residual
+    for key, value in [(f"twist{s}", t) for s, t in enumerate(out["twist"], 1)] + \
+            [(f"torque{j}", t) for j, t in enumerate(out["torque"], 1)]:
+        assert float(rows[3][key]) == pytest.approx(value, rel=1e-8), key
+
+
 def test_orbit_analyses_take_chains(tmp_path):
     # point/sweep --about orbit and compare use the reference shooting of ujstab/chain_exact.py
     path = write_chain(tmp_path, '[sweep]\nomega = [1.0, 1.2, 2]\nalpha = [0.0, 0.1, 2]\n')

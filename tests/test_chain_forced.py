@@ -244,3 +244,67 @@ def test_task_cache_keeps_every_shaft_and_joint(tmp_path):
         assert sorted(again[4]) == sorted(row[4]) and "torque" in row[4]
         for name, values in row[4].items():
             assert np.array_equal(again[4][name], values, equal_nan=values.dtype.kind == "f")
+    # and about the exact orbit (α = 0: the orbit is found at once), with the orbit column
+    conf = cfg.load_config(path)
+    output = sweep.compute_chain_orbit_rows(conf.model, conf.solver, np.array([0.8, 1.1]),
+                                            [(0.0, None)])
+    back = cache.decode(cache.encode(key, output), key, 1, 2)
+    assert back is not None and {"orbit", "twist", "torque"} <= set(back[0][4])
+    for name, values in output[0][4].items():
+        assert np.array_equal(back[0][4][name], values, equal_nan=values.dtype.kind == "f")
+
+
+# --- about the exact orbit (docs/theory.md §13.5, §13.7) -------------------------------------
+
+ORBIT_SPEC = {"elements": [1, 1, 1], "gamma": [0.8, 1.1], "mu": [1.25, 0.9],
+              "theta": [1.0, 1.0], "nu": [0.0, 0.0, 0.0], "lam": [0.05, 0.05],
+              "alpha": [0.3, 0.3], "phase": [0.0, 1.2], "zeta": 0.0}
+DAMPED_SPEC = {"elements": [2, 1, 1], "gamma": [0.9, 0.7], "mu": [1.1, 1.4], "theta": [0.8, 1.2],
+               "nu": [0.1, 0.05, 0.2], "lam": [0.05, 0.1], "alpha": [0.55, 0.45],
+               "phase": [0.0, 1.2], "zeta": 0.02}
+
+
+@pytest.mark.parametrize("spec, omega", [(ORBIT_SPEC, 1.3), (DAMPED_SPEC, 1.78)],
+                         ids=["undamped", "damped"])
+def test_orbit_response_matches_the_independent_exact_equations(spec, omega):
+    # ujstab's orbit start, integrated over a period by the exact equations of
+    # tests/chain_reference.py (absolute angles, its own kinematics and matrices, X″ from the
+    # residual by complex steps, DOP853 rtol 1e-12): it returns to itself (measured ≤ 2e-11),
+    # and the peaks of 20001 dense samples of its own twists and torques are the orbit's
+    # (measured ≤ 6.5e-9 apart, of the order of the samples' spacing).
+    from ujstab import chain_exact
+
+    orbit = chain_exact.periodic_orbit(chain_of(spec), omega, 0.0)
+    assert orbit.success and len(orbit.peak_twist) == 3 and len(orbit.peak_torque) == 2
+    n = len(orbit.initial_state) // 2
+    start = np.concatenate([orbit.initial_state[:n], 1.0 + orbit.initial_state[n:]])
+    end, peaks = ref.orbit_peaks(spec, omega, start)
+    assert np.max(np.abs(end - start - np.r_[np.full(n, np.pi), np.zeros(n)])) <= 1e-9
+    assert relative(orbit.peak_twist, peaks[:3]) <= 1e-6
+    assert relative(orbit.peak_torque, peaks[3:]) <= 1e-6
+
+
+def test_orbit_response_tends_to_the_kinematic_one_as_the_angles_vanish():
+    # The two are independent derivations (exact equations about their orbit, linearization
+    # about the kinematic motion), so their agreement checks both. At α = 0 they solve the same
+    # equations (the steady drag of ν > 0 twists the shafts alike): measured 1e-13. Undamped
+    # the relative difference falls as α⁴ (as for one joint, docs/theory.md §11.5): measured
+    # 1.7e-6 at α = 0.05 and 2.8e-5 at 0.1 (Ω = 3). With a steady drag twist θ_d it falls as
+    # α² θ_d only (the neglected terms of order α² x² include α² θ_d x): 2.0e-5 at 0.0125,
+    # 7.5e-5 at 0.025.
+    from ujstab import chain_exact
+
+    def difference(spec, alpha, omega=3.0):
+        chain = chain_of(dict(spec, alpha=[alpha, alpha]))
+        orbit = chain_exact.periodic_orbit(chain, omega, 0.0)
+        kinematic = chain_forced.forced_responses(chain, [omega], 0.0)
+        assert orbit.success and kinematic.response[0] == "finite"
+        mine = np.r_[orbit.peak_twist, orbit.peak_torque]
+        return np.max(np.abs(np.r_[kinematic.twist[0], kinematic.torque[0]] / mine - 1.0))
+
+    damped = dict(ORBIT_SPEC, zeta=0.01, nu=[0.1, 0.05, 0.2])
+    assert difference(damped, 0.0) <= 1e-9
+    low, high = difference(ORBIT_SPEC, 0.05), difference(ORBIT_SPEC, 0.1)
+    assert high <= 6e-5 and 3.7 <= math.log2(high / low) <= 4.3
+    low, high = difference(damped, 0.0125), difference(damped, 0.025)
+    assert high <= 1.5e-4 and 1.7 <= math.log2(high / low) <= 2.3

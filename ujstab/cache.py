@@ -89,7 +89,8 @@ def decode(data, key, rows, columns):
             names = set(npz.files)
             if names not in ({"key", *_ARRAYS}, {"key", *_ARRAYS, *_RESPONSE},
                              {"key", *_ARRAYS, *_RESPONSE, _ORBIT},
-                             {"key", *_ARRAYS, *_RESPONSE, *_CHAIN}) \
+                             {"key", *_ARRAYS, *_RESPONSE, *_CHAIN},
+                             {"key", *_ARRAYS, *_RESPONSE, _ORBIT, *_CHAIN}) \
                     or str(npz["key"]) != key:
                 return None
             arrays = {name: npz[name] for name in names - {"key"}}

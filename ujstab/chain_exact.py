@@ -14,6 +14,11 @@ This is a reference implementation: plain numpy, one operating point at a time, 
 of the right-hand side by complex steps (exact to round-off), scipy's DOP853 at rtol = atol =
 1e-12 for the trajectory and its variational equation together. Accurate (multipliers to about
 1e-10) but slow, seconds per point: for ``ujstab verify``-style checks, not for charts.
+
+Along the converged orbit the forced response about it (docs/theory.md §13.7) is read off:
+the peak twist of every shaft and the peak torque at every joint, located between the
+integrator's steps as docs/theory.md §11.3 locates the two-shaft peaks (the step of largest
+value and its neighbours, quintic Hermite interpolation with u″ from the equations).
 """
 
 from dataclasses import dataclass, field
@@ -21,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from . import floquet
+from . import chain_forced, floquet, forced
 from . import model as mdl
 from .chain import nominal_motion
 
@@ -40,7 +45,11 @@ class ChainOrbit:
     multipliers : (2n,) complex, sorted by decreasing modulus (NaN without an orbit). [-]
     rho_max, stable, zone : as :class:`ujstab.floquet.FloquetResult` (None/"" without orbit).
     residual : max |z(π) − z(0)| at the last iterate; iterations : integrations done.
-    peak_twist : (S,) largest twist X_end − X_start of each shaft along the orbit. [rad]
+    peak_twist : (S,) peak |X_end − X_start| of each shaft along the orbit. [rad]
+    peak_torque : (J,) peak |T_j| at each joint along the orbit, T_j/k1 = μ_j n_j (Y_e−2 −
+        4 Y_e−1 + 3 Y_e) from the strain of shaft j's last element (docs/theory.md §13.7).
+        [k1·rad] Both peaks are located between the integrator's steps (module docstring).
+    singular : True where Newton stopped because Φ − I is singular (a multiplier at +1).
     """
 
     omega: float
@@ -57,6 +66,8 @@ class ChainOrbit:
     peak_twist: tuple = ()
     monodromy: np.ndarray = field(default=None, repr=False)
     tolerance: float = floquet.DEFAULT_TOLERANCE
+    peak_torque: tuple = ()
+    singular: bool = False
 
     @property
     def steps(self):
@@ -81,6 +92,7 @@ class ChainEquations:
         self.damping = full.damping / self.omega
         self.stiffness = full.stiffness / self.omega**2
         self.size = len(full.mass)
+        self.signal_rows = chain_forced.signal_rows(chain)  # twists, then joint torques
 
     def _joints(self, u, tau):
         """(F, η, η_Θ) at each joint for states u (B, n): arrays (B, J), complex-safe."""
@@ -148,18 +160,70 @@ class ChainEquations:
         end = sol.y[:, -1]
         return end[:d], end[d:].reshape(d, d), sol
 
+    def signals(self, taus, u):
+        """The S twists X_end − X_start and the J joint torques T_j/k1 (docs/theory.md §13.7)
+        at times ``taus`` (T,) for coordinates u (T, n): shape (T, S + J). [rad, k1·rad]
+
+        Both are linear in the node angles Y with weights summing to 0, so they are taken on
+        Y − τ: u on the free nodes, ψ_j + F(τ + u_end,j − ψ_j) − τ on the first node of
+        shaft j + 1, 0 on the driven one."""
+        taus = np.asarray(taus, dtype=float)
+        dev = np.zeros((len(u), self.size))
+        dev[:, self.free] = u
+        for j, (angle, _, _) in enumerate(self._joints(u, taus)):
+            dev[:, self.starts[j]] = angle
+        return dev @ self.signal_rows.T
+
     def twist(self, taus, states):
         """Twist X_end − X_start of each shaft at times ``taus`` (T,) for states (T, 2n):
         shape (T, S). [rad]"""
-        u = states[:, : self.n]
-        offsets = self.chain.full_matrices().offsets
-        position = {int(i): c for c, i in enumerate(self.free)}
-        joints = self._joints(u, np.asarray(taus, dtype=float))
-        out = []
-        for s in range(self.chain.shafts):
-            end = u[:, position[int(offsets[s] + 2 * self.chain.elements[s])]]
-            out.append(end if s == 0 else end - joints[s - 1][0])
-        return np.array(out).T
+        return self.signals(taus, states[:, : self.n])[:, : self.chain.shafts]
+
+    def peaks(self, taus, states):
+        """Peaks over one period of |twist| of each shaft and |T_j| of each joint, for the
+        states (T + 1, 2n) at the integrator's steps ``taus`` (T + 1,) from 0 to π. Each of
+        the :data:`_PEAK_CANDIDATES` largest local maxima of the step values is bracketed by
+        its neighbours and located between them by quintic Hermite interpolation with u″
+        from the right-hand side (:func:`ujstab.forced.refined_peaks`, as docs/theory.md
+        §11.3 does for two shafts); the largest is the peak. (A twist often has two nearly
+        equal extremes of opposite sign: the step values alone can pick the lower one.)
+        Shape (S + J,). [rad, k1·rad]"""
+        n = self.n
+        taus = np.asarray(taus, dtype=float)
+        values = self.signals(taus, states[:, :n])
+        kinds = values.shape[1]
+        nodes, times = _candidate_brackets(taus, values, _PEAK_CANDIDATES)
+        around = states[nodes].reshape(-1, 2 * n)  # (C · K · 3, 2n)
+        accel = self.rhs(times.ravel(), around)[:, n:]
+        shape = nodes.shape + (n,)
+
+        def signals_at(t, u, _alpha):
+            return self.signals(t.ravel(), u.reshape(-1, n)).reshape(t.shape + (kinds,))
+
+        peaks = forced.refined_peaks(signals_at, times, around[:, :n].reshape(shape),
+                                     around[:, n:].reshape(shape), accel.reshape(shape),
+                                     np.full(len(nodes), self.alpha))
+        return peaks.max(axis=0)
+
+
+_PEAK_CANDIDATES = 3  # local maxima of the step values refined per signal
+
+
+def _candidate_brackets(taus, values, count):
+    """The step indices k − 1, k, k + 1 (modulo the period) around the ``count`` largest local
+    maxima k of |values| (T + 1, K) per signal (the best one again where there are fewer),
+    and their times unwrapped across the period's end: (nodes, times), each (count, K, 3)."""
+    period = len(taus) - 1
+    size = np.abs(values[:-1])  # the last step point repeats the first
+    local = (size >= np.roll(size, 1, axis=0)) & (size >= np.roll(size, -1, axis=0))
+    score = np.where(local, size, -np.inf)
+    best = np.argsort(-score, axis=0, kind="stable")[:count]  # (count, K)
+    best = np.where(np.isfinite(np.take_along_axis(score, best, axis=0)), best, best[:1])
+    nodes = np.stack([(best - 1) % period, best, (best + 1) % period], axis=-1)
+    times = taus[nodes]
+    times[..., 0] -= np.where(best == 0, mdl.PERIOD, 0.0)
+    times[..., 2] += np.where(nodes[..., 2] == 0, mdl.PERIOD, 0.0)
+    return nodes, times
 
 
 def periodic_orbit(chain, omega, alpha, tolerance=floquet.DEFAULT_TOLERANCE, guess=None):
@@ -184,16 +248,17 @@ def periodic_orbit(chain, omega, alpha, tolerance=floquet.DEFAULT_TOLERANCE, gue
         if residual <= _RESIDUAL:
             rho = floquet.sorted_multipliers(phi)
             stable, zone = floquet.classify(rho, tolerance)
-            twist = eq.twist(sol.t, sol.y[:d].T)
+            peaks = eq.peaks(sol.t, sol.y[:d].T)
+            shafts = chain.shafts
             return ChainOrbit(eq.omega, eq.alpha, True,
                               f"converged in {iteration - 1} Newton steps "
                               f"(residual {residual:.1e})", z0, rho, float(abs(rho[0])),
                               bool(stable), zone, residual, iteration,
-                              tuple(float(t) for t in np.max(np.abs(twist), axis=0)), phi,
-                              float(tolerance))
+                              tuple(float(t) for t in peaks[:shafts]), phi, float(tolerance),
+                              tuple(float(t) for t in peaks[shafts:]))
         if np.linalg.cond(phi - np.eye(d)) > 1e13:
             return _failed(eq, "Φ − I is singular (a multiplier at +1)", z0, residual,
-                           iteration, tolerance)
+                           iteration, tolerance, singular=True)
         z0 = z0 - np.linalg.solve(phi - np.eye(d), gap)
         if np.max(np.abs(z0 - start)) > np.pi:
             return _failed(eq, "Newton diverged: no periodic orbit near the starting guess",
@@ -202,11 +267,11 @@ def periodic_orbit(chain, omega, alpha, tolerance=floquet.DEFAULT_TOLERANCE, gue
                    residual, _MAX_ITERATIONS, tolerance)
 
 
-def _failed(eq, message, z0, residual, iterations, tolerance):
+def _failed(eq, message, z0, residual, iterations, tolerance, singular=False):
     d = 2 * eq.n
     return ChainOrbit(eq.omega, eq.alpha, False, message, z0,
                       np.full(d, np.nan + 1j * np.nan), residual=residual,
-                      iterations=iterations, tolerance=float(tolerance))
+                      iterations=iterations, tolerance=float(tolerance), singular=singular)
 
 
 @dataclass(frozen=True)

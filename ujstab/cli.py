@@ -480,18 +480,24 @@ def _point_response(model, omega, alpha, conf, orbit, physical):
 def _chain_point_response(chain, omega, alpha, conf, orbit, physical):
     """The forced response of a chain at the point (docs/theory.md §13.7): the keys of
     :func:`_point_response` plus ``twist`` (every shaft) and ``torque`` (every joint), and
-    ``torque_Nm`` for a physical chain. Not about the exact orbit (the chain's reference
-    shooting does not locate its peaks): {} there."""
-    from . import chain_forced
+    ``torque_Nm`` for a physical chain. About the exact orbit the response is the orbit's
+    peaks (docs/theory.md §13.5; "" and no numbers where none was found)."""
+    from . import chain_forced, forced
     from .sweep import torque_unit_of
 
     if orbit is not None:
-        return {}
-    found = chain_forced.forced_responses(chain, [omega], alpha, conf.solver.resolution)
-    word = str(found.response[0])
+        word = ("resonant" if max(orbit.peak_twist) > forced.TWIST_BOUND else "finite") \
+            if orbit.success else ("resonant" if orbit.singular else "")
+        twists, torques = orbit.peak_twist, orbit.peak_torque
+        if not orbit.success:
+            twists, torques = (None,) * chain.shafts, (None,) * chain.joints
+    else:
+        found = chain_forced.forced_responses(chain, [omega], alpha, conf.solver.resolution)
+        word = str(found.response[0])
+        twists, torques = found.twist[0], found.torque[0]
     finite = word == "finite"
-    twist = [float(t) if finite else None for t in found.twist[0]]
-    torque = [float(t) if finite else None for t in found.torque[0]]
+    twist = [float(t) if finite else None for t in twists]
+    torque = [float(t) if finite else None for t in torques]
     out = {"twist1": twist[0], "twist2": twist[1], "torque1": torque[0]}
     unit = torque_unit_of(physical)
     if unit is not None:
@@ -506,7 +512,7 @@ def _chain_point_response(chain, omega, alpha, conf, orbit, physical):
 def _response_line(response):
     if not response:
         return "forced response: computed about the kinematic motion only (not for reduced " \
-            "two-shaft models, nor about the exact orbit of a chain)"
+            "two-shaft models)"
     if response["response"] != "finite":
         return "forced response: resonant (none, or a twist beyond the bound; no numbers)"
     if "torque" in response:  # a chain (docs/theory.md §13.7)

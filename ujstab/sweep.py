@@ -338,29 +338,53 @@ def _orbit_row(found, d):
 def compute_chain_orbit_rows(model_spec, solver, omegas, rows):
     """Orbit rows of a chain of shafts (docs/theory.md §13.5): the reference shooting of
     :mod:`ujstab.chain_exact`, one point at a time (seconds each), continued along Ω from the
-    previous point's orbit. Same per-row output as :func:`compute_orbit_rows`, without a
-    forced response (None: not yet for chains)."""
+    previous point's orbit. Same per-row output as :func:`compute_orbit_rows`, with the
+    orbit's forced response of every shaft and joint ("twist" (nx, S), "torque" (nx, J);
+    docs/theory.md §13.7) as the kinematic chain rows have it."""
     from . import chain_exact
 
     out = []
     for alpha, value in rows:
         chain = model_spec.model(value)
-        d = 2 * chain.n_free
-        rho = np.full((len(omegas), d), np.nan, dtype=complex)
-        zone = np.full(len(omegas), "", dtype="<U11")
-        converged = np.zeros(len(omegas), dtype=bool)
+        found = []
         guess = None
-        for col, omega in enumerate(omegas):
+        for omega in omegas:
             orbit = chain_exact.periodic_orbit(chain, omega, alpha, solver.tolerance, guess)
             if not orbit.success and guess is not None:  # restart from the kinematic motion
                 orbit = chain_exact.periodic_orbit(chain, omega, alpha, solver.tolerance)
             guess = orbit.initial_state if orbit.success else None
-            if orbit.success:
-                converged[col] = True
-                rho[col] = orbit.multipliers
-                zone[col] = orbit.zone
-        out.append((rho, zone, np.zeros(len(omegas), dtype=int), converged, None))
+            found.append(orbit)
+        out.append(_chain_orbit_row(found, chain))
     return out
+
+
+def _chain_orbit_row(found, chain):
+    """The per-row arrays of :func:`compute_chain_orbit_rows` from a row of ChainOrbits."""
+    from . import forced
+
+    nx = len(found)
+    d = 2 * chain.n_free
+    rho = np.full((nx, d), np.nan, dtype=complex)
+    zone = np.full(nx, "", dtype="<U11")
+    converged = np.array([f.success for f in found])
+    twist = np.full((nx, chain.shafts), np.nan)
+    torque = np.full((nx, chain.joints), np.nan)
+    word = np.full(nx, "", dtype="<U8")
+    status = np.full(nx, "failed", dtype="<U9")
+    for col, orbit in enumerate(found):
+        if orbit.success:
+            rho[col], zone[col] = orbit.multipliers, orbit.zone
+            status[col] = "converged"
+            if max(orbit.peak_twist) > forced.TWIST_BOUND:  # the verdict stands; no number
+                word[col] = "resonant"
+            else:
+                twist[col], torque[col] = orbit.peak_twist, orbit.peak_torque
+                word[col] = "finite"
+        elif orbit.singular:
+            word[col] = status[col] = "resonant"
+    response = {"twist1": twist[:, 0], "twist2": twist[:, 1], "torque1": torque[:, 0],
+                "response": word, "orbit": status, "twist": twist, "torque": torque}
+    return rho, zone, np.zeros(nx, dtype=int), converged, response
 
 
 def _compute_rows(model_spec, solver, omegas, rows):
