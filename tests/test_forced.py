@@ -218,3 +218,23 @@ def test_torque_chart_and_zone_response(tmp_path):
                   and r["torque1"]]
         if z["peak_torque1"]:
             assert float(z["peak_torque1"]) == pytest.approx(max(inside), rel=1e-6)
+
+
+@pytest.mark.parametrize("omega, alpha, which, measured", [(1.421, 0.3, 1, 9.2e-4),
+                                                           (0.807, 1.0, 2, 1.2e-3)],
+                         ids=["twist2", "torque1"])
+def test_peaks_where_two_extremes_are_nearly_equal(omega, alpha, which, measured):
+    # Here a signal's two extremes of opposite sign differ by less than the step values'
+    # sampling error, so the largest step value is the wrong one: refining it alone left the
+    # peak `measured` low (docs/theory.md §11.3). Against the independent forced response of
+    # tests/reference.py (DOP853 rtol 1e-12, 20001 dense samples, each peak sharpened by a
+    # scalar search): 2e-7, the claim (measured 8e-11 and 6e-10 on that peak, at most 6.3e-9
+    # on the others).
+    import reference as ref
+
+    model = Model(zeta=0.01)
+    found = forced.forced_response(model, omega, alpha)
+    _, peaks, _ = ref.forced_response(model, omega, alpha, samples=20001)
+    ours = np.array([found.twist1[0], found.twist2[0], found.torque1[0]])
+    assert abs(ours[which] / peaks[which] - 1.0) <= 2e-7
+    np.testing.assert_allclose(ours, peaks, rtol=2e-7)

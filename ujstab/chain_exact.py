@@ -181,49 +181,26 @@ class ChainEquations:
 
     def peaks(self, taus, states):
         """Peaks over one period of |twist| of each shaft and |T_j| of each joint, for the
-        states (T + 1, 2n) at the integrator's steps ``taus`` (T + 1,) from 0 to π. Each of
-        the :data:`_PEAK_CANDIDATES` largest local maxima of the step values is bracketed by
-        its neighbours and located between them by quintic Hermite interpolation with u″
-        from the right-hand side (:func:`ujstab.forced.refined_peaks`, as docs/theory.md
-        §11.3 does for two shafts); the largest is the peak. (A twist often has two nearly
-        equal extremes of opposite sign: the step values alone can pick the lower one.)
-        Shape (S + J,). [rad, k1·rad]"""
+        states (T + 1, 2n) at the integrator's steps ``taus`` (T + 1,) from 0 to π: the
+        largest local maxima of the step values are bracketed by their neighbours and
+        located between them by quintic Hermite interpolation with u″ from the right-hand
+        side (:func:`ujstab.forced.peak_brackets`, :func:`ujstab.forced.refined_peaks`, as
+        docs/theory.md §11.3 does for two shafts). Shape (S + J,). [rad, k1·rad]"""
         n = self.n
         taus = np.asarray(taus, dtype=float)
         values = self.signals(taus, states[:, :n])
         kinds = values.shape[1]
-        nodes, times = _candidate_brackets(taus, values, _PEAK_CANDIDATES)
-        around = states[nodes].reshape(-1, 2 * n)  # (C · K · 3, 2n)
+        nodes, times = forced.peak_brackets(taus[None], values[None])
+        around = states[nodes[0]].reshape(-1, 2 * n)  # (3 per bracket, 2n)
         accel = self.rhs(times.ravel(), around)[:, n:]
         shape = nodes.shape + (n,)
 
         def signals_at(t, u, _alpha):
             return self.signals(t.ravel(), u.reshape(-1, n)).reshape(t.shape + (kinds,))
 
-        peaks = forced.refined_peaks(signals_at, times, around[:, :n].reshape(shape),
-                                     around[:, n:].reshape(shape), accel.reshape(shape),
-                                     np.full(len(nodes), self.alpha))
-        return peaks.max(axis=0)
-
-
-_PEAK_CANDIDATES = 3  # local maxima of the step values refined per signal
-
-
-def _candidate_brackets(taus, values, count):
-    """The step indices k − 1, k, k + 1 (modulo the period) around the ``count`` largest local
-    maxima k of |values| (T + 1, K) per signal (the best one again where there are fewer),
-    and their times unwrapped across the period's end: (nodes, times), each (count, K, 3)."""
-    period = len(taus) - 1
-    size = np.abs(values[:-1])  # the last step point repeats the first
-    local = (size >= np.roll(size, 1, axis=0)) & (size >= np.roll(size, -1, axis=0))
-    score = np.where(local, size, -np.inf)
-    best = np.argsort(-score, axis=0, kind="stable")[:count]  # (count, K)
-    best = np.where(np.isfinite(np.take_along_axis(score, best, axis=0)), best, best[:1])
-    nodes = np.stack([(best - 1) % period, best, (best + 1) % period], axis=-1)
-    times = taus[nodes]
-    times[..., 0] -= np.where(best == 0, mdl.PERIOD, 0.0)
-    times[..., 2] += np.where(nodes[..., 2] == 0, mdl.PERIOD, 0.0)
-    return nodes, times
+        return forced.refined_peaks(signals_at, times, around[:, :n].reshape(shape),
+                                    around[:, n:].reshape(shape), accel.reshape(shape),
+                                    np.array([self.alpha]))[0]
 
 
 def periodic_orbit(chain, omega, alpha, tolerance=floquet.DEFAULT_TOLERANCE, guess=None):

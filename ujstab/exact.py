@@ -416,10 +416,10 @@ def _orbit_peaks(system, omega, alpha, tau, path):
     model = system.model
     nodes, times = forced.peak_brackets(tau[None], orbit_signals(model, alpha, tau,
                                                                    path[:, :n])[None])
-    states = path[nodes[0]].reshape(-1, 2 * n)  # (9, 2n)
+    states = path[nodes[0]].reshape(-1, 2 * n)  # (3 brackets per candidate, 2n)
     batch = _Batch(system, np.full(len(states), omega), np.full(len(states), alpha))
     g, _ = _derivatives(batch, times.ravel(), states)
-    shape = (1, 3, 3, n)
+    shape = nodes.shape + (n,)
     peaks = forced.refined_peaks(
         lambda t, x, a: orbit_signals(model, a[:, None], t, x), times,
         states[:, :n].reshape(shape), states[:, n:].reshape(shape), g[:, n:].reshape(shape),

@@ -23,9 +23,10 @@ models are time-reversible also with the forcing (N is odd in τ), so half a per
 as for the monodromy.
 
 The maxima over a period of the twist and torque are located between the step points: the
-largest step value is refined by quintic Hermite interpolation of x (x, x', x'' at both ends
-of the two steps around it, x'' from the equations of motion), evaluated on a fine sub-grid
-and sharpened by a parabola through the best sub-grid point.
+two largest local maxima of the step values (:data:`PEAK_CANDIDATES`) are each refined by
+quintic Hermite interpolation of x (x, x', x'' at both ends of the two steps around it, x''
+from the equations of motion), evaluated on a fine sub-grid and sharpened by a parabola
+through the best sub-grid point; the larger is the peak.
 
 Quantities per point (all of the response, i.e. peak of the periodic solution):
     twist1 = max_τ |θ_2p − θ_0| [rad], twist2 = max_τ |φ_2q − φ_0| [rad] (φ_0 = η0 θ_2p),
@@ -52,6 +53,11 @@ CONDITION_LIMIT = 1e12
 round-off (an undamped forced resonance) and the periodic solution is not determined."""
 RESPONSES = ("finite", "resonant")
 _REFINE = 16  # sub-grid points per step in the refinement of a peak
+PEAK_CANDIDATES = 2
+"""Local maxima of a signal's step values refined (docs/theory.md §11.3): a twist often has
+two nearly equal extremes of opposite sign, and the largest step value alone can be the lower
+one (its peak then up to about 4e-3 low where the two differ by less than the steps' sampling
+error)."""
 _BATCH_ENTRIES = floquet._MAX_BATCH
 """Matrix entries of step propagators held at once per chunk of points (10 MB, the product
 tree's levels about as much again)."""
@@ -228,16 +234,26 @@ def _hermite_basis(t):
                      -4 * t3 + 7 * t4 - 3 * t5, 0.5 * (t3 - 2 * t4 + t5)])
 
 
-def peak_brackets(tau, signals):
-    """The step point of largest |signal| and its two neighbours, for each point and signal.
+def peak_brackets(tau, signals, candidates=None):
+    """The step points around the ``candidates`` (default :data:`PEAK_CANDIDATES`) largest
+    local maxima of |signal| and their two neighbours, for each point and signal.
 
     tau : (B, T + 1) step points of one period (the last is the first plus π); signals :
-    (B, T + 1, K). Returns (nodes, times), each (B, K, 3): the indices of the step points
-    k − 1, k, k + 1 (modulo the period) and their times unwrapped across the period's end.
+    (B, T + 1, K). Returns (nodes, times), each (B, C K, 3): bracket c K + k is around the
+    c-th largest local maximum of signal k (the largest again where there are fewer), with
+    the indices of the step points k − 1, k, k + 1 (modulo the period) and their times
+    unwrapped across the period's end. :func:`refined_peaks` keeps the largest refined value
+    of each signal's candidates.
     """
+    candidates = PEAK_CANDIDATES if candidates is None else int(candidates)
     count = tau.shape[1]
     period = count - 1
-    k = np.argmax(np.abs(signals[:, :-1]), axis=1)  # (B, K); node T repeats node 0
+    size = np.abs(signals[:, :-1])  # (B, T, K); node T repeats node 0
+    local = (size >= np.roll(size, 1, axis=1)) & (size >= np.roll(size, -1, axis=1))
+    score = np.where(local, size, -np.inf)
+    best = np.argsort(-score, axis=1, kind="stable")[:, :candidates]  # (B, C, K)
+    best = np.where(np.isfinite(np.take_along_axis(score, best, axis=1)), best, best[:, :1])
+    k = best.reshape(len(best), -1)  # (B, C K): bracket c K + k
     nodes = np.stack([(k - 1) % period, k, (k + 1) % period], axis=-1)
     times = np.take_along_axis(tau[:, None, :], nodes, axis=2)
     times[..., 0] -= np.where(k == 0, mdl.PERIOD, 0.0)
@@ -246,14 +262,15 @@ def peak_brackets(tau, signals):
 
 
 def refined_peaks(signals_at, times, x, dx, ddx, alpha):
-    """Peaks of |signal| located between step points (docs/theory.md §11).
+    """Peaks of |signal| located between step points (docs/theory.md §11.3).
 
-    times : (B, K, 3) the step points around the largest step value of signal k (from
-    :func:`peak_brackets`); x, dx, ddx : (B, K, 3, n) the state and its first two
-    τ-derivatives there. ``signals_at(tau, x, alpha)`` maps (B, K, m), (B, K, m, n) and α
-    (B,) to the signals (B, K, m, K). The two steps are interpolated by quintic Hermite
-    polynomials, sampled :data:`_REFINE` times per step, and the best sample is sharpened by
-    the vertex of a parabola through it and its neighbours. Returns (B, K).
+    times : (B, C K, 3) the step points around the C candidate maxima of each of the K
+    signals (from :func:`peak_brackets`); x, dx, ddx : (B, C K, 3, n) the state and its first
+    two τ-derivatives there. ``signals_at(tau, x, alpha)`` maps (B, C K, m), (B, C K, m, n)
+    and α (B,) to the signals (B, C K, m, K). The two steps of each bracket are interpolated
+    by quintic Hermite polynomials, sampled :data:`_REFINE` times per step, and the best
+    sample is sharpened by the vertex of a parabola through it and its neighbours; each
+    signal's peak is the largest over its candidates. Returns (B, K).
     """
     t = np.linspace(0.0, 1.0, _REFINE + 1)[1:]
     basis = _hermite_basis(t)  # (6, m)
@@ -265,8 +282,9 @@ def refined_peaks(signals_at, times, x, dx, ddx, alpha):
         xs.append(np.einsum("lm,bklj->bkmj", basis, coeffs))
         ts.append(times[:, :, a, None] + h * t)
     signals = signals_at(np.concatenate(ts, axis=2), np.concatenate(xs, axis=2), alpha)
-    kinds = signals.shape[1]
-    values = np.abs(signals[:, np.arange(kinds), :, np.arange(kinds)])  # (K, B, 2m + 1)
+    brackets, kinds = signals.shape[1], signals.shape[-1]
+    which = np.arange(brackets)
+    values = np.abs(signals[:, which, :, which % kinds])  # (C K, B, 2m + 1)
     values = np.moveaxis(values, 0, 1)
     j = np.clip(np.argmax(values, axis=-1), 1, values.shape[-1] - 2)[..., None]
     y0, y1, y2 = (np.take_along_axis(values, j + o, axis=-1)[..., 0] for o in (-1, 0, 1))
@@ -275,7 +293,8 @@ def refined_peaks(signals_at, times, x, dx, ddx, alpha):
     with np.errstate(all="ignore"):
         vertex = y1 - 0.125 * (y2 - y0) ** 2 / curvature
     # A parabola through a peak curves down; elsewhere keep the best sample.
-    return np.where(curvature < 0, np.maximum(vertex, top), top)
+    peaks = np.where(curvature < 0, np.maximum(vertex, top), top)
+    return peaks.reshape(len(peaks), -1, kinds).max(axis=1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -700,11 +719,13 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
     peaks = np.full((size, 3), np.nan)
     if index:
         index = np.concatenate(index)
-        # The pieces only at the step points that bracket a peak (9 per point at most).
+        # The pieces only at the step points that bracket a peak candidate (27 per point at
+        # most).
         used, nodes = np.unique(np.concatenate(brackets), return_inverse=True)
         pieces = _mesh_derivatives(model, alpha, np.concatenate(periods)[used])
         x, dx, ddx = _bracket_derivatives(model, omegas[index], pieces,
-                                          nodes.reshape(-1, 3, 3), np.concatenate(around))
+                                          nodes.reshape(len(index), -1, 3),
+                                          np.concatenate(around))
         peaks[index] = refined_peaks(
             lambda t, x, a: response_signals(model, a[:, None], t, x), np.concatenate(times),
             x, dx, ddx, np.full(len(index), float(alpha)))
