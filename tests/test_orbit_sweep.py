@@ -23,7 +23,7 @@ GRID = {"omega": [0.5, 3.0, 26], "alpha": [0.0, 0.9, 10]}
 @pytest.fixture(scope="module")
 def both():
     conf = parse_config({"name": "c", "sweep": GRID})
-    return run_sweep(conf, jobs=2), run_sweep(with_overrides(conf, about="orbit"), jobs=2)
+    return run_sweep(conf, jobs=1), run_sweep(with_overrides(conf, about="orbit"), jobs=1)
 
 
 def test_analyses_agree_at_small_angles_and_disagree_at_large(both):

@@ -24,7 +24,7 @@ GRIDS = {"fig2": (96, 30), "damped": (96, 30), "fig3a": (120, 40), "fig3b": (120
 
 @cache
 def share(name, nx, ny):
-    return run_sweep(with_grid(load_config(CONFIGS / f"{name}.toml"), nx, ny), jobs=2)
+    return run_sweep(with_grid(load_config(CONFIGS / f"{name}.toml"), nx, ny), jobs=1)
 
 
 def chart(name):
@@ -40,7 +40,7 @@ def test_fig3_longer_driven_shaft_lowers_the_tongues_and_stabilizes():
     for name in ("fig3a", "fig3b"):
         conf = replace(load_config(CONFIGS / f"{name}.toml"),
                        sweep=SweepSpec(Axis(0.3, 3.0, 1351), Axis(0.15, 0.2, 2), None))
-        result = run_sweep(conf, jobs=2)
+        result = run_sweep(conf, jobs=1)
         found = [z for z in zones(result, row_lines(conf, result)) if z.alpha == 0.2]
         for label in ("S11", "S21"):
             tongue = [z for z in found if z.label == label]

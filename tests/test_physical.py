@@ -296,7 +296,7 @@ def test_bad_physical_input_exits_2_from_the_cli(tmp_path, case):
 def fig2_modest():
     """configs/fig2.toml on a 600 × 25 grid (Ω spacing 0.01, α spacing 0.05 rad)."""
     conf = with_grid(load_config(CONFIGS / "fig2.toml"), 600, 25)
-    result = run_sweep(conf, jobs=2)
+    result = run_sweep(conf, jobs=1)
     return conf, result, row_lines(conf, result)
 
 
