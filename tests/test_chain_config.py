@@ -238,9 +238,23 @@ def test_phase_sweep_writes_phase_columns_and_a_labeled_chart(tmp_path):
     assert len(rows) == 48 and float(rows[-1]["phase_deg"]) == pytest.approx(180.0)
     with open(tmp_path / "out" / "chain_zones.csv") as fh:
         header = next(csv.reader(fh))
+        fh.seek(0)
+        zones = list(csv.DictReader(fh))
     where = header.index("phase")
     assert header[where : where + 2] == ["phase", "phase_deg"]
-    assert "peak_torque1" in header and "twist3" in rows[0] and "torque2" in rows[0]
+    assert "twist3" in rows[0] and "torque2" in rows[0]
+    assert header[-6:] == ["peak_twist1", "peak_twist2", "peak_torque1", "peak_twist3",
+                           "peak_torque2", "response"]
+    # every shaft's and joint's zone peak is the largest value of the zone's grid points
+    assert zones
+    for z in zones:
+        inside = [r for r in rows if r["phase"] == z["phase"]
+                  and float(z["omega_start"]) <= float(r["omega"]) <= float(z["omega_end"])]
+        assert inside
+        for key in ("twist1", "twist3", "torque1", "torque2"):
+            values = [float(r[key]) for r in inside if r[key]]
+            if values:
+                assert float(z[f"peak_{key}"]) == max(values), key
     assert (tmp_path / "out" / "chain.png").stat().st_size > 10000
 
 

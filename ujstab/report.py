@@ -186,6 +186,7 @@ class Zone:
     twist2: float = float("nan")
     torque1: float = float("nan")
     response: str = ""
+    more: tuple = ()  # a chain's other peaks, in the order of chain_peak_columns [rad, k1·rad]
 
 
 RESPONSE_COLUMNS = ("twist1", "twist2", "torque1")
@@ -197,18 +198,32 @@ ZONE_RESPONSE_COLUMNS = ("peak_twist1", "peak_twist2", "peak_torque1")
 physical model and ``response``: "resonant" if any point of the zone is, else "finite")."""
 
 
+def chain_peak_columns(result):
+    """A chain's response beyond twist1, twist2 and torque1 (docs/theory.md §13.7): [(name,
+    (ny, nx) values)] for twist3 … twistS [rad] and torque2 … torqueJ [k1·rad]; [] for a
+    two-shaft model or without a forced response."""
+    if result.twists is None or result.twist1 is None:
+        return []
+    return [(f"twist{s + 1}", result.twists[..., s]) for s in range(2, result.twists.shape[-1])] \
+        + [(f"torque{j + 1}", result.torques[..., j]) for j in range(1, result.torques.shape[-1])]
+
+
+def _peak(values):
+    return float(np.nanmax(values)) if np.isfinite(values).any() else float("nan")
+
+
 def _zone_response(result, row, segment):
-    """Peak twist1, twist2, torque1 over a zone's points and its response word."""
+    """Peak twist1, twist2, torque1 over a zone's points, its response word, and the peaks of
+    a chain's other columns (:func:`chain_peak_columns`)."""
     if result.twist1 is None:
-        return float("nan"), float("nan"), float("nan"), ""
-    peaks = []
-    for values in (result.twist1, result.twist2, result.torque1):
-        part = values[row, segment]
-        peaks.append(float(np.nanmax(part)) if np.isfinite(part).any() else float("nan"))
+        return float("nan"), float("nan"), float("nan"), "", ()
+    peaks = [_peak(values[row, segment])
+             for values in (result.twist1, result.twist2, result.torque1)]
     words = result.response[row, segment]
     word = "resonant" if np.any(words == "resonant") else ("finite" if np.any(
         words == "finite") else "")
-    return (*peaks, word)
+    more = tuple(_peak(values[row, segment]) for _, values in chain_peak_columns(result))
+    return (*peaks, word, more)
 
 
 def _explains(line, resolved):
@@ -390,15 +405,20 @@ def write_frequency_tables(frequencies, lines, directory, rpm_per_omega=None):
 
 
 def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False, phase=False,
-                    torque_unit=None, response=True):
+                    torque_unit=None, response=True, more=()):
     """The zones table; with ``rpm_per_omega`` [rpm at Ω = 1] also the speeds in rpm, with
     ``degrees`` also α in degrees, with ``phase`` (a chain's phase sweep) ψ in rad and °; then,
     with ``response``, each zone's peak forced response (:data:`ZONE_RESPONSE_COLUMNS`, in
-    N·m too with ``torque_unit`` = k1 [N·m/rad], and the response word)."""
+    N·m too with ``torque_unit`` = k1 [N·m/rad]; for a chain the peaks of ``more``, the names
+    of :func:`chain_peak_columns`, as peak_twist3 … and peak_torque2 … (and their _Nm); then
+    the response word)."""
+    torques = [i for i, name in enumerate(more) if name.startswith("torque")]
+    more_columns = tuple(f"peak_{name}" for name in more) + (
+        () if torque_unit is None else tuple(f"peak_{more[i]}_Nm" for i in torques))
     columns = ZONE_COLUMNS + (() if rpm_per_omega is None else ZONE_RPM_COLUMNS) \
         + (("alpha_deg",) if degrees else ()) + (("phase", "phase_deg") if phase else ()) \
         + ((ZONE_RESPONSE_COLUMNS + (() if torque_unit is None else ("peak_torque1_Nm",))
-            + ("response",)) if response else ())
+            + more_columns + ("response",)) if response else ())
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(columns)
@@ -417,6 +437,11 @@ def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False, phase=Fa
                 row += (_fmt(z.twist1), _fmt(z.twist2), _fmt(z.torque1))
                 if torque_unit is not None:
                     row += (_fmt(z.torque1 * torque_unit),)
+                if more:
+                    peaks = z.more or (float("nan"),) * len(more)
+                    row += tuple(_fmt(v) for v in peaks)
+                    if torque_unit is not None:
+                        row += tuple(_fmt(peaks[i] * torque_unit) for i in torques)
                 row += (z.response,)
             writer.writerow(row)
 
@@ -809,7 +834,8 @@ def write_sweep_outputs(config, result, directory, fmt="png", dpi=DPI):
         write_resonance_csv(table, out.path(f"{name}_resonances.csv"), result.rpm_per_omega)
         write_zones_csv(found, out.path(f"{name}_zones.csv"),
                         result.rpm_per_omega, result.degrees, result.phase is not None,
-                        result.torque_unit, result.twist1 is not None)
+                        result.torque_unit, result.twist1 is not None,
+                        tuple(name for name, _ in chain_peak_columns(result)))
         write_config_toml(config, out.path(f"{name}.toml"))
     return _final_paths(out, files)
 
