@@ -201,6 +201,16 @@ def _inverse_mass(system, eta):
     return i0 + inv_delta[:, None, None] * i1 + (beta * inv_delta)[:, None, None] * i2
 
 
+def _each(rows, matrix):
+    """rows @ matrix, one product per row: (B, K) @ (K, N) → (B, N).
+
+    A single BLAS product over the whole batch rounds a row differently depending on where
+    it falls in the batch (its kernels treat edge rows apart), so a point's orbit would
+    depend on which points share its batch. One small product per row does not: every
+    point's bits are its own, whatever its batch companions (docs/theory.md §10)."""
+    return np.matmul(rows[:, None, :], matrix)[:, 0]
+
+
 def _derivatives(batch, tau, state, variations=None):
     """g(τ, z) of docs/theory.md §9 and, with ``variations`` Z (B, 2n, m), also (∂g/∂z) Z.
 
@@ -221,7 +231,7 @@ def _derivatives(batch, tau, state, variations=None):
 
     inputs = np.concatenate([u * io2[:, None], (angle0 * io2)[:, None], w * io[:, None],
                              (speed0 * io)[:, None], accel0[:, None], io[:, None]], axis=1)
-    force = inputs @ s.force  # f at the extended rows (free rows, then Φ_0)
+    force = _each(inputs, s.force)  # f at the extended rows (free rows, then Φ_0)
     rhs = -force[:, :n]
     rhs[:, k] -= eta * force[:, n]  # r = −Jᵀ f
     mass_inv = _inverse_mass(s, eta)
@@ -243,7 +253,8 @@ def _derivatives(batch, tau, state, variations=None):
     # ∂(M⁻¹ r)/∂θ_2p also has −M⁻¹ (∂M/∂θ_2p) x'',
     # ∂M/∂θ_2p = η' (m e_kᵀ + e_k mᵀ + 2 η m_00 e_k e_kᵀ).
     d_mass_accel = (eta1 * accel[:, k])[:, None] * s.mass_coupling
-    d_mass_accel[:, k] += eta1 * (accel @ s.mass_coupling + 2.0 * eta * s.mass_00 * accel[:, k])
+    d_mass_accel[:, k] += eta1 * (_each(accel, s.mass_coupling[:, None])[:, 0]
+                                  + 2.0 * eta * s.mass_00 * accel[:, k])
     d_rhs[:, :, k] -= d_mass_accel
     d_accel = mass_inv @ d_rhs
     return g, np.concatenate([variations[:, n:], d_accel @ variations], axis=1)
@@ -324,7 +335,10 @@ def _integrate(system, state, omega, alpha, mesh, variational=False, record=Fals
     if variational:
         y[:, :, 1:] = np.eye(d)
     stages = len(_RK_B)
-    slopes = np.empty((stages, size * d * width))
+    # slopes[b, j] is stage j's slope of point b: the stages of a point are combined by one
+    # product per point (as in _each), so its bits do not depend on the batch
+    slopes = np.empty((size, stages, d, width))
+    flat = slopes.reshape(size, stages, d * width)  # a view: the products below read it
     path = np.empty((size, mesh.shape[1], d)) if record else None
     if record:
         path[:, 0] = state
@@ -332,15 +346,14 @@ def _integrate(system, state, omega, alpha, mesh, variational=False, record=Fals
         t0 = mesh[:, i]
         h = mesh[:, i + 1] - t0
         for j in range(stages):
-            yj = y if j == 0 else y + h[:, None, None] * (_RK_A[j, :j] @ slopes[:j]).reshape(
-                y.shape)
+            yj = y if j == 0 else y + h[:, None, None] * np.matmul(
+                _RK_A[j, :j], flat[:, :j]).reshape(y.shape)
             g, dz = _derivatives(batch, t0 + _RK_C[j] * h, yj[:, :, 0],
                                  yj[:, :, 1:] if variational else None)
-            slope = slopes[j].reshape(y.shape)
-            slope[:, :, 0] = g
+            slopes[:, j, :, 0] = g
             if variational:
-                slope[:, :, 1:] = dz
-        y = y + h[:, None, None] * (_RK_B @ slopes).reshape(y.shape)
+                slopes[:, j, :, 1:] = dz
+        y = y + h[:, None, None] * np.matmul(_RK_B, flat).reshape(y.shape)
         if record:
             path[:, i + 1] = y[:, :, 0]
     return y[:, :, 0], (y[:, :, 1:] if variational else None), path
@@ -618,7 +631,7 @@ def _newton_group(system, z0, omegas, alphas, group, steps, symmetric, start, bo
                 inverse = np.linalg.inv(half)
                 jump = np.zeros_like(z_end)
                 jump[:, :n] = np.where(finite[:, None], z_end[:, :n], 0.0)
-                residual_vec = 2.0 * np.einsum("ij,bjk,bk->bi", r, inverse, jump)
+                residual_vec = 2.0 * np.diagonal(r) * (inverse @ jump[:, :, None])[:, :, 0]
                 monodromy = r @ inverse @ r @ half
             newton_matrix = big[:, :n, n:]
             newton_residual = z_end[:, :n]

@@ -148,11 +148,16 @@ def step_mesh(alpha, steps, stop):
     s = np.linspace(0.0, stop + mdl.output_angle(stop, alphas)[:, 0], steps + 1, axis=-1)
     # s(τ) is increasing with slope 1 + η ≥ 1 + cos α: Newton from a linear guess converges fast.
     tau = s * stop / s[:, -1:]
+    # Each row stops on its own update, never on the batch's largest: a row's mesh (and so
+    # every orbit shot on it) is the same bits whatever rows share the call.
+    active = np.arange(len(alphas))
     for _ in range(50):
-        eta, _, _ = mdl.speed_ratio(tau, alphas)
-        update = (tau + mdl.output_angle(tau, alphas) - s) / (1.0 + eta)
-        tau = np.clip(tau - update, 0.0, stop)
-        if np.max(np.abs(update)) < 1e-15:
+        a, t = alphas[active], tau[active]
+        eta, _, _ = mdl.speed_ratio(t, a)
+        update = (t + mdl.output_angle(t, a) - s[active]) / (1.0 + eta)
+        tau[active] = np.clip(t - update, 0.0, stop)
+        active = active[np.max(np.abs(update), axis=1) >= 1e-15]
+        if len(active) == 0:
             break
     tau[:, 0], tau[:, -1] = 0.0, stop
     return tau[0] if np.ndim(alpha) == 0 else tau
