@@ -167,3 +167,29 @@ def test_top_level_help_loads_no_numerics():
     assert "Commands:" in out and out.strip().endswith("LOADED False False"), out
     init = run("init", "--help")
     assert init.exit_code == 0 and "template" in init.output
+
+
+def test_time_left_comes_from_the_task_costs_and_the_workers(capsys):
+    from ujstab.backends import LocalBackend, _Clock
+
+    # a small first task of cost 1 took 2 s: the two tasks of cost 10 left take 20 s each,
+    # side by side on 2 workers; on 1 worker one after the other
+    clock = _Clock(LocalBackend(2), [1.0, 10.0, 10.0])
+    assert clock.left() is None
+    clock.back(0, 2.0)
+    assert clock.left() == pytest.approx(20.0)
+    assert _Clock(LocalBackend(1), [1.0, 10.0, 10.0]).left() is None
+    one = _Clock(LocalBackend(1), [1.0, 10.0, 10.0])
+    one.back(0, 2.0)
+    assert one.left() == pytest.approx(40.0)
+    lopsided = _Clock(LocalBackend(4), [1.0, 30.0, 2.0])  # never less than the longest task
+    lopsided.back(0, 1.0)
+    assert lopsided.left() == pytest.approx(30.0)
+    # the progress line prints the run's estimate, not the points left at the rate so far
+    times = [0.0]
+    progress = _Progress(clock=lambda: times[0])
+    times[0] = 2.0
+    progress.left(clock.left())
+    progress(10, 210)
+    assert capsys.readouterr().err.strip() == \
+        "10/210 points (5%), 2 s elapsed, about 20 s left"

@@ -171,3 +171,102 @@ def test_init_with_an_odd_file_name_still_writes_a_valid_config(tmp_path):
     path = tmp_path / 'a"b.toml'
     assert run("init", path).exit_code == 0
     assert run("frequencies", path).exit_code == 0
+
+
+# --- A point's orbit does not depend on the points shot with it (issue 13) -------------------
+
+def _orbit_sweep_module():
+    import sys
+
+    return sys.modules["ujstab.sweep"]  # `ujstab.sweep` is the API function
+
+
+def test_an_orbit_is_the_same_bits_alone_and_in_any_batch():
+    from ujstab import exact
+    from ujstab.model import Model
+
+    model = Model()
+    # three points that share a step count (40) and two that do not (112, 32), Newton
+    # diverging at the first: shot alone, together, and together in the reverse order
+    omegas = np.array([0.7, 2.55, 2.5, 2.45, 2.4])
+    alphas = np.array([0.8, 0.8, 0.6, 0.7, 0.3])
+    together = exact.periodic_orbits(model, omegas, alphas)
+    reverse = exact.periodic_orbits(model, omegas[::-1], alphas[::-1])[::-1]
+    assert [o.steps for o in together] == [112, 40, 40, 40, 32]
+    assert [o.success for o in together] == [False, True, True, True, True]
+    for k, (omega, alpha) in enumerate(zip(omegas, alphas)):
+        alone = exact.periodic_orbit(model, omega, alpha)
+        for other in (together[k], reverse[k]):
+            assert other.status == alone.status and other.iterations == alone.iterations
+            assert other.initial_state.tobytes() == alone.initial_state.tobytes()
+            assert other.monodromy.tobytes() == alone.monodromy.tobytes()
+            assert other.multipliers.tobytes() == alone.multipliers.tobytes()
+            assert repr((other.residual, other.peak_twist, other.torque1)) == \
+                repr((alone.residual, alone.peak_twist, alone.torque1))
+
+
+def _task_bytes(output):
+    """Every array of a task's rows, as bytes."""
+    out = []
+    for rho, zone, steps, converged, response in output:
+        out += [rho.tobytes(), zone.tobytes(), steps.tobytes(), converged.tobytes()]
+        out += [response[key].tobytes() for key in sorted(response)]
+    return out
+
+
+def test_orbit_rows_are_the_same_bits_in_any_task_split():
+    # Ω = 1.2 ≈ ω2/2: the linear start fails at both rows and the continuation from Ω = 1.1
+    # runs for the two rows together; it converges at α = 0.35 only (measured)
+    sweep = _orbit_sweep_module()
+    conf = with_overrides(parse_config({"name": "c", "sweep": {"omega": [1.1, 1.3, 3],
+                                                               "alpha": [0.3, 0.35, 2]}}),
+                          about="orbit")
+    rows, omegas = sweep.grid_rows(conf), conf.sweep.omega.values()
+    together = sweep.compute_task(conf.model, conf.solver, omegas, rows)
+    apart = [out for row in rows
+             for out in sweep.compute_task(conf.model, conf.solver, omegas, [row])]
+    assert [list(r[4]["orbit"]) for r in together] == [
+        ["converged", "failed", "converged"], ["converged"] * 3]
+    assert _task_bytes(together) == _task_bytes(apart)
+
+
+def test_orbit_plan_sends_a_one_row_task_first_and_costs_it_lower():
+    sweep = _orbit_sweep_module()
+
+    def plan(ny):
+        return sweep.plan_sweep(with_overrides(parse_config(
+            {"name": "c", "sweep": {"omega": [0.5, 3.0, 20], "alpha": [0.0, 0.9, ny]}}),
+            about="orbit"))
+
+    big = plan(21)
+    assert [len(c) for c in big.chunks] == [1, 5, 5, 5, 5]
+    assert [r for c in big.chunks for r in c] == big.rows
+    assert big.dispatch_order == [0, 4, 3, 2, 1]
+    costs = [big.cost(i) for i in range(len(big.chunks))]
+    assert costs[0] < min(costs[1:]) / 2 and costs == sorted(costs)
+    # below 20 rows the one-row task would cost more than it is worth: 4 tasks as before
+    assert [len(c) for c in plan(19).chunks] == [5, 5, 5, 4]
+    assert plan(19).dispatch_order == [3, 2, 1, 0]
+
+
+def test_orbit_sweep_csv_is_the_same_bytes_for_any_task_split_and_jobs(tmp_path, monkeypatch):
+    from ujstab.report import write_grid_csv
+
+    sweep = _orbit_sweep_module()
+    conf = with_overrides(parse_config({"name": "s", "sweep": {"omega": [1.1, 1.3, 3],
+                                                               "alpha": [0.2, 0.4, 9]}}),
+                          about="orbit")
+    runs = {"plan, 2 jobs": (sweep._ORBIT_TASKS, sweep._ORBIT_LEAD, 2),
+            "a row per task, 1 job": (9, 0, 1)}
+    monkeypatch.setattr(sweep, "_ORBIT_LEAD_ROWS", 9)  # a one-row first task on 9 rows
+    files = {}
+    for name, (tasks, lead, jobs) in runs.items():
+        monkeypatch.setattr(sweep, "_ORBIT_TASKS", tasks)
+        monkeypatch.setattr(sweep, "_ORBIT_LEAD", lead)
+        assert len(sweep.plan_sweep(conf).chunks) == {4: 5, 9: 9}[tasks]
+        path = tmp_path / f"{len(files)}.csv"
+        write_grid_csv(sweep.run_sweep(conf, jobs=jobs), path)
+        files[name] = path.read_bytes()
+    # the continuation ran at Ω = 1.2 (and failed at 2 of the 9 rows, measured)
+    assert files["plan, 2 jobs"].count(b"failed") == 2
+    assert len(set(files.values())) == 1, "the grid CSV depends on the task split"

@@ -116,6 +116,10 @@ class LocalBackend:
         """Where the tasks ran, as the summary line ends: "with 2 jobs"."""
         return f"with {self.jobs} job{'s' if self.jobs > 1 else ''}"
 
+    def slots(self):
+        """How many tasks run at once."""
+        return self.jobs
+
     def run(self, fn, arglists):
         """Yield (index, fn(*arglists[index])) as the tasks finish, in any order; tasks are
         handed out in the order given."""
@@ -183,6 +187,13 @@ class DaskBackend:
         threads = self.client.nthreads()
         return len(threads), sum(threads.values())
 
+    def slots(self):
+        """How many tasks run at once: the cluster's threads (at least 1)."""
+        try:
+            return max(1, self.workers()[1])
+        except Exception:  # noqa: BLE001 - only the time left depends on it
+            return 1
+
     def describe(self):
         """Where the tasks ran, as the summary line ends: "on the Dask cluster at …"."""
         try:
@@ -249,17 +260,47 @@ def make_backend(scheduler=None, jobs=2, timeout=None):
     return LocalBackend(jobs) if scheduler is None else DaskBackend(scheduler, timeout)
 
 
+class _Clock:
+    """The time left of a run: predicted task costs, rescaled by the measured ones."""
+
+    def __init__(self, backend, costs):
+        self.costs = costs
+        self.waiting = set(range(len(costs)))
+        self.slots = backend.slots() if hasattr(backend, "slots") else 1
+        self.predicted = self.measured = 0.0  # of the tasks back so far
+
+    def back(self, index, seconds):
+        self.waiting.discard(index)
+        self.predicted += self.costs[index]
+        self.measured += seconds
+
+    def left(self):
+        """Seconds left (None before a task with a cost is back)."""
+        if self.predicted <= 0:
+            return None
+        waiting = [self.costs[i] for i in self.waiting]
+        if not waiting:
+            return 0.0
+        # shared among the slots, but never less than the longest task left
+        share = max(sum(waiting) / min(self.slots, len(waiting)), max(waiting))
+        return self.measured / self.predicted * share
+
+
 def run_plans(plans, backend, progress=None, cache=None, started=None):
     """Run the tasks of every :class:`ujstab.sweep.SweepPlan` of ``plans`` through ``backend``
     (all through one pool or cluster) and return their :class:`ujstab.sweep.SweepResult` s.
 
-    progress : optional ``progress(points_done, points_total)``, called as tasks finish.
+    progress : optional ``progress(points_done, points_total)``, called as tasks finish. If it
+        has a method ``left(seconds)``, that is called just before with the time left [s]
+        (None while unknown): the predicted cost of the tasks not yet back
+        (:meth:`ujstab.sweep.SweepPlan.cost`), rescaled by the measured times of those back,
+        shared among the backend's slots.
     cache : optional :class:`ujstab.cache.TaskCache`; tasks found in it are not recomputed,
         every task computed is written to it as soon as it is back.
     started : optional ``started(tasks_from_cache, tasks_total, points_from_cache)``, called
         before computing (a progress display counts only the other points as work done now).
     """
-    from .sweep import assemble, compute_task
+    from .sweep import assemble, timed_task
 
     start = time.perf_counter()
     outputs = [[None] * len(plan.chunks) for plan in plans]
@@ -278,13 +319,17 @@ def run_plans(plans, backend, progress=None, cache=None, started=None):
                 done)
     if progress is not None and done:
         progress(done, total)
-    for k, output in backend.run(compute_task, [plans[p].args(i) for p, i in todo]):
+    clock = _Clock(backend, [plans[p].cost(i) for p, i in todo])
+    for k, (seconds, output) in backend.run(timed_task, [plans[p].args(i) for p, i in todo]):
         p, i = todo[k]
         outputs[p][i] = output
         if cache is not None:
             cache.store(plans[p], i, output)
         done += plans[p].points(i)
+        clock.back(k, seconds)
         if progress is not None:
+            if hasattr(progress, "left"):
+                progress.left(clock.left())
             progress(done, total)
     seconds = time.perf_counter() - start
     return [assemble(plan, out, seconds) for plan, out in zip(plans, outputs)]

@@ -614,7 +614,11 @@ def _parse_grid(text):
 class _Progress:
     """Points done, rate and time left on stderr: a bar redrawn in place on a terminal, else
     (a log file, a batch job) one plain line at the first report, which gives an early ETA, and
-    at every further tenth of the points."""
+    at every further tenth of the points.
+
+    The time left is the run's own estimate when it gives one (:meth:`left`, from the
+    predicted and measured task costs: tasks of unequal cost, such as an orbit chart's small
+    first task, and several workers), else the points left at the rate so far."""
 
     def __init__(self, label="points", clock=time.perf_counter):
         self.tty = sys.stderr.isatty()
@@ -623,6 +627,11 @@ class _Progress:
         self.start = clock()
         self.next_tenth = 0  # the first report with points done is always printed
         self.skipped = 0  # points taken from the task cache (--resume): no work done now
+        self.estimate = None  # seconds left as the run estimates them, if it does
+
+    def left(self, seconds):
+        """The time left [s] as the run estimates it (None: unknown), for the next report."""
+        self.estimate = seconds
 
     def cached(self, points):
         """``points`` are done already (from the task cache): the rate and the time left
@@ -635,6 +644,8 @@ class _Progress:
         fresh = done - self.skipped
         rate = fresh / elapsed if elapsed > 0 and fresh > 0 else 0.0
         left = (total - done) / rate if rate > 0 else float("nan")
+        if self.estimate is not None and fresh > 0:
+            left = self.estimate
         if self.tty:
             width = 30
             bar = "#" * int(width * done / total)

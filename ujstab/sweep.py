@@ -6,6 +6,7 @@ the tasks' outputs (:func:`assemble`). Each row is computed the same way whateve
 or the machine, so results do not depend on the number of jobs or on where they ran.
 """
 
+import time
 import warnings
 from dataclasses import dataclass
 
@@ -34,7 +35,24 @@ def shutdown_workers():
 
 
 _ROWS_PER_TASK = 2  # small tasks keep both workers busy and the progress bar moving
-_ORBIT_TASKS = 4  # orbit sweeps: rows of one task are shot together, so few large tasks
+_ORBIT_TASKS = 4  # orbit sweeps: rows of one task are shot together, so few large tasks …
+_ORBIT_LEAD = 1  # … after a first task of one row (the smallest α), sent out first: it ends
+# within seconds, so the first progress report and its time left come early. Shot alone, a
+# row costs about as much as the loops of a whole task (below), so only grids of at least
+# _ORBIT_LEAD_ROWS rows get it (fig2 at 200 × 100: +2 % CPU; at 40 × 12 it would be +13 %).
+_ORBIT_LEAD_ROWS = 20
+
+# Predicted cost of a task [CPU s on this project's machine], for the time left of the
+# progress reports (only ratios matter: run_plans rescales them by the measured task times).
+# Kinematic rows: per point. Orbit tasks (measured on fig2, p = q = 1, rows alone and in
+# tasks of 4 and 25 rows): the Newton loops of a task cost about 0.4 ms per step of each
+# step count that occurs (3.2 s at 200 Ω from 0.05 to 6), times 1 + 11 α_max (its slowest
+# rows converge last: 46 s at α = 1.2), however many rows share them; on top of that every
+# point costs about 0.17 ms per step (13 ms at 200 Ω). ±50 %, measured on one model.
+_KINEMATIC_POINT_SECONDS = 1.3e-4
+_ORBIT_STEP_SECONDS = 1.7e-4
+_ORBIT_LOOP_SECONDS = 4e-4
+_ORBIT_ALPHA_COST = 11.0
 
 
 @dataclass(frozen=True)
@@ -286,24 +304,28 @@ _SUBSTEPS = 4  # continuation substeps from the last converged Ω to a failed on
 def _continue(exact, model, system, solver, omegas, alphas, starts, target):
     """Orbits at Ω = ``target`` for the rows ``alphas``, continued from the converged orbits
     ``starts`` (at smaller Ω) in :data:`_SUBSTEPS` substeps, each Newton started from the
-    secant extrapolation of the previous two. Returns OrbitResults at ``target``."""
+    secant extrapolation of the previous two. Returns OrbitResults at ``target``; a row whose
+    continuation fails at a substep stops there and returns that failure. Each row goes its
+    own way: its result does not depend on the other rows continued with it."""
     begin = np.array([s.omega for s in starts])
     states = np.array([s.initial_state for s in starts])
-    previous = None
-    result = None
+    previous = states.copy()
+    result = [None] * len(starts)
+    going = np.arange(len(starts))  # rows that converged at every substep so far
     for step in range(1, _SUBSTEPS + 1):
-        omega = begin + (target - begin) * step / _SUBSTEPS
-        guess = states if previous is None else 2.0 * states - previous
-        result = exact.periodic_orbits(model, omega, alphas, guess, solver.tolerance,
-                                       resolution=solver.resolution, system=system,
-                                       fallback=False)
-        ok = np.array([r.success for r in result])
+        omega = begin[going] + (target - begin[going]) * step / _SUBSTEPS
+        guess = states[going] if step == 1 else 2.0 * states[going] - previous[going]
+        found = exact.periodic_orbits(model, omega, alphas[going], guess, solver.tolerance,
+                                      resolution=solver.resolution, system=system,
+                                      fallback=False)
+        for k, orbit in zip(going, found):
+            result[k] = orbit
+        ok = np.array([orbit.success for orbit in found])
         if not ok.any():
             break
-        new = np.array([r.initial_state for r in result])
-        # a point that failed a substep keeps its last state (its later substeps fail too)
-        previous = np.where(ok[:, None], states, previous if previous is not None else states)
-        states = np.where(ok[:, None], new, states)
+        previous[going[ok]] = states[going[ok]]
+        states[going[ok]] = [orbit.initial_state for orbit, good in zip(found, ok) if good]
+        going = going[ok]
     return result
 
 
@@ -379,12 +401,15 @@ def _compute_rows(model_spec, solver, omegas, rows):
 class SweepPlan:
     """The tasks of one chart: ``chunks[i]`` is a list of (alpha, length_ratio) rows, computed
     by ``compute_task(plan, i)``. Task sizes depend on the grid only, never on the number of
-    workers or on where they run, so the results do not either."""
+    workers or on where they run; and every row's results are the same bits whatever rows
+    share its task (about the orbit too: docs/theory.md §10), so the results depend on
+    neither. ``lead`` tasks at the start are sent out first (small ones: an early report)."""
 
     config: object
     omegas: np.ndarray
     rows: list
     chunks: list
+    lead: int = 0
 
     def args(self, index):
         """The arguments of :func:`_compute_rows` for task ``index``."""
@@ -393,26 +418,58 @@ class SweepPlan:
     def points(self, index):
         return len(self.chunks[index]) * len(self.omegas)
 
+    def cost(self, index):
+        """Predicted CPU time of task ``index`` [s] (see :data:`_ORBIT_STEP_SECONDS`): a
+        rough guide (±50 %) for the time left, never for the results."""
+        chunk = self.chunks[index]
+        spec, solver = self.config.model, self.config.solver
+        if solver.about != "orbit" or getattr(spec, "joints", None) is not None:
+            return _KINEMATIC_POINT_SECONDS * self.points(index)
+        from . import exact
+
+        omega_max, damping = floquet.model_rates(spec.model(chunk[0][1]))
+        steps = np.array([exact.step_count(self.omegas, np.full(len(self.omegas), alpha),
+                                           omega_max, solver.resolution, damping)
+                          for alpha, _ in chunk])
+        top = max(float(alpha) for alpha, _ in chunk)
+        loops = float(np.unique(steps).sum()) * (1.0 + _ORBIT_ALPHA_COST * top)
+        return _ORBIT_STEP_SECONDS * float(steps.sum()) + _ORBIT_LOOP_SECONDS * loops
+
     @property
     def dispatch_order(self):
-        """Rows get costlier with α, so the last chunks go out first: no worker is left with
-        a long task at the end."""
-        return list(reversed(range(len(self.chunks))))
+        """The ``lead`` tasks first; then, as rows get costlier with α, the last chunks
+        first: no worker is left with a long task at the end."""
+        return list(range(self.lead)) + list(reversed(range(self.lead, len(self.chunks))))
 
 
 def plan_sweep(config):
     """The :class:`SweepPlan` of ``config`` (which must have a [sweep])."""
     omegas = config.sweep.omega.values()
     rows = grid_rows(config)
-    size = -(-len(rows) // _ORBIT_TASKS) if config.solver.about == "orbit" else _ROWS_PER_TASK
-    chunks = [rows[i : i + size] for i in range(0, len(rows), size)]
-    return SweepPlan(config, omegas, rows, chunks)
+    if config.solver.about != "orbit":
+        return SweepPlan(config, omegas, rows, _chunked(rows, _ROWS_PER_TASK))
+    lead = _ORBIT_LEAD if len(rows) >= _ORBIT_LEAD_ROWS else 0
+    rest = rows[lead:]
+    chunks = [[row] for row in rows[:lead]] + _chunked(rest, -(-len(rest) // _ORBIT_TASKS))
+    return SweepPlan(config, omegas, rows, chunks, lead)
+
+
+def _chunked(rows, size):
+    return [rows[i : i + size] for i in range(0, len(rows), size)]
 
 
 compute_task = _compute_rows
 """compute_task(*plan.args(i)) → one list entry per row of the chunk: (multipliers, zones,
-steps, converged, response), see :func:`compute_response_row`. The function every backend
-runs (local processes or a Dask cluster)."""
+steps, converged, response), see :func:`compute_response_row`."""
+
+
+def timed_task(*args):
+    """(seconds, compute_task(*args)): the function every backend runs (local processes or a
+    Dask cluster); the wall time of the task where it ran sets the time left of the progress
+    reports."""
+    start = time.perf_counter()
+    output = compute_task(*args)
+    return time.perf_counter() - start, output
 
 
 def run_sweep(config, jobs=2, progress=None, backend=None):
