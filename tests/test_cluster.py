@@ -44,7 +44,7 @@ def error_lines(output):
     """The output's lines without the mesh-accuracy warning (a note, not an error) and the
     plain progress lines (stderr is not a terminal here)."""
     return [line for line in output.strip().splitlines()
-            if not line.startswith("warning:") and not PROGRESS.match(line)]
+            if not line.startswith("ujstab: warning:") and not PROGRESS.match(line)]
 
 
 @pytest.fixture(scope="module")

@@ -45,7 +45,7 @@ def test_frequencies_json_and_text_show_the_error():
 def test_point_warns_on_unresolved_modes_and_names_a_mesh(tmp_path):
     result = run("point", "--omega", 4.0, "--alpha", 0.3)
     assert result.exit_code == 0
-    lines = [l for l in result.stderr.splitlines() if l.startswith("warning:")]
+    lines = [l for l in result.stderr.splitlines() if l.startswith("ujstab: warning:")]
     assert len(lines) == 1
     assert "modes 2 (1.6 %), 3 (12 %), 4 (28 %)" in lines[0]
     assert "elements = [3, 3]" in lines[0]
@@ -64,7 +64,7 @@ def test_no_warning_when_every_reached_mode_is_resolved(tmp_path):
     config.write_text(config.read_text().replace("[4, 4]", "[1, 1]"))
     result = run("sweep", config, "--out", tmp_path / "out")
     assert result.exit_code == 0, result.output
-    warnings = [l for l in result.stderr.splitlines() if l.startswith("warning:")]
+    warnings = [l for l in result.stderr.splitlines() if l.startswith("ujstab: warning:")]
     assert len(warnings) == 1 and "modes 2 (1.6 %)" in warnings[0]
 
 

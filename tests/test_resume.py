@@ -100,10 +100,11 @@ def test_interrupted_sweep_resumes_to_the_same_bytes(reference, tmp_path, how):
     assert returncode == code, err
     if code > 0:  # the process could say something: one line, no traceback
         lines = [line for line in err.strip().splitlines()  # the mesh note is not an error,
-                 if not line.startswith("warning:")  # nor are plain progress lines
+                 if not line.startswith("ujstab: warning:")  # nor are plain progress lines
                  and not re.match(r"^\d+/\d+ points \(", line)]
         assert len(lines) == 1 and "--resume" in lines[0] and "Traceback" not in err, err
-        assert lines[0].startswith("ujstab: " if code in (130, 143) else "Error: "), err
+        assert lines[0].startswith("ujstab: interrupted" if code == 130 else
+                                   "ujstab: terminated" if code == 143 else "ujstab: error: "), err
     assert not (out / "slow.png").exists() and not (out / "slow_grid.csv").exists()
     kept = len(list(cache_dir(out, "slow").glob("*.task")))
     assert 1 <= kept < 6, "the run was not interrupted half-way"

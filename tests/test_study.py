@@ -231,7 +231,7 @@ def test_a_failed_study_commit_keeps_every_old_file_and_the_cache(old_study, tmp
     monkeypatch.setattr(outputs.os, "replace", real)
     assert result.exit_code == 1, result.output
     line = result.output.strip().splitlines()[-1]
-    assert line.startswith("Error: ") and "old files are unchanged" in line, line
+    assert line.startswith("ujstab: error: ") and "old files are unchanged" in line, line
     assert "--resume" in line, line
     now = files(out)
     assert {k: v for k, v in now.items() if not k.startswith(".t.partial/")} == old

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import api, floquet, mesh, ranges, resources
 from . import config as cfg
-from .cli_group import EXIT_BAD_INPUT, EXIT_FAILED, main
+from .cli_group import EXIT_BAD_INPUT, EXIT_FAILED, WARNING, main, say
 from .cli_options import chart_options
 from .cli_study import backend_for, compute_options, execute, study
 from .cli_types import Ranged
@@ -557,10 +557,11 @@ def _refuse_reduced(conf, config):
 
 
 def _mesh_warning(models, omega_min, omega_max, point=False):
-    """One ``warning:`` line on stderr when the range reaches unresolved modes (mesh.py)."""
+    """One ``ujstab: warning:`` line on stderr when the range reaches unresolved modes
+    (mesh.py)."""
     found = mesh.check(models, omega_min, omega_max, point=point)
     if found is not None:
-        click.echo(found.message(), err=True)
+        say(WARNING, found.message())
 
 
 def _chart_models(conf):
@@ -805,8 +806,8 @@ def _sweep_config(config, jobs, grid, out_dir, force, exact=False, warn=True, **
     except ArgumentError as exc:
         raise _option_error(exc) from None
     if requested is not None and requested > jobs:
-        click.echo(f"ujstab: warning: --jobs {requested} is more than the {jobs} cores "
-                   f"available; using {jobs}", err=True)
+        say(WARNING, f"--jobs {requested} is more than the {jobs} cores available; "
+                     f"using {jobs}")
     if grid is not None:
         nx, ny = _parse_grid(grid)
         _check("grid_points", nx * ny, "--grid")

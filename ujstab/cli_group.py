@@ -7,8 +7,8 @@ numerical modules, and are loaded only when a command runs. The command listing 
 it names every command with the first line of the command's own help.
 
 The group also decides how every command ends (:meth:`LazyGroup.main`): one line on stderr
-and an exit code, never a traceback. The console script is ujstab/__main__.py, which turns
-SIGTERM into an exception before anything else is imported.
+(begun as :data:`PREFIX` says) and an exit code, never a traceback. The console script is
+ujstab/__main__.py, which turns SIGTERM into an exception before anything else is imported.
 """
 
 import os
@@ -19,6 +19,20 @@ import click
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 """Exit codes: 2 bad input (nothing computed), 1 a failed run (computation, workers, writing
 the outputs, another run holding the name), 130 Ctrl-C (143 for SIGTERM, ujstab/__main__.py)."""
+
+PREFIX = "ujstab: "
+"""How every message line on stderr begins, then what it is: ``ujstab: error: …`` (exit 2 or
+1), ``ujstab: warning: …``, ``ujstab: note: …``, and the last line of a run stopped by a signal,
+``ujstab: interrupted…`` (130) or ``ujstab: terminated (SIGTERM)…`` (143). Progress lines
+(``120/800 points …``, ``mesh 1/3: …``, ``resuming: …``) are plain. ujstab/__main__.py writes
+the same signal lines when a signal comes before this module is loaded."""
+ERROR, WARNING, NOTE = PREFIX + "error: ", PREFIX + "warning: ", PREFIX + "note: "
+
+
+def say(prefix, text):
+    """Write one message line on stderr: ``prefix`` (:data:`WARNING`, :data:`NOTE`, …) and
+    ``text``."""
+    click.echo(f"{prefix}{text}", err=True)
 
 SHORT_HELP = {
     "compare": "Compare kinematic and exact-orbit verdicts on one grid.",
@@ -70,9 +84,9 @@ class LazyGroup(click.Group):
             code = _fail(f"{_one_line(exc.format_message())}{where}", EXIT_BAD_INPUT)
         except click.ClickException as exc:
             code = _fail(_one_line(exc.format_message()), exc.exit_code,
-                         prefix=getattr(exc, "prefix", "Error: "))
+                         prefix=getattr(exc, "prefix", ERROR))
         except (click.Abort, KeyboardInterrupt):
-            code = _fail("interrupted", EXIT_INTERRUPTED, prefix="ujstab: ")
+            code = _fail("interrupted", EXIT_INTERRUPTED, prefix=PREFIX)
         except (OutputError, OutputLockedError, WorkerError, ResourceError) as exc:
             code = _fail(_one_line(exc), EXIT_FAILED)
         except UjstabError as exc:
@@ -82,10 +96,14 @@ class LazyGroup(click.Group):
         except OSError as exc:
             code = _fail(_one_line(f"{exc.filename or ''} {exc.strerror or exc}"), EXIT_FAILED)
         except Exception as exc:  # a bug: still one line, unless debugging
-            if os.environ.get("UJSTAB_DEBUG", "") not in ("", "0"):
+            if _interrupted():  # Ctrl-C came out as another error (ujstab/__main__.py)
+                code = _fail("interrupted", EXIT_INTERRUPTED, prefix=PREFIX)
+            elif os.environ.get("UJSTAB_DEBUG", "") not in ("", "0"):
                 raise
-            code = _fail(f"internal error ({type(exc).__name__}: {_one_line(exc)}); please "
-                         "report it (UJSTAB_DEBUG=1 shows the traceback)", EXIT_FAILED)
+            else:
+                code = _fail(f"internal error ({type(exc).__name__}: {_one_line(exc)}); "
+                             "please report it (UJSTAB_DEBUG=1 shows the traceback)",
+                             EXIT_FAILED)
         finally:
             sweep = sys.modules.get("ujstab.sweep")  # workers exist only if it was loaded
             if sweep is not None:
@@ -126,10 +144,15 @@ def main():
     """
 
 
+def _interrupted():
+    """Whether Ctrl-C came during this run of the console script (ujstab/__main__.py)."""
+    return getattr(sys.modules.get("ujstab.__main__"), "interrupted", False)
+
+
 def _one_line(text):
     return " ".join(str(text).split()) or "unknown error"
 
 
-def _fail(message, code, prefix="Error: "):
-    click.echo(f"{prefix}{message}", err=True)
+def _fail(message, code, prefix=ERROR):
+    say(prefix, message)
     return code

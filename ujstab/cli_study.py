@@ -24,21 +24,23 @@ from .backends import (
     run_plans,
 )
 from .cache import TaskCache, cache_dir
+from .cli_group import ERROR, NOTE, PREFIX, say
 from .cli_options import chart_options
 
 SCHEDULER_ENV = "UJSTAB_SCHEDULER"
 
 
-SIGNAL_PREFIX = "ujstab: "
+SIGNAL_PREFIX = PREFIX
 """How the line of a run stopped by a signal begins, at whatever moment the signal came (the
-same as ujstab/__main__.py's "ujstab: interrupted"); errors begin with "Error: "."""
+same as ujstab/__main__.py's "ujstab: interrupted"); errors begin with "ujstab: error: "
+(ujstab/cli_group.py: PREFIX)."""
 
 
 class RunError(click.ClickException):
     """A run that stopped: one line on stderr, beginning with ``prefix``, and the given exit
     code."""
 
-    def __init__(self, message, exit_code=1, prefix="Error: "):
+    def __init__(self, message, exit_code=1, prefix=ERROR):
         super().__init__(message)
         self.exit_code = exit_code
         self.prefix = prefix
@@ -84,8 +86,7 @@ def backend_for(option, jobs, compute, config_path):
         raise InputError(f"{source}: running on a Dask cluster needs dask.distributed, which "
                          f"is not installed: {DASK_EXTRA}")
     if jobs is not None:
-        click.echo(f"note: --jobs {jobs} applies to local runs; the tasks run on the cluster's "
-                   "workers", err=True)
+        say(NOTE, f"--jobs {jobs} applies to local runs; the tasks run on the cluster's workers")
     # distributed logs lost connections with tracebacks; the run reports them in one line
     logging.getLogger("distributed").setLevel(logging.CRITICAL)
     return DaskBackend(value)
@@ -136,8 +137,8 @@ def execute(plans, backend, out, resume, progress, write):
                 cache.open(resume, description=f"{out.name}: {tasks} tasks")
                 where = backend.describe()
                 if isinstance(backend, DaskBackend) and backend.workers()[0] == 0:
-                    click.echo(f"note: the cluster at {backend.address} has no workers yet; "
-                               "the tasks wait for them", err=True)
+                    say(NOTE, f"the cluster at {backend.address} has no workers yet; the "
+                              "tasks wait for them")
                 results = run_plans(plans, backend, progress, cache, started=started)
             written = write(results)
             with deferred_signals():  # a signal now takes effect once both are done
@@ -165,8 +166,8 @@ def execute(plans, backend, out, resume, progress, write):
 
 def _started(cache, reused, total, resume):
     if cache.rejected:
-        click.echo(f"note: {cache.rejected} cache entr{'ies' if cache.rejected > 1 else 'y'} "
-                   f"in {cache.directory} did not check out and will be recomputed", err=True)
+        say(NOTE, f"{cache.rejected} cache entr{'ies' if cache.rejected > 1 else 'y'} in "
+                  f"{cache.directory} did not check out and will be recomputed")
     if resume:
         click.echo(f"resuming: {reused} of {total} tasks from {cache.directory}"
                    if reused else f"resume: no finished tasks in {cache.directory}; "

@@ -90,14 +90,14 @@ class MeshCheck:
     omega_range: tuple
 
     def message(self):
-        """The one-line ``warning:`` the chart commands print on stderr."""
+        """The text of the one-line ``ujstab: warning:`` the chart commands print on stderr."""
         lo, hi = self.omega_range
         where = f"Ω = {lo:g}" if lo == hi else f"Ω ∈ [{lo:g}, {hi:g}]"
         listed = ", ".join(f"{m} ({100 * abs(e):.2g} %)" for m, e in zip(self.modes, self.errors))
         fix = (f"elements = {_listed(self.elements)} would resolve them to "
                f"{100 * RESOLVED:g} %" if self.elements
                else "no mesh up to 64× finer resolves them")
-        return (f"warning: {where} reaches order-1 subharmonic or sum-type lines of modes "
+        return (f"{where} reaches order-1 subharmonic or sum-type lines of modes "
                 f"{listed} whose frequency error with elements = {_listed(self.current)} "
                 f"exceeds {100 * RESOLVED:g} %; {fix}")
 
