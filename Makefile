@@ -6,9 +6,13 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: setup demo test test-heavy bench bench-cluster figures golden reference mutants clean
 
+# editable_mode=compat: the editable install is a plain path in a .pth file. setuptools' default
+# for this flat layout is an import hook that site.py loads at every start-up (30-60 ms here,
+# 2/3 of the start-up before ujstab's code runs, while Ctrl-C still gives Python's own
+# traceback: docs/theory.md §14.3).
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -e '.[test]' --config-settings editable_mode=compat
 	touch $(STAMP)
 
 setup: $(STAMP)

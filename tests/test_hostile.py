@@ -47,8 +47,11 @@ def assert_one_line(result, code, *needles):
     assert result.exit_code == code, text
     assert "Traceback" not in text and "Warning" not in text, text
     lines = [line for line in text.splitlines()
-             if not line.startswith("warning:") and not PROGRESS.match(line)]
+             if not line.startswith("ujstab: warning:") and not PROGRESS.match(line)]
     assert len(lines) == 1, text
+    # one scheme (README, "Exit codes and messages"): errors begin "ujstab: error: "
+    if code in (1, 2):
+        assert lines[0].startswith("ujstab: error: "), lines[0]
     for needle in needles:
         assert needle in lines[0], lines[0]
     return lines[0]
@@ -536,9 +539,52 @@ def test_ctrl_c_at_start_exits_130_in_one_line(tmp_path, delay):
     assert code == 130 and "Traceback" not in err, err
     # one line; on a loaded machine the signal may land once the sweep runs (then it says
     # what is kept: "ujstab: interrupted; no task had finished"), begun alike either way
-    lines = [line for line in err.strip().splitlines() if not line.startswith("warning:")]
+    lines = [line for line in err.strip().splitlines() if not line.startswith("ujstab: warning:")]
     assert len(lines) == 1 and re.match(r"^ujstab: interrupted(;|$)", lines[0]), err
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+# Where a traceback may come from when Ctrl-C lands during start-up: the interpreter's own
+# start-up (site, .pth files, the import system: docs/theory.md §14.3), up to the import of
+# ujstab/__main__.py on the console script's line 5. Never ujstab's code, never a later line.
+_OWN_FRAME = re.compile(r'File "[^"]*/ujstab/[^"/]*\.py"|File "[^"]*/bin/ujstab", line (?!5,)')
+
+
+@pytest.mark.parametrize("delays", [(0, 3, 6, 10, 15, 20, 30), (45, 60, 80, 120, 200, 300)])
+def test_ctrl_c_at_any_delay_never_shows_a_traceback_of_ujstab(tmp_path, delays):
+    """SIGINT 0–300 ms after the spawn: killed by the signal (before Python handles it),
+    130 with one line, or (in the interpreter's start-up only) Python's own traceback."""
+    for delay in delays:
+        proc, _ = start(["sweep", FIG2, "--out", tmp_path / f"o{delay}", "--grid", "10x4"],
+                        tmp_path)
+        time.sleep(delay / 1000)
+        proc.send_signal(signal.SIGINT)
+        code, out, err = finish(proc)
+        assert not _OWN_FRAME.search(err), (delay, err)
+        lines = [line for line in err.strip().splitlines()
+                 if not line.startswith("ujstab: warning:") and not PROGRESS.match(line)]
+        if "Traceback" not in err:
+            assert code in (-signal.SIGINT, 0, 130), (delay, code, err)
+            assert code != 130 or lines == ["ujstab: interrupted"] or (
+                len(lines) == 1 and lines[0].startswith("ujstab: interrupted; ")), (delay, err)
+
+
+def test_ctrl_c_that_comes_out_as_another_error_is_still_the_interrupt(monkeypatch):
+    # Ctrl-C inside a C extension's initialization can surface as "ImportError:
+    # initialization failed" (seen 2 times in 456 tries under load): once ujstab/__main__.py
+    # saw the signal, any such error is reported as the interrupt
+    import ujstab.__main__ as entry
+    from ujstab import cli
+
+    def broken(*args, **kwargs):
+        raise ImportError("initialization failed")
+
+    monkeypatch.setattr(cli, "_mesh_warning", broken)
+    result = run("point", "--omega", 1.0, "--alpha", 0.3)
+    assert result.exit_code == 1 and "internal error (ImportError" in result.output
+    monkeypatch.setattr(entry, "interrupted", True)
+    result = run("point", "--omega", 1.0, "--alpha", 0.3)
+    assert result.exit_code == 130 and result.output.strip() == "ujstab: interrupted"
 
 
 def test_sigterm_stops_the_pool_and_writes_nothing(tmp_path):
@@ -549,7 +595,8 @@ def test_sigterm_stops_the_pool_and_writes_nothing(tmp_path):
     assert code == 143 and "Traceback" not in err, err
     # one line, begun like every other signal's ("ujstab: interrupted"), progress lines aside
     lines = [line for line in err.strip().splitlines()
-             if not re.match(r"^\d+/\d+ points \(", line) and not line.startswith("warning:")]
+             if not re.match(r"^\d+/\d+ points \(", line)
+             and not line.startswith("ujstab: warning:")]
     assert len(lines) == 1 and lines[0].startswith("ujstab: terminated (SIGTERM); "), err
     # no outputs, staging directory or lock is left; only issue 15's resumable task cache
     # (OUT/.NAME.partial/, kept for --resume) may stay
@@ -565,7 +612,7 @@ def test_a_killed_worker_is_one_line_exit_1(tmp_path):
     os.kill(wait_for_workers(proc, mark)[0], signal.SIGKILL)
     code, out, err = finish(proc)
     assert code == 1 and "Traceback" not in err, err
-    lines = [line for line in err.strip().splitlines() if not line.startswith("warning:")]
+    lines = [line for line in err.strip().splitlines() if not line.startswith("ujstab: warning:")]
     assert len(lines) == 1 and "worker process died" in lines[0], err
     assert list((tmp_path / "o").iterdir()) == []
 
