@@ -172,24 +172,34 @@ def test_top_level_help_loads_no_numerics():
 def test_time_left_comes_from_the_task_costs_and_the_workers(capsys):
     from ujstab.backends import LocalBackend, _Clock
 
-    # a small first task of cost 1 took 2 s: the two tasks of cost 10 left take 20 s each,
-    # side by side on 2 workers; on 1 worker one after the other
-    clock = _Clock(LocalBackend(2), [1.0, 10.0, 10.0])
-    assert clock.left() is None
-    clock.back(0, 2.0)
-    assert clock.left() == pytest.approx(20.0)
-    assert _Clock(LocalBackend(1), [1.0, 10.0, 10.0]).left() is None
-    one = _Clock(LocalBackend(1), [1.0, 10.0, 10.0])
+    now = [0.0]
+
+    def clock(jobs, costs):
+        return _Clock(LocalBackend(jobs), costs, clock=lambda: now[0])
+
+    # 2 workers: a small first task (cost 1) and a big one (20) start at once, then two of
+    # 10. The small one takes 2 s: costs are 2 s per unit, the big one has 38 s to go, the
+    # first 10 starts now (20 s) and the second after it: 40 s left
+    two = clock(2, [1.0, 20.0, 10.0, 10.0])
+    assert two.left() is None
+    now[0] = 2.0
+    two.back(0, 2.0)
+    assert two.left() == pytest.approx(40.0)
+    now[0] = 12.0  # 10 s later nothing came back: 30 s left
+    assert two.left() == pytest.approx(30.0)
+    now[0] = 60.0  # the big one is overdue (ran 60 s of a predicted 40): a quarter of that
+    two.back(2, 20.0)
+    two.back(3, 20.0)
+    assert two.left() == pytest.approx(60.0 / 4)
+    one = clock(1, [1.0, 20.0, 10.0, 10.0])  # 1 worker: one after the other
+    now[0] = 14.0
     one.back(0, 2.0)
-    assert one.left() == pytest.approx(40.0)
-    lopsided = _Clock(LocalBackend(4), [1.0, 30.0, 2.0])  # never less than the longest task
-    lopsided.back(0, 1.0)
-    assert lopsided.left() == pytest.approx(30.0)
+    assert one.left() == pytest.approx(80.0)
     # the progress line prints the run's estimate, not the points left at the rate so far
     times = [0.0]
     progress = _Progress(clock=lambda: times[0])
     times[0] = 2.0
-    progress.left(clock.left())
-    progress(10, 210)
+    progress.left(40.0)
+    progress(10, 410)
     assert capsys.readouterr().err.strip() == \
-        "10/210 points (5%), 2 s elapsed, about 20 s left"
+        "10/410 points (2%), 2 s elapsed, about 40 s left"

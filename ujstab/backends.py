@@ -261,29 +261,49 @@ def make_backend(scheduler=None, jobs=2, timeout=None):
 
 
 class _Clock:
-    """The time left of a run: predicted task costs, rescaled by the measured ones."""
+    """The time left of a run: each task's predicted cost (in dispatch order), rescaled by the
+    measured times of the tasks back, played out on the backend's slots. The first ``slots``
+    tasks start at once; each further one when a task comes back. A running task is credited
+    with the time it has run; one running longer than predicted is given a quarter of that
+    time again (it is costlier than predicted, by an unknown amount)."""
 
-    def __init__(self, backend, costs):
+    def __init__(self, backend, costs, clock=time.perf_counter):
         self.costs = costs
-        self.waiting = set(range(len(costs)))
-        self.slots = backend.slots() if hasattr(backend, "slots") else 1
+        self.slots = max(1, backend.slots() if hasattr(backend, "slots") else 1)
+        self.clock = clock
+        self.running = {}  # task → when it started
+        self.back_ = set()
+        self.queue = 0  # the next task to start
         self.predicted = self.measured = 0.0  # of the tasks back so far
+        self._fill(clock())
+
+    def _fill(self, now):
+        while len(self.running) < self.slots and self.queue < len(self.costs):
+            if self.queue not in self.back_:
+                self.running[self.queue] = now
+            self.queue += 1
 
     def back(self, index, seconds):
-        self.waiting.discard(index)
+        """Task ``index`` came back after running ``seconds`` [s] where it ran."""
+        self.running.pop(index, None)
+        self.back_.add(index)
         self.predicted += self.costs[index]
         self.measured += seconds
+        self._fill(self.clock())
 
     def left(self):
         """Seconds left (None before a task with a cost is back)."""
         if self.predicted <= 0:
             return None
-        waiting = [self.costs[i] for i in self.waiting]
-        if not waiting:
-            return 0.0
-        # shared among the slots, but never less than the longest task left
-        share = max(sum(waiting) / min(self.slots, len(waiting)), max(waiting))
-        return self.measured / self.predicted * share
+        scale, now = self.measured / self.predicted, self.clock()
+        free = [max(scale * self.costs[i] - (now - t), (now - t) / 4)
+                for i, t in self.running.items()]
+        free += [0.0] * (self.slots - len(free))
+        for k in range(self.queue, len(self.costs)):
+            if k not in self.back_:
+                slot = free.index(min(free))  # the next task goes to the first slot free
+                free[slot] += scale * self.costs[k]
+        return max(free)
 
 
 def run_plans(plans, backend, progress=None, cache=None, started=None):
@@ -292,9 +312,9 @@ def run_plans(plans, backend, progress=None, cache=None, started=None):
 
     progress : optional ``progress(points_done, points_total)``, called as tasks finish. If it
         has a method ``left(seconds)``, that is called just before with the time left [s]
-        (None while unknown): the predicted cost of the tasks not yet back
+        (None while unknown): the predicted costs of the tasks not yet back
         (:meth:`ujstab.sweep.SweepPlan.cost`), rescaled by the measured times of those back,
-        shared among the backend's slots.
+        played out on the backend's slots (:class:`_Clock`).
     cache : optional :class:`ujstab.cache.TaskCache`; tasks found in it are not recomputed,
         every task computed is written to it as soon as it is back.
     started : optional ``started(tasks_from_cache, tasks_total, points_from_cache)``, called

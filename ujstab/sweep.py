@@ -402,7 +402,7 @@ class SweepPlan:
     """The tasks of one chart: ``chunks[i]`` is a list of (alpha, length_ratio) rows, computed
     by ``compute_task(plan, i)``. Task sizes depend on the grid only, never on the number of
     workers or on where they run; and every row's results are the same bits whatever rows
-    share its task (about the orbit too: docs/theory.md §10), so the results depend on
+    share its task (about the orbit too: docs/theory.md §11.6), so the results depend on
     neither. ``lead`` tasks at the start are sent out first (small ones: an early report)."""
 
     config: object
