@@ -573,7 +573,8 @@ def test_ctrl_c_that_comes_out_as_another_error_is_still_the_interrupt(monkeypat
     # Ctrl-C inside a C extension's initialization can surface as "ImportError:
     # initialization failed" (seen 2 times in 456 tries under load): once ujstab/__main__.py
     # saw the signal, any such error is reported as the interrupt
-    import ujstab.__main__ as entry
+    import types
+
     from ujstab import cli
 
     def broken(*args, **kwargs):
@@ -582,7 +583,8 @@ def test_ctrl_c_that_comes_out_as_another_error_is_still_the_interrupt(monkeypat
     monkeypatch.setattr(cli, "_mesh_warning", broken)
     result = run("point", "--omega", 1.0, "--alpha", 0.3)
     assert result.exit_code == 1 and "internal error (ImportError" in result.output
-    monkeypatch.setattr(entry, "interrupted", True)
+    # (not imported here: as the program, ujstab/__main__.py takes this process's signals)
+    monkeypatch.setitem(sys.modules, "ujstab.__main__", types.SimpleNamespace(interrupted=True))
     result = run("point", "--omega", 1.0, "--alpha", 0.3)
     assert result.exit_code == 130 and result.output.strip() == "ujstab: interrupted"
 

@@ -6,10 +6,10 @@ must still give one line and exit code 130, not a traceback. SIGTERM becomes
 :class:`Terminated`, so every clean-up (output sets, worker pools) runs as for Ctrl-C.
 
 Only the console script and ``python -m ujstab`` import this module (``import ujstab`` does
-not), so it takes the signals over as it is imported: a signal between this import and the
-``try`` of :func:`main` (the console script still has a line to run) ends the process with
-the same one line and exit code. Before this module runs, during the interpreter's own
-start-up, Python's handler is in charge (docs/theory.md §14.3).
+not). Running as the program, it takes the signals over as it is imported: a signal between
+this import and the ``try`` of :func:`main` (the console script still has a line to run)
+ends the process with the same one line and exit code. Before this module runs, during the
+interpreter's own start-up, Python's handler is in charge (docs/theory.md §14.3).
 """
 
 # The signals are taken over before anything else, with the interpreter's own _signal module
@@ -42,6 +42,12 @@ def _write(what):
 
 
 def _take_signals():
+    # only as the program itself (bin/ujstab, python -m ujstab): another importer (a test
+    # runner, a documentation tool) keeps its own signals
+    script = getattr(sys, "argv", [""])[0] or ""
+    name = script.replace("\\", "/").rsplit("/", 1)[-1]
+    if name not in ("ujstab", "ujstab.exe", "ujstab-script.py") and script != __file__:
+        return
     for signum in _SAY:
         if _signal.getsignal(signum) != _signal.SIG_IGN:  # ignored (nohup, &): stay so
             _signal.signal(signum, _before_main)
