@@ -116,6 +116,10 @@ class LocalBackend:
         """Where the tasks ran, as the summary line ends: "with 2 jobs"."""
         return f"with {self.jobs} job{'s' if self.jobs > 1 else ''}"
 
+    def slots(self):
+        """How many tasks run at once."""
+        return self.jobs
+
     def run(self, fn, arglists):
         """Yield (index, fn(*arglists[index])) as the tasks finish, in any order; tasks are
         handed out in the order given."""
@@ -183,6 +187,13 @@ class DaskBackend:
         threads = self.client.nthreads()
         return len(threads), sum(threads.values())
 
+    def slots(self):
+        """How many tasks run at once: the cluster's threads (at least 1)."""
+        try:
+            return max(1, self.workers()[1])
+        except Exception:  # noqa: BLE001 - only the time left depends on it
+            return 1
+
     def describe(self):
         """Where the tasks ran, as the summary line ends: "on the Dask cluster at …"."""
         try:
@@ -249,17 +260,67 @@ def make_backend(scheduler=None, jobs=2, timeout=None):
     return LocalBackend(jobs) if scheduler is None else DaskBackend(scheduler, timeout)
 
 
+class _Clock:
+    """The time left of a run: each task's predicted cost (in dispatch order), rescaled by the
+    measured times of the tasks back, played out on the backend's slots. The first ``slots``
+    tasks start at once; each further one when a task comes back. A running task is credited
+    with the time it has run; one running longer than predicted is given a quarter of that
+    time again (it is costlier than predicted, by an unknown amount)."""
+
+    def __init__(self, backend, costs, clock=time.perf_counter):
+        self.costs = costs
+        self.slots = max(1, backend.slots() if hasattr(backend, "slots") else 1)
+        self.clock = clock
+        self.running = {}  # task → when it started
+        self.back_ = set()
+        self.queue = 0  # the next task to start
+        self.predicted = self.measured = 0.0  # of the tasks back so far
+        self._fill(clock())
+
+    def _fill(self, now):
+        while len(self.running) < self.slots and self.queue < len(self.costs):
+            if self.queue not in self.back_:
+                self.running[self.queue] = now
+            self.queue += 1
+
+    def back(self, index, seconds):
+        """Task ``index`` came back after running ``seconds`` [s] where it ran."""
+        self.running.pop(index, None)
+        self.back_.add(index)
+        self.predicted += self.costs[index]
+        self.measured += seconds
+        self._fill(self.clock())
+
+    def left(self):
+        """Seconds left (None before a task with a cost is back)."""
+        if self.predicted <= 0:
+            return None
+        scale, now = self.measured / self.predicted, self.clock()
+        free = [max(scale * self.costs[i] - (now - t), (now - t) / 4)
+                for i, t in self.running.items()]
+        free += [0.0] * (self.slots - len(free))
+        for k in range(self.queue, len(self.costs)):
+            if k not in self.back_:
+                slot = free.index(min(free))  # the next task goes to the first slot free
+                free[slot] += scale * self.costs[k]
+        return max(free)
+
+
 def run_plans(plans, backend, progress=None, cache=None, started=None):
     """Run the tasks of every :class:`ujstab.sweep.SweepPlan` of ``plans`` through ``backend``
     (all through one pool or cluster) and return their :class:`ujstab.sweep.SweepResult` s.
 
-    progress : optional ``progress(points_done, points_total)``, called as tasks finish.
+    progress : optional ``progress(points_done, points_total)``, called as tasks finish. If it
+        has a method ``left(seconds)``, that is called just before with the time left [s]
+        (None while unknown): the predicted costs of the tasks not yet back
+        (:meth:`ujstab.sweep.SweepPlan.cost`), rescaled by the measured times of those back,
+        played out on the backend's slots (:class:`_Clock`).
     cache : optional :class:`ujstab.cache.TaskCache`; tasks found in it are not recomputed,
         every task computed is written to it as soon as it is back.
     started : optional ``started(tasks_from_cache, tasks_total, points_from_cache)``, called
         before computing (a progress display counts only the other points as work done now).
     """
-    from .sweep import assemble, compute_task
+    from .sweep import assemble, timed_task
 
     start = time.perf_counter()
     outputs = [[None] * len(plan.chunks) for plan in plans]
@@ -278,13 +339,17 @@ def run_plans(plans, backend, progress=None, cache=None, started=None):
                 done)
     if progress is not None and done:
         progress(done, total)
-    for k, output in backend.run(compute_task, [plans[p].args(i) for p, i in todo]):
+    clock = _Clock(backend, [plans[p].cost(i) for p, i in todo])
+    for k, (seconds, output) in backend.run(timed_task, [plans[p].args(i) for p, i in todo]):
         p, i = todo[k]
         outputs[p][i] = output
         if cache is not None:
             cache.store(plans[p], i, output)
         done += plans[p].points(i)
+        clock.back(k, seconds)
         if progress is not None:
+            if hasattr(progress, "left"):
+                progress.left(clock.left())
             progress(done, total)
     seconds = time.perf_counter() - start
     return [assemble(plan, out, seconds) for plan, out in zip(plans, outputs)]
