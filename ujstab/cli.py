@@ -19,7 +19,7 @@ import numpy as np
 
 from . import api, floquet, mesh, ranges, resources
 from . import config as cfg
-from .cli_group import EXIT_BAD_INPUT, EXIT_FAILED, main
+from .cli_group import EXIT_BAD_INPUT, EXIT_FAILED, WARNING, main, say
 from .cli_options import chart_options
 from .cli_study import backend_for, compute_options, execute, study
 from .cli_types import Ranged
@@ -563,10 +563,11 @@ def _refuse_reduced(conf, config):
 
 
 def _mesh_warning(models, omega_min, omega_max, point=False):
-    """One ``warning:`` line on stderr when the range reaches unresolved modes (mesh.py)."""
+    """One ``ujstab: warning:`` line on stderr when the range reaches unresolved modes
+    (mesh.py)."""
     found = mesh.check(models, omega_min, omega_max, point=point)
     if found is not None:
-        click.echo(found.message(), err=True)
+        say(WARNING, found.message())
 
 
 def _chart_models(conf):
@@ -620,7 +621,11 @@ def _parse_grid(text):
 class _Progress:
     """Points done, rate and time left on stderr: a bar redrawn in place on a terminal, else
     (a log file, a batch job) one plain line at the first report, which gives an early ETA, and
-    at every further tenth of the points."""
+    at every further tenth of the points.
+
+    The time left is the run's own estimate when it gives one (:meth:`left`, from the
+    predicted and measured task costs: tasks of unequal cost, such as an orbit chart's small
+    first task, and several workers), else the points left at the rate so far."""
 
     def __init__(self, label="points", clock=time.perf_counter):
         self.tty = sys.stderr.isatty()
@@ -629,6 +634,11 @@ class _Progress:
         self.start = clock()
         self.next_tenth = 0  # the first report with points done is always printed
         self.skipped = 0  # points taken from the task cache (--resume): no work done now
+        self.estimate = None  # seconds left as the run estimates them, if it does
+
+    def left(self, seconds):
+        """The time left [s] as the run estimates it (None: unknown), for the next report."""
+        self.estimate = seconds
 
     def cached(self, points):
         """``points`` are done already (from the task cache): the rate and the time left
@@ -641,6 +651,8 @@ class _Progress:
         fresh = done - self.skipped
         rate = fresh / elapsed if elapsed > 0 and fresh > 0 else 0.0
         left = (total - done) / rate if rate > 0 else float("nan")
+        if self.estimate is not None and fresh > 0:
+            left = self.estimate
         if self.tty:
             width = 30
             bar = "#" * int(width * done / total)
@@ -800,8 +812,8 @@ def _sweep_config(config, jobs, grid, out_dir, force, exact=False, warn=True, **
     except ArgumentError as exc:
         raise _option_error(exc) from None
     if requested is not None and requested > jobs:
-        click.echo(f"ujstab: warning: --jobs {requested} is more than the {jobs} cores "
-                   f"available; using {jobs}", err=True)
+        say(WARNING, f"--jobs {requested} is more than the {jobs} cores available; "
+                     f"using {jobs}")
     if grid is not None:
         nx, ny = _parse_grid(grid)
         _check("grid_points", nx * ny, "--grid")
