@@ -58,6 +58,20 @@ def test_torque_is_the_end_strain_of_shaft_1(p):
 
 
 @pytest.mark.parametrize("model", [Model(), DAMPED], ids=["undamped", "damped"])
+def test_solving_the_meshes_together_or_one_by_one_gives_the_same_bits(model, monkeypatch):
+    # The periodic starts and the peak brackets of all the meshes of a row are found together
+    # (forced._HELD_ENTRIES bounds how many product trees wait for that); solving each tree
+    # alone must give the same bits, whichever meshes share a batch.
+    omegas = np.linspace(0.4, 6.0, 60)
+    together = forced.forced_responses(model, omegas, 0.6)
+    assert len(np.unique(together.steps)) >= 8, "too few meshes to batch"
+    monkeypatch.setattr(forced, "_HELD_ENTRIES", 1)
+    alone = forced.forced_responses(model, omegas, 0.6)
+    for key in ("twist1", "twist2", "torque1", "condition", "initial_state", "monodromy"):
+        np.testing.assert_array_equal(getattr(alone, key), getattr(together, key), err_msg=key)
+
+
+@pytest.mark.parametrize("model", [Model(), DAMPED], ids=["undamped", "damped"])
 def test_chunks_and_slabs_do_not_change_the_response(model, monkeypatch):
     # Memory bounds (chunks of points, meshes longer than a slab done slab by slab in two
     # passes) must not change the numbers beyond round-off: tiny chunks and slabs of 5 steps

@@ -149,7 +149,7 @@ def step_mesh(alpha, steps, stop):
     # s(τ) is increasing with slope 1 + η ≥ 1 + cos α: Newton from a linear guess converges fast.
     tau = s * stop / s[:, -1:]
     for _ in range(50):
-        eta, _, _ = mdl.speed_ratio(tau, alphas)
+        eta = mdl.speed_ratio_only(tau, alphas)
         update = (tau + mdl.output_angle(tau, alphas) - s) / (1.0 + eta)
         tau = np.clip(tau - update, 0.0, stop)
         if np.max(np.abs(update)) < 1e-15:

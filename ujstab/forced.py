@@ -55,6 +55,9 @@ _REFINE = 16  # sub-grid points per step in the refinement of a peak
 _BATCH_ENTRIES = floquet._MAX_BATCH
 """Matrix entries of step propagators held at once per chunk of points (10 MB, the product
 tree's levels about as much again)."""
+_HELD_ENTRIES = 4 * _BATCH_ENTRIES
+"""Matrix entries of product-tree levels held, over several meshes, before their periodic
+starts and states are solved together (about 40 MB: a whole row of the seed's model)."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -112,9 +115,12 @@ class _AffinePolynomial:
         # [[A, f], [0, 0]] commuted with [[B, g], [0, 0]] is [[AB − BA, A g − B f], [0, 0]].
         a, b, f, g = p.mat.coef, q.mat.coef, p.vec.coef, q.vec.coef
         vec = np.zeros((len(a) + len(g) - 1,) + np.broadcast_shapes(f.shape[1:], g.shape[1:]))
+        # A_i g_j for all i, j in one product (the g_j as columns), B_j f_i likewise
+        ag = a @ np.stack(list(g), axis=-1)  # (i, ..., d, j)
+        bf = b @ np.stack(list(f), axis=-1)  # (j, ..., d, i)
         for i in range(len(a)):
             for j in range(len(g)):
-                vec[i + j] += _matvec(a[i], g[j]) - _matvec(b[j], f[i])
+                vec[i + j] += ag[i, ..., j] - bf[j, ..., i]
         return _AffinePolynomial(floquet._MatrixPolynomial.commutator(p.mat, q.mat),
                                  floquet._MatrixPolynomial(vec))
 
@@ -209,7 +215,7 @@ def response_signals(model, alpha, tau, x):
     """
     p, _ = model.elements
     n = model.n_free
-    eta, _, _ = mdl.speed_ratio(tau, np.asarray(alpha, dtype=float)[..., None])
+    eta = mdl.speed_ratio_only(tau, np.asarray(alpha, dtype=float)[..., None])
     functionals = np.zeros((n, 3))  # θ_2p, φ_2q and T1/k1 as rows of x; then φ_2q − η θ_2p
     functionals[2 * p - 1, 0] = functionals[n - 1, 1] = 1.0
     functionals[:, 2] = torque_vector(model)
@@ -257,15 +263,16 @@ def refined_peaks(signals_at, times, x, dx, ddx, alpha):
     """
     t = np.linspace(0.0, 1.0, _REFINE + 1)[1:]
     basis = _hermite_basis(t)  # (6, m)
-    xs, ts = [x[:, :, 0, None]], [times[:, :, 0, None]]
-    for a in (0, 1):
-        h = (times[:, :, a + 1] - times[:, :, a])[..., None]
-        coeffs = np.stack([x[:, :, a], h * dx[:, :, a], h * h * ddx[:, :, a], x[:, :, a + 1],
-                           h * dx[:, :, a + 1], h * h * ddx[:, :, a + 1]], axis=2)
-        xs.append(np.einsum("lm,bklj->bkmj", basis, coeffs))
-        ts.append(times[:, :, a, None] + h * t)
-    signals = signals_at(np.concatenate(ts, axis=2), np.concatenate(xs, axis=2), alpha)
-    kinds = signals.shape[1]
+    batch, kinds = x.shape[:2]
+    h = (times[:, :, 1:] - times[:, :, :-1])[..., None]  # the two steps, (B, K, 2, 1)
+    coeffs = np.stack([x[:, :, :2], h * dx[:, :, :2], h * h * ddx[:, :, :2], x[:, :, 1:],
+                       h * dx[:, :, 1:], h * h * ddx[:, :, 1:]], axis=3)  # (B, K, 2, 6, n)
+    # (m, 6) @ (6, n) per step: small products, which the BLAS runs on one thread.
+    inner = (basis.T @ coeffs).reshape(batch, kinds, 2 * len(t), -1)
+    xs = np.concatenate([x[:, :, :1], inner], axis=2)
+    ts = np.concatenate([times[:, :, :1], (times[:, :, :2, None] + h * t).reshape(
+        batch, kinds, -1)], axis=2)
+    signals = signals_at(ts, xs, alpha)
     values = np.abs(signals[:, np.arange(kinds), :, np.arange(kinds)])  # (K, B, 2m + 1)
     values = np.moveaxis(values, 0, 1)
     j = np.clip(np.argmax(values, axis=-1), 1, values.shape[-1] - 2)[..., None]
@@ -293,8 +300,8 @@ def _step_pieces(model, alpha, starts, h):
     nodes = (starts[:, None] + floquet._GAUSS3[None] * h[:, None]).ravel()
     mat = mdl.canonical_pieces(model, alpha, nodes).reshape(3, len(h), 3, d, d)
     vec = _canonical_forcing(model, alpha, nodes).reshape(3, len(h), 3, d)
-    if not model.damped:  # A = P0 + P2/Ω²: a polynomial in 1/Ω² (P1 = 0)
-        mat, vec = mat[[0, 2]], vec[[0, 2]]
+    if not model.damped:  # A = P0 + P2/Ω²: a polynomial in 1/Ω² (P1 = 0); views, no copies
+        mat, vec = mat[::2], vec[::2]
     return mat, vec
 
 
@@ -314,7 +321,8 @@ def _slab_steps(model, alpha, meshes, batched):
     big = [g for g in range(len(meshes)) if batched[g]]
     generator = None
     if big:
-        index = np.concatenate([np.arange(bounds[g], bounds[g + 1]) for g in big])
+        index = (slice(None) if len(big) == len(meshes) else
+                 np.concatenate([np.arange(bounds[g], bounds[g + 1]) for g in big]))
         poly = _generator_polynomial(mat[:, index], vec[:, index], h[index])
         # one polynomial of the augmented generators' top rows [Ω_k | v_k], (k', S, d, d + 1)
         generator = np.concatenate([poly.mat.coef, poly.vec.coef[..., None]], axis=-1)
@@ -476,10 +484,14 @@ def prefix_states(levels, total, start, count):
     states = start[:, None, :]  # states at the starts of the blocks of the current level
     d = start.shape[-1]
     for steps in reversed(levels):
-        states = states[:, : steps.shape[1] // 2]  # drop the states of padding blocks
+        half = steps.shape[1] // 2
+        states = states[:, :half]  # drop the states of padding blocks
         left = steps[:, 0::2]
-        inner = _matvec(left[..., :d], states) + left[..., d]  # after each left child
-        states = np.stack([states, inner], axis=2).reshape(len(start), -1, d)
+        both = np.empty((len(start), half, 2, d))  # each block's start, after its left child
+        both[:, :, 0] = states
+        np.matmul(left[..., :d], states[..., None], out=both[:, :, 1, :, None])
+        both[:, :, 1] += left[..., d]
+        states = both.reshape(len(start), -1, d)
     last = _matvec(total[0], start) + total[1]
     return np.concatenate([states[:, :count], last[:, None]], axis=1)
 
@@ -533,20 +545,33 @@ def _chunk_points(count, d):
     return max(1, _BATCH_ENTRIES // (count * d * d))
 
 
-def _mesh_responses(model, x, count, steps_of):
-    """The periodic forced response of the points of speed variables x (B,) that share one
-    step mesh of ``count`` steps, whose augmented step propagators ``steps_of(x)`` gives
-    (:func:`_slab_steps`), in chunks of points: yields (first, Φ, cond, solvable, states)
-    per chunk, ``first`` the chunk's first index into x and states the canonical states at
-    the mesh points (b, S + 1, 2n). A chunk holds about :data:`_BATCH_ENTRIES` matrix entries
-    of step propagators (and the product tree's levels over them)."""
-    d = 2 * model.n_free
-    chunk = _chunk_points(count, d)
+def _mesh_trees(model, x, count, steps_of):
+    """The product trees of the points of speed variables x (B,) that share one step mesh of
+    ``count`` steps, whose augmented step propagators ``steps_of(x)`` gives
+    (:func:`_slab_steps`), in chunks of points: yields (first, [Φ | c], levels) per chunk,
+    ``first`` the chunk's first index into x. A chunk holds about :data:`_BATCH_ENTRIES`
+    matrix entries of step propagators (and the product tree's levels over them)."""
+    chunk = _chunk_points(count, 2 * model.n_free)
     for lo in range(0, len(x), chunk):
         total, levels = _augmented_tree(steps_of(x[lo : lo + chunk]))
-        phi, condition, solvable, w0 = _periodic_start(model, total)
-        states = prefix_states(levels, (total[..., :d], total[..., d]), w0, count)
-        yield lo, phi, condition, solvable, states
+        yield lo, total, levels
+
+
+def _solved_trees(model, trees):
+    """The periodic solutions of a batch of product trees of several meshes at once: ``trees``
+    is a list of (points, mesh, [Φ | c], levels) from :func:`_mesh_trees`. One periodic start
+    for all their points (:func:`_periodic_start`), then each tree's down-sweep. Yields
+    (points, mesh, Φ, cond, solvable, states) per tree, states the canonical states at the
+    mesh points (b, S + 1, 2n)."""
+    d = 2 * model.n_free
+    phi, condition, solvable, w0 = _periodic_start(
+        model, np.concatenate([total for _, _, total, _ in trees]))
+    lo = 0
+    for points, mesh, total, levels in trees:
+        hi = lo + len(total)
+        states = prefix_states(levels, (total[..., :d], total[..., d]), w0[lo:hi], len(mesh) - 1)
+        yield points, mesh, phi[lo:hi], condition[lo:hi], solvable[lo:hi], states
+        lo = hi
 
 
 def _long_mesh_responses(model, alpha, x, tau, batched):
@@ -605,6 +630,40 @@ def _whole_period(model, mesh, states):
     mirrored = states[:, -2::-1].copy()
     mirrored[:, :, :n] *= -1.0
     return tau, np.concatenate([states, mirrored], axis=1)
+
+
+def _state_brackets(model, alpha, solved):
+    """The peak brackets of the signals along the periodic solutions of several meshes at
+    once. ``solved`` is a list of (tau (T_g + 1,), states (b_g, T_g + 1, 2n)) over whole
+    periods. All the points' states are laid end to end, so the signals and the largest step
+    value of each point are found by a few calls for all meshes (as :func:`response_signals`
+    and :func:`peak_brackets` do per mesh). Returns (nodes, times, around): the bracketing
+    step points (P, 3, 3) (indices into each point's own period), their times unwrapped
+    across the period's end (P, 3, 3) and the states there (P, 3, 3, 2n)."""
+    p, _ = model.elements
+    n = model.n_free
+    lengths = np.concatenate([np.full(len(states), len(tau)) for tau, states in solved])
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    flat = np.concatenate([states.reshape(-1, 2 * n) for _, states in solved])
+    tau = np.concatenate([np.tile(tau, len(states)) for tau, states in solved])
+    # θ_2p − θ_0, φ_2q − φ_0 = φ_2q − η θ_2p and T1/k1 (:func:`torque_vector`), per state.
+    theta = flat[:, 2 * p - 1]
+    weights = torque_vector(model)
+    torque = sum(weights[i] * flat[:, i] for i in np.flatnonzero(weights))
+    signals = np.stack([theta, flat[:, n - 1] - mdl.speed_ratio_only(tau, alpha) * theta,
+                        torque], axis=1)
+    size = np.abs(signals)
+    size[starts + lengths - 1] = -1.0  # the last step point repeats the first
+    top = np.repeat(np.maximum.reduceat(size, starts, axis=0), lengths, axis=0)
+    where = np.where(size == top, np.arange(len(size))[:, None], len(size))
+    k = np.minimum.reduceat(where, starts, axis=0) - starts[:, None]  # (P, 3) first largest
+    period = (lengths - 1)[:, None, None]
+    nodes = np.stack([k - 1, k, k + 1], axis=-1) % period
+    index = starts[:, None, None] + nodes
+    times = tau[index]
+    times[..., 0] -= np.where(k == 0, mdl.PERIOD, 0.0)
+    times[..., 2] += np.where(nodes[..., 2] == 0, mdl.PERIOD, 0.0)
+    return nodes, times, flat[index]
 
 
 def _mesh_derivatives(model, alpha, tau):
@@ -672,6 +731,26 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
     members = {c: np.flatnonzero(steps == c) for c in counts}
     batched = {c: len(members[c]) >= floquet._POLYNOMIAL_MIN_POINTS for c in counts}
     slab = floquet.slab_steps(d)
+    trees, tree_offsets, held = [], [], 0
+
+    def take(found, mesh_offsets):
+        # found: (points, mesh, Φ, cond, solvable, states) per chunk; mesh_offsets: where each
+        # chunk's mesh starts in the concatenated periods
+        solved, solved_offsets = [], []
+        for (part, mesh, phi, cond, solvable, states), at in zip(found, mesh_offsets):
+            canonical[part], condition[part] = phi, cond
+            if solvable.any():
+                tau, states = _whole_period(model, mesh, states[solvable])
+                w0[part[solvable]] = states[:, 0]
+                index.append(part[solvable])
+                solved.append((tau, states))
+                solved_offsets.append(np.full(len(states), at))
+        if solved:
+            nodes, bracket_times, states = _state_brackets(model, alpha, solved)
+            around.append(states)
+            brackets.append(nodes + np.concatenate(solved_offsets)[:, None, None])
+            times.append(bracket_times)
+
     for batch in _slab_batches(counts, [meshes[c] for c in counts], slab):
         long = len(meshes[batch[0]]) - 1 > slab
         if not long:
@@ -679,24 +758,23 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
                                    [batched[c] for c in batch])
         for g, count in enumerate(batch):
             where, mesh = members[count], meshes[count]
-            found = (_long_mesh_responses(model, alpha, x[where], mesh, batched[count]) if long
-                     else _mesh_responses(model, x[where], len(mesh) - 1, steps_of[g]))
-            for first, phi, cond, solvable, states in found:
-                part = where[first : first + len(phi)]
-                canonical[part], condition[part] = phi, cond
-                if not solvable.any():
-                    continue
-                tau, states = _whole_period(model, mesh, states[solvable])
-                w0[part[solvable]] = states[:, 0]
-                signals = response_signals(model, alpha, tau, states[..., :n])
-                nodes, bracket_times = peak_brackets(np.broadcast_to(tau, states.shape[:2]),
-                                                     signals)
-                index.append(part[solvable])
-                around.append(np.take_along_axis(states[:, None], nodes[..., None], axis=2))
-                brackets.append(nodes + offset)
-                times.append(bracket_times)
+            at = offset
             periods.append(_whole_period(model, mesh, None)[0])
             offset += len(periods[-1])
+            if long:
+                found = [(where, mesh) + chunk[1:] for chunk in
+                         _long_mesh_responses(model, alpha, x[where], mesh, batched[count])]
+                take(found, [at] * len(found))
+                continue
+            for first, total, levels in _mesh_trees(model, x[where], len(mesh) - 1, steps_of[g]):
+                trees.append((where[first : first + len(total)], mesh, total, levels))
+                tree_offsets.append(at)
+                held += sum(level.size for level in levels)
+                if held > _HELD_ENTRIES:  # bounded memory: solve the trees held so far
+                    take(_solved_trees(model, trees), tree_offsets)
+                    trees, tree_offsets, held = [], [], 0
+    if trees:
+        take(_solved_trees(model, trees), tree_offsets)
     peaks = np.full((size, 3), np.nan)
     if index:
         index = np.concatenate(index)

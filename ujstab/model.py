@@ -146,6 +146,13 @@ def speed_ratio(tau, alpha):
     return eta, eta1, eta2
 
 
+def speed_ratio_only(tau, alpha):
+    """η0 alone at Θ = τ, the same bits as :func:`speed_ratio`'s first array, for callers that
+    need no derivatives (a third of the work). [-]"""
+    tau = np.asarray(tau, dtype=float)
+    return np.cos(alpha) / (1.0 - np.sin(alpha) ** 2 * np.sin(tau) ** 2)
+
+
 def output_angle(theta, alpha):
     """Output-yoke angle F(Θ) [rad], tan F = cos α tan Θ, continuous in Θ (docs/theory.md §4)."""
     theta = np.asarray(theta, dtype=float)
