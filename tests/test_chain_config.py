@@ -238,10 +238,51 @@ def test_phase_sweep_writes_phase_columns_and_a_labeled_chart(tmp_path):
     assert len(rows) == 48 and float(rows[-1]["phase_deg"]) == pytest.approx(180.0)
     with open(tmp_path / "out" / "chain_zones.csv") as fh:
         header = next(csv.reader(fh))
+        fh.seek(0)
+        zones = list(csv.DictReader(fh))
     where = header.index("phase")
     assert header[where : where + 2] == ["phase", "phase_deg"]
-    assert "peak_torque1" in header and "twist3" in rows[0] and "torque2" in rows[0]
+    assert "twist3" in rows[0] and "torque2" in rows[0]
+    assert header[-6:] == ["peak_twist1", "peak_twist2", "peak_torque1", "peak_twist3",
+                           "peak_torque2", "response"]
+    # every shaft's and joint's zone peak is the largest value of the zone's grid points
+    assert zones
+    for z in zones:
+        inside = [r for r in rows if r["phase"] == z["phase"]
+                  and float(z["omega_start"]) <= float(r["omega"]) <= float(z["omega_end"])]
+        assert inside
+        for key in ("twist1", "twist3", "torque1", "torque2"):
+            values = [float(r[key]) for r in inside if r[key]]
+            if values:
+                assert float(z[f"peak_{key}"]) == max(values), key
     assert (tmp_path / "out" / "chain.png").stat().st_size > 10000
+
+
+def test_orbit_point_and_sweep_report_every_shaft_and_joint(tmp_path):
+    # About the exact orbit a chain's point and sweep carry its forced response as the
+    # kinematic ones do (docs/theory.md §13.7): every shaft's twist and every joint's torque,
+    # the orbit's own peaks (checked against tests/chain_reference.py in test_chain_forced.py).
+    path = write_chain(tmp_path, '[sweep]\nomega = [1.0, 1.2, 2]\nalpha = [0.0, 0.2, 2]\n')
+    out = json.loads(run("point", path, "--omega", 1.2, "--alpha", 0.2, "--about", "orbit",
+                         "--json").output)
+    assert out["response"] == "finite" and out["converged"]
+    assert out["twist"] == out["peak_twist"] and len(out["torque"]) == 2
+    assert (out["twist1"], out["torque1"]) == (out["twist"][0], out["torque"][0])
+    text = run("point", path, "--omega", 1.2, "--alpha", 0.2, "--about", "orbit").output
+    assert "forced response: peak twist" in text and "peak torque at joint 1" in text
+    result = run("sweep", path, "--about", "orbit", "--out", tmp_path / "out", "--jobs", 1,
+                 "--dpi", 20)
+    assert result.exit_code == 0, result.output
+    with open(tmp_path / "out" / "chain_grid.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["orbit"] for r in rows] == ["converged"] * 4
+    assert all(r["response"] == "finite" for r in rows)
+    # α = 0, undamped: the kinematic motion is the orbit, nothing is twisted (to round-off)
+    assert all(float(r[k]) <= 1e-12 for r in rows[:2] for k in ("twist3", "torque2"))
+    # the sweep continues the orbit from Ω = 1.0: the same orbit to Newton's residual
+    for key, value in [(f"twist{s}", t) for s, t in enumerate(out["twist"], 1)] + \
+            [(f"torque{j}", t) for j, t in enumerate(out["torque"], 1)]:
+        assert float(rows[3][key]) == pytest.approx(value, rel=1e-8), key
 
 
 def test_orbit_analyses_take_chains(tmp_path):

@@ -23,9 +23,10 @@ models are time-reversible also with the forcing (N is odd in τ), so half a per
 as for the monodromy.
 
 The maxima over a period of the twist and torque are located between the step points: the
-largest step value is refined by quintic Hermite interpolation of x (x, x', x'' at both ends
-of the two steps around it, x'' from the equations of motion), evaluated on a fine sub-grid
-and sharpened by a parabola through the best sub-grid point.
+two largest local maxima of the step values (:data:`PEAK_CANDIDATES`) are each refined by
+quintic Hermite interpolation of x (x, x', x'' at both ends of the two steps around it, x''
+from the equations of motion), evaluated on a fine sub-grid and sharpened by a parabola
+through the best sub-grid point; the larger is the peak.
 
 Quantities per point (all of the response, i.e. peak of the periodic solution):
     twist1 = max_τ |θ_2p − θ_0| [rad], twist2 = max_τ |φ_2q − φ_0| [rad] (φ_0 = η0 θ_2p),
@@ -52,6 +53,11 @@ CONDITION_LIMIT = 1e12
 round-off (an undamped forced resonance) and the periodic solution is not determined."""
 RESPONSES = ("finite", "resonant")
 _REFINE = 16  # sub-grid points per step in the refinement of a peak
+PEAK_CANDIDATES = 2
+"""Local maxima of a signal's step values refined (docs/theory.md §11.3): a twist often has
+two nearly equal extremes of opposite sign, and the largest step value alone can be the lower
+one (its peak then up to about 4e-3 low where the two differ by less than the steps' sampling
+error)."""
 _BATCH_ENTRIES = floquet._MAX_BATCH
 """Matrix entries of step propagators held at once per chunk of points (10 MB, the product
 tree's levels about as much again)."""
@@ -234,16 +240,26 @@ def _hermite_basis(t):
                      -4 * t3 + 7 * t4 - 3 * t5, 0.5 * (t3 - 2 * t4 + t5)])
 
 
-def peak_brackets(tau, signals):
-    """The step point of largest |signal| and its two neighbours, for each point and signal.
+def peak_brackets(tau, signals, candidates=None):
+    """The step points around the ``candidates`` (default :data:`PEAK_CANDIDATES`) largest
+    local maxima of |signal| and their two neighbours, for each point and signal.
 
     tau : (B, T + 1) step points of one period (the last is the first plus π); signals :
-    (B, T + 1, K). Returns (nodes, times), each (B, K, 3): the indices of the step points
-    k − 1, k, k + 1 (modulo the period) and their times unwrapped across the period's end.
+    (B, T + 1, K). Returns (nodes, times), each (B, C K, 3): bracket c K + k is around the
+    c-th largest local maximum of signal k (the largest again where there are fewer), with
+    the indices of the step points k − 1, k, k + 1 (modulo the period) and their times
+    unwrapped across the period's end. :func:`refined_peaks` keeps the largest refined value
+    of each signal's candidates.
     """
+    candidates = PEAK_CANDIDATES if candidates is None else int(candidates)
     count = tau.shape[1]
     period = count - 1
-    k = np.argmax(np.abs(signals[:, :-1]), axis=1)  # (B, K); node T repeats node 0
+    size = np.abs(signals[:, :-1])  # (B, T, K); node T repeats node 0
+    local = (size >= np.roll(size, 1, axis=1)) & (size >= np.roll(size, -1, axis=1))
+    score = np.where(local, size, -np.inf)
+    best = np.argsort(-score, axis=1, kind="stable")[:, :candidates]  # (B, C, K)
+    best = np.where(np.isfinite(np.take_along_axis(score, best, axis=1)), best, best[:, :1])
+    k = best.reshape(len(best), -1)  # (B, C K): bracket c K + k
     nodes = np.stack([(k - 1) % period, k, (k + 1) % period], axis=-1)
     times = np.take_along_axis(tau[:, None, :], nodes, axis=2)
     times[..., 0] -= np.where(k == 0, mdl.PERIOD, 0.0)
@@ -252,28 +268,31 @@ def peak_brackets(tau, signals):
 
 
 def refined_peaks(signals_at, times, x, dx, ddx, alpha):
-    """Peaks of |signal| located between step points (docs/theory.md §11).
+    """Peaks of |signal| located between step points (docs/theory.md §11.3).
 
-    times : (B, K, 3) the step points around the largest step value of signal k (from
-    :func:`peak_brackets`); x, dx, ddx : (B, K, 3, n) the state and its first two
-    τ-derivatives there. ``signals_at(tau, x, alpha)`` maps (B, K, m), (B, K, m, n) and α
-    (B,) to the signals (B, K, m, K). The two steps are interpolated by quintic Hermite
-    polynomials, sampled :data:`_REFINE` times per step, and the best sample is sharpened by
-    the vertex of a parabola through it and its neighbours. Returns (B, K).
+    times : (B, C K, 3) the step points around the C candidate maxima of each of the K
+    signals (from :func:`peak_brackets`); x, dx, ddx : (B, C K, 3, n) the state and its first
+    two τ-derivatives there. ``signals_at(tau, x, alpha)`` maps (B, C K, m), (B, C K, m, n)
+    and α (B,) to the signals (B, C K, m, K). The two steps of each bracket are interpolated
+    by quintic Hermite polynomials, sampled :data:`_REFINE` times per step, and the best
+    sample is sharpened by the vertex of a parabola through it and its neighbours; each
+    signal's peak is the largest over its candidates. Returns (B, K).
     """
     t = np.linspace(0.0, 1.0, _REFINE + 1)[1:]
     basis = _hermite_basis(t)  # (6, m)
-    batch, kinds = x.shape[:2]
-    h = (times[:, :, 1:] - times[:, :, :-1])[..., None]  # the two steps, (B, K, 2, 1)
+    batch, brackets = x.shape[:2]
+    h = (times[:, :, 1:] - times[:, :, :-1])[..., None]  # the two steps, (B, C K, 2, 1)
     coeffs = np.stack([x[:, :, :2], h * dx[:, :, :2], h * h * ddx[:, :, :2], x[:, :, 1:],
-                       h * dx[:, :, 1:], h * h * ddx[:, :, 1:]], axis=3)  # (B, K, 2, 6, n)
+                       h * dx[:, :, 1:], h * h * ddx[:, :, 1:]], axis=3)  # (B, C K, 2, 6, n)
     # (m, 6) @ (6, n) per step: small products, which the BLAS runs on one thread.
-    inner = (basis.T @ coeffs).reshape(batch, kinds, 2 * len(t), -1)
+    inner = (basis.T @ coeffs).reshape(batch, brackets, 2 * len(t), -1)
     xs = np.concatenate([x[:, :, :1], inner], axis=2)
     ts = np.concatenate([times[:, :, :1], (times[:, :, :2, None] + h * t).reshape(
-        batch, kinds, -1)], axis=2)
+        batch, brackets, -1)], axis=2)
     signals = signals_at(ts, xs, alpha)
-    values = np.abs(signals[:, np.arange(kinds), :, np.arange(kinds)])  # (K, B, 2m + 1)
+    kinds = signals.shape[-1]
+    which = np.arange(brackets)
+    values = np.abs(signals[:, which, :, which % kinds])  # (C K, B, 2m + 1)
     values = np.moveaxis(values, 0, 1)
     j = np.clip(np.argmax(values, axis=-1), 1, values.shape[-1] - 2)[..., None]
     y0, y1, y2 = (np.take_along_axis(values, j + o, axis=-1)[..., 0] for o in (-1, 0, 1))
@@ -282,7 +301,8 @@ def refined_peaks(signals_at, times, x, dx, ddx, alpha):
     with np.errstate(all="ignore"):
         vertex = y1 - 0.125 * (y2 - y0) ** 2 / curvature
     # A parabola through a peak curves down; elsewhere keep the best sample.
-    return np.where(curvature < 0, np.maximum(vertex, top), top)
+    peaks = np.where(curvature < 0, np.maximum(vertex, top), top)
+    return peaks.reshape(len(peaks), -1, kinds).max(axis=1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -633,13 +653,14 @@ def _whole_period(model, mesh, states):
 
 
 def _state_brackets(model, alpha, solved):
-    """The peak brackets of the signals along the periodic solutions of several meshes at
-    once. ``solved`` is a list of (tau (T_g + 1,), states (b_g, T_g + 1, 2n)) over whole
-    periods. All the points' states are laid end to end, so the signals and the largest step
-    value of each point are found by a few calls for all meshes (as :func:`response_signals`
-    and :func:`peak_brackets` do per mesh). Returns (nodes, times, around): the bracketing
-    step points (P, 3, 3) (indices into each point's own period), their times unwrapped
-    across the period's end (P, 3, 3) and the states there (P, 3, 3, 2n)."""
+    """:func:`response_signals` and :func:`peak_brackets` along the periodic solutions of
+    several meshes at once. ``solved`` is a list of (tau (T_g + 1,), states (b_g, T_g + 1,
+    2n)) over whole periods. All the points' states are laid end to end, so the signals and
+    each point's :data:`PEAK_CANDIDATES` largest local maxima take a few calls for all meshes
+    (the same maxima, ties to the earlier step point as there). Returns (nodes, times,
+    around): the bracketing step points (P, C K, 3) (indices into each point's own period),
+    their times unwrapped across the period's end (P, C K, 3) and the states there
+    (P, C K, 3, 2n)."""
     p, _ = model.elements
     n = model.n_free
     lengths = np.concatenate([np.full(len(states), len(tau)) for tau, states in solved])
@@ -650,13 +671,24 @@ def _state_brackets(model, alpha, solved):
     theta = flat[:, 2 * p - 1]
     weights = torque_vector(model)
     torque = sum(weights[i] * flat[:, i] for i in np.flatnonzero(weights))
-    signals = np.stack([theta, flat[:, n - 1] - mdl.speed_ratio_only(tau, alpha) * theta,
-                        torque], axis=1)
-    size = np.abs(signals)
-    size[starts + lengths - 1] = -1.0  # the last step point repeats the first
-    top = np.repeat(np.maximum.reduceat(size, starts, axis=0), lengths, axis=0)
-    where = np.where(size == top, np.arange(len(size))[:, None], len(size))
-    k = np.minimum.reduceat(where, starts, axis=0) - starts[:, None]  # (P, 3) first largest
+    size = np.abs(np.stack([theta, flat[:, n - 1] - mdl.speed_ratio_only(tau, alpha) * theta,
+                            torque], axis=1))
+    # Local maxima over each period's T step points (cyclic; the last point repeats the first).
+    at = np.arange(len(size))
+    last = np.repeat(starts + lengths - 2, lengths)  # each point's last distinct step point
+    first = np.repeat(starts, lengths)
+    before = np.where(at == first, last, at - 1)
+    after = np.where(at >= last, first, at + 1)  # (the repeated point is dropped below)
+    score = np.where((size >= size[before]) & (size >= size[after]), size, -np.inf)
+    score[starts + lengths - 1] = -np.inf
+    picks = []
+    for _ in range(PEAK_CANDIDATES):  # the largest remaining maximum, earliest among equals
+        top = np.repeat(np.maximum.reduceat(score, starts, axis=0), lengths, axis=0)
+        hit = np.where((score == top) & np.isfinite(score), at[:, None], len(size))
+        pick = np.minimum.reduceat(hit, starts, axis=0)  # (P, K), len(size) where none
+        picks.append(np.where(pick < len(size), pick, picks[0] if picks else starts[:, None]))
+        np.put_along_axis(score, np.minimum(picks[-1], len(size) - 1), -np.inf, axis=0)
+    k = np.concatenate(picks, axis=1) - starts[:, None]  # (P, C K): bracket c K + k
     period = (lengths - 1)[:, None, None]
     nodes = np.stack([k - 1, k, k + 1], axis=-1) % period
     index = starts[:, None, None] + nodes
@@ -778,11 +810,13 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
     peaks = np.full((size, 3), np.nan)
     if index:
         index = np.concatenate(index)
-        # The pieces only at the step points that bracket a peak (9 per point at most).
+        # The pieces only at the step points that bracket a peak candidate (27 per point at
+        # most).
         used, nodes = np.unique(np.concatenate(brackets), return_inverse=True)
         pieces = _mesh_derivatives(model, alpha, np.concatenate(periods)[used])
         x, dx, ddx = _bracket_derivatives(model, omegas[index], pieces,
-                                          nodes.reshape(-1, 3, 3), np.concatenate(around))
+                                          nodes.reshape(len(index), -1, 3),
+                                          np.concatenate(around))
         peaks[index] = refined_peaks(
             lambda t, x, a: response_signals(model, a[:, None], t, x), np.concatenate(times),
             x, dx, ddx, np.full(len(index), float(alpha)))
