@@ -230,6 +230,21 @@ def response_signals(model, alpha, tau, x):
     return out
 
 
+def _own_signals(model, alpha, tau, x):
+    """Each bracket's own signal for :func:`refined_peaks` (``kinds`` = 3): bracket c·3 + k
+    of x (B, 3C, m, n) at times tau (B, 3C, m) gets signal k of :func:`response_signals`
+    only, (B, 3C, m); alpha (B,). [rad, rad, k1·rad]"""
+    p, _ = model.elements
+    n = model.n_free
+    out = np.empty(x.shape[:-1])
+    theta = x[..., 2 * p - 1]
+    out[:, 0::3] = theta[:, 0::3]
+    eta = mdl.speed_ratio_only(tau[:, 1::3], np.asarray(alpha, dtype=float)[:, None, None])
+    out[:, 1::3] = x[:, 1::3, :, n - 1] - eta * theta[:, 1::3]
+    out[:, 2::3] = x[:, 2::3] @ torque_vector(model)
+    return out
+
+
 def _hermite_basis(t):
     """Quintic Hermite basis on [0, 1] at t (m,): (6, m) for y0, h y0', h² y0'', y1, h y1',
     h² y1''."""
@@ -267,16 +282,17 @@ def peak_brackets(tau, signals, candidates=None):
     return nodes, times
 
 
-def refined_peaks(signals_at, times, x, dx, ddx, alpha):
+def refined_peaks(signals_at, times, x, dx, ddx, alpha, kinds=None):
     """Peaks of |signal| located between step points (docs/theory.md §11.3).
 
     times : (B, C K, 3) the step points around the C candidate maxima of each of the K
     signals (from :func:`peak_brackets`); x, dx, ddx : (B, C K, 3, n) the state and its first
     two τ-derivatives there. ``signals_at(tau, x, alpha)`` maps (B, C K, m), (B, C K, m, n)
-    and α (B,) to the signals (B, C K, m, K). The two steps of each bracket are interpolated
-    by quintic Hermite polynomials, sampled :data:`_REFINE` times per step, and the best
-    sample is sharpened by the vertex of a parabola through it and its neighbours; each
-    signal's peak is the largest over its candidates. Returns (B, K).
+    and α (B,) to the signals (B, C K, m, K); with ``kinds`` = K given, to each bracket's own
+    signal only (B, C K, m) (bracket c K + k is signal k's). The two steps of each bracket
+    are interpolated by quintic Hermite polynomials, sampled :data:`_REFINE` times per step,
+    and the best sample is sharpened by the vertex of a parabola through it and its
+    neighbours; each signal's peak is the largest over its candidates. Returns (B, K).
     """
     t = np.linspace(0.0, 1.0, _REFINE + 1)[1:]
     basis = _hermite_basis(t)  # (6, m)
@@ -290,10 +306,12 @@ def refined_peaks(signals_at, times, x, dx, ddx, alpha):
     ts = np.concatenate([times[:, :, :1], (times[:, :, :2, None] + h * t).reshape(
         batch, brackets, -1)], axis=2)
     signals = signals_at(ts, xs, alpha)
-    kinds = signals.shape[-1]
-    which = np.arange(brackets)
-    values = np.abs(signals[:, which, :, which % kinds])  # (C K, B, 2m + 1)
-    values = np.moveaxis(values, 0, 1)
+    if kinds is None:
+        kinds = signals.shape[-1]
+        which = np.arange(brackets)
+        values = np.moveaxis(np.abs(signals[:, which, :, which % kinds]), 0, 1)
+    else:
+        values = np.abs(signals)  # (B, C K, 2m + 1)
     j = np.clip(np.argmax(values, axis=-1), 1, values.shape[-1] - 2)[..., None]
     y0, y1, y2 = (np.take_along_axis(values, j + o, axis=-1)[..., 0] for o in (-1, 0, 1))
     curvature = y0 - 2.0 * y1 + y2
@@ -814,12 +832,17 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
         # most).
         used, nodes = np.unique(np.concatenate(brackets), return_inverse=True)
         pieces = _mesh_derivatives(model, alpha, np.concatenate(periods)[used])
-        x, dx, ddx = _bracket_derivatives(model, omegas[index], pieces,
-                                          nodes.reshape(len(index), -1, 3),
-                                          np.concatenate(around))
+        # x′, x″ once per point and step point (the candidates' brackets share many)
+        nodes = nodes.reshape(len(index), -1, 3)
+        key = np.arange(len(index))[:, None, None] * len(used) + nodes
+        _, first, again = np.unique(key, return_index=True, return_inverse=True)
+        point = first // nodes[0].size
+        x, dx, ddx = (v[:, 0, 0][again.reshape(nodes.shape)] for v in _bracket_derivatives(
+            model, omegas[index][point], pieces, nodes.reshape(-1)[first][:, None, None],
+            np.concatenate(around).reshape(-1, 2 * n)[first][:, None, None]))
         peaks[index] = refined_peaks(
-            lambda t, x, a: response_signals(model, a[:, None], t, x), np.concatenate(times),
-            x, dx, ddx, np.full(len(index), float(alpha)))
+            lambda t, x, a: _own_signals(model, a, t, x), np.concatenate(times),
+            x, dx, ddx, np.full(len(index), float(alpha)), kinds=3)
     s = mdl.canonical_transform(model, alpha, 0.0)
     monodromy = np.linalg.solve(s, canonical @ s)
     z0 = np.full((size, d), np.nan)
