@@ -187,3 +187,29 @@ if __name__ == "__main__":  # print K of ALPHA_LAW and the slopes
         slope = np.polyfit(np.log(LAW_ALPHAS), np.log(gaps), 1)[0]
         print(f"ζ = {model.zeta}, Ω = {omega}: slope {slope:.3f}, K = "
               f"{gaps[-1] / LAW_ALPHAS[-1] ** 4:.4f}")
+
+
+def test_adaptive_continuation_reaches_the_large_orbit_near_half_the_second_frequency():
+    # Ω = 1.2 ≈ ω2/2 at α = 0.3: Newton from the linear response fails, and four equal
+    # substeps from the orbit at Ω = 1.1 did too. The adaptive substeps of the orbit charts
+    # (sweep._continue, docs/theory.md §11.6) follow the row's branch up the resonance to an
+    # orbit whose shaft-2 twist is about 1.5 rad. The independent shooting, started there,
+    # must find itself at an orbit (one integration) with the same multipliers.
+    import importlib
+
+    from ujstab import forced
+    from ujstab.config import parse_config
+
+    sweep = importlib.import_module("ujstab.sweep")
+    system = exact.exact_system(SEED)
+    linear = forced.forced_response(SEED, 1.1, 0.3)
+    start = exact.periodic_orbit(SEED, 1.1, 0.3, exact.kinematic_state(SEED, 0.3)
+                                 + linear.initial_state[0], system=system, fallback=False)
+    assert start.success and start.peak_twist[1] < 0.1
+    (orbit,) = sweep._continue(exact, SEED, system, parse_config({"name": "c"}).solver, None,
+                               np.array([0.3]), [start], 1.2)
+    assert orbit is not None and orbit.success and orbit.omega == 1.2
+    assert 1.3 < orbit.peak_twist[1] < 1.7  # measured 1.489
+    ref = rx.periodic_orbit(SEED, 1.2, 0.3, orbit.initial_state, residual=1e-9)
+    assert ref.iterations == 1
+    assert matched_distance(ref.multipliers, orbit.multipliers) <= 1e-7

@@ -33,11 +33,13 @@ def test_analyses_agree_at_small_angles_and_disagree_at_large(both):
     assert np.all(np.isin(codes[small], (0, 1))), "verdicts differ at α ≤ 0.2"
     assert np.any(np.isin(codes[large], (2, 3))), "no disagreement at α ≥ 0.7"
     # Measured on this grid: 23 of the 250 points with an orbit disagree (share 0.092; 13
-    # unstable only per §5, 10 only about the orbit), 10 points have no orbit. Bounds: the
-    # measured counts ± 30% (a shift of the exact tongues by one Ω step moves a few points).
+    # unstable only per §5, 10 only about the orbit). Bounds: the measured counts ± 30% (a
+    # shift of the exact tongues by one Ω step moves a few points). 5 points have no orbit
+    # (Ω = 1.2 at α ≥ 0.6, Ω = 2.3 at α = 0.9; 8 before the adaptive continuation of
+    # docs/theory.md §11.6, which also reaches (1.2, 0.3), (0.6, 0.6) and (0.6, 0.7)).
     assert 0.065 <= disagree <= 0.12, disagree
     assert 9 <= np.sum(codes == 2) <= 17 and 7 <= np.sum(codes == 3) <= 13
-    assert 7 <= np.sum(orbit.failed) <= 13
+    assert 3 <= np.sum(orbit.failed) <= 7
     # α = 0: both are the same constant-coefficient system (docs/theory.md §6)
     np.testing.assert_allclose(orbit.rho_max[0], kinematic.rho_max[0], atol=1e-9, rtol=0)
     # α ≤ 0.2: max|ρ| within 1e-4 wherever an orbit exists (measured 3.9e-5; the gap grows
@@ -49,7 +51,7 @@ def test_analyses_agree_at_small_angles_and_disagree_at_large(both):
 def test_failed_orbits_have_no_verdict(both):
     _, orbit = both
     failed = orbit.failed
-    assert failed.any(), "this grid crosses Ω = 1.2 ≈ ω2/2, where no orbit exists at α = 0.3"
+    assert failed.any(), "this grid crosses Ω = 1.2 ≈ ω2/2, where none is found at α ≥ 0.6"
     assert np.all(np.isnan(orbit.rho_max[failed]))
     assert not orbit.stable[failed].any() and not orbit.unstable[failed].any()
     assert np.all(orbit.zone[failed] == "")

@@ -264,47 +264,75 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
                                       system=system, fallback=False)
         found = [found[k * nx : (k + 1) * nx] for k in range(ny)]
         # Continuation along Ω where the linear start failed: from the last converged orbit
-        # of the row, in substeps with a secant predictor (docs/theory.md §11).
+        # of the row, in adaptive substeps with a secant predictor (docs/theory.md §11.6).
+        # A row whose continuation from an orbit failed is not continued from that orbit
+        # again (a farther Ω fails alike: natural continuation does not pass a fold).
+        given_up = [-1] * ny
         for col in range(1, nx):
-            retry = [k for k in range(ny) if not found[k][col].success
-                     and any(f.success for f in found[k][:col])]
+            retry, last = [], []
+            for k in range(ny):
+                done = [c for c in range(col) if found[k][c].success]
+                if not found[k][col].success and done and done[-1] != given_up[k]:
+                    retry.append(k)
+                    last.append(done[-1])
             if retry:
-                last = [max(c for c in range(col) if found[k][c].success) for k in retry]
                 again = _continue(exact, model, system, solver, omegas, alphas[retry],
                                   [found[k][c] for k, c in zip(retry, last)], omegas[col])
-                for k, orbit in zip(retry, again):
-                    if orbit.success or orbit.status == exact.SINGULAR:
+                for k, c, orbit in zip(retry, last, again):
+                    if orbit is not None:
                         found[k][col] = orbit
+                    if orbit is None or not orbit.success:
+                        given_up[k] = c
         for k, i in enumerate(index):
             out[i] = _orbit_row(found[k], d)
     return out
 
 
-_SUBSTEPS = 4  # continuation substeps from the last converged Ω to a failed one
+_FIRST_SUBSTEP = 0.25  # first continuation substep, as a share of the gap to the failed Ω
+_SHORTEST_SUBSTEP = 1.0 / 64.0  # shortest substep tried, as a share of that gap
+_CONTINUATION_SOLVES = 12  # Newton solves per failed point at most
 
 
 def _continue(exact, model, system, solver, omegas, alphas, starts, target):
     """Orbits at Ω = ``target`` for the rows ``alphas``, continued from the converged orbits
-    ``starts`` (at smaller Ω) in :data:`_SUBSTEPS` substeps, each Newton started from the
-    secant extrapolation of the previous two. Returns OrbitResults at ``target``."""
+    ``starts`` (at smaller Ω) in adaptive substeps (docs/theory.md §11.6): the first is
+    :data:`_FIRST_SUBSTEP` of the gap, a substep whose Newton fails is halved (down to
+    :data:`_SHORTEST_SUBSTEP` of the gap), one that succeeds lets the next grow by half, and
+    each Newton starts from the secant through the last two orbits of the row. Returns an
+    OrbitResult at ``target`` per row, or None where the target was not reached."""
     begin = np.array([s.omega for s in starts])
     states = np.array([s.initial_state for s in starts])
-    previous = None
-    result = None
-    for step in range(1, _SUBSTEPS + 1):
-        omega = begin + (target - begin) * step / _SUBSTEPS
-        guess = states if previous is None else 2.0 * states - previous
-        result = exact.periodic_orbits(model, omega, alphas, guess, solver.tolerance,
+    at = begin.copy()  # the Ω of `states`
+    previous, previous_at = states.copy(), at.copy()
+    gap = target - begin
+    step = _FIRST_SUBSTEP * gap
+    found = [None] * len(starts)
+    active = np.ones(len(starts), dtype=bool)
+    for _ in range(_CONTINUATION_SOLVES):
+        rows = np.flatnonzero(active)
+        if len(rows) == 0:
+            break
+        omega = np.where(at[rows] + step[rows] >= target - 1e-9 * gap[rows], target,
+                         at[rows] + step[rows])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            slope = np.where((at[rows] > previous_at[rows])[:, None],
+                             (states[rows] - previous[rows])
+                             / (at[rows] - previous_at[rows])[:, None], 0.0)
+        guess = states[rows] + slope * (omega - at[rows])[:, None]
+        result = exact.periodic_orbits(model, omega, alphas[rows], guess, solver.tolerance,
                                        resolution=solver.resolution, system=system,
                                        fallback=False)
-        ok = np.array([r.success for r in result])
-        if not ok.any():
-            break
-        new = np.array([r.initial_state for r in result])
-        # a point that failed a substep keeps its last state (its later substeps fail too)
-        previous = np.where(ok[:, None], states, previous if previous is not None else states)
-        states = np.where(ok[:, None], new, states)
-    return result
+        for i, w, orbit in zip(rows, omega, result):
+            if w == target and (orbit.success or orbit.status == exact.SINGULAR):
+                found[i], active[i] = orbit, False
+            elif orbit.success:
+                previous[i], previous_at[i] = states[i], at[i]
+                states[i], at[i] = orbit.initial_state, w
+                step[i] = min(1.5 * step[i], target - w)
+            else:
+                step[i] *= 0.5
+                active[i] = step[i] >= _SHORTEST_SUBSTEP * gap[i]
+    return found
 
 
 def _orbit_row(found, d):
