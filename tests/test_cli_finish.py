@@ -167,3 +167,39 @@ def test_top_level_help_loads_no_numerics():
     assert "Commands:" in out and out.strip().endswith("LOADED False False"), out
     init = run("init", "--help")
     assert init.exit_code == 0 and "template" in init.output
+
+
+def test_time_left_comes_from_the_task_costs_and_the_workers(capsys):
+    from ujstab.backends import LocalBackend, _Clock
+
+    now = [0.0]
+
+    def clock(jobs, costs):
+        return _Clock(LocalBackend(jobs), costs, clock=lambda: now[0])
+
+    # 2 workers: a small first task (cost 1) and a big one (20) start at once, then two of
+    # 10. The small one takes 2 s: costs are 2 s per unit, the big one has 38 s to go, the
+    # first 10 starts now (20 s) and the second after it: 40 s left
+    two = clock(2, [1.0, 20.0, 10.0, 10.0])
+    assert two.left() is None
+    now[0] = 2.0
+    two.back(0, 2.0)
+    assert two.left() == pytest.approx(40.0)
+    now[0] = 12.0  # 10 s later nothing came back: 30 s left
+    assert two.left() == pytest.approx(30.0)
+    now[0] = 60.0  # the big one is overdue (ran 60 s of a predicted 40): a quarter of that
+    two.back(2, 20.0)
+    two.back(3, 20.0)
+    assert two.left() == pytest.approx(60.0 / 4)
+    one = clock(1, [1.0, 20.0, 10.0, 10.0])  # 1 worker: one after the other
+    now[0] = 14.0
+    one.back(0, 2.0)
+    assert one.left() == pytest.approx(80.0)
+    # the progress line prints the run's estimate, not the points left at the rate so far
+    times = [0.0]
+    progress = _Progress(clock=lambda: times[0])
+    times[0] = 2.0
+    progress.left(40.0)
+    progress(10, 410)
+    assert capsys.readouterr().err.strip() == \
+        "10/410 points (2%), 2 s elapsed, about 40 s left"
