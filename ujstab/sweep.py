@@ -308,7 +308,7 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
 
 _FIRST_SUBSTEP = 0.25  # first continuation substep, as a share of the gap to the failed Ω
 _SHORTEST_SUBSTEP = 1.0 / 64.0  # shortest substep tried, as a share of that gap
-_CONTINUATION_SOLVES = 12  # Newton solves per failed point at most
+_CONTINUATION_SOLVES = 6  # Newton solves per failed point at most (docs/theory.md §11.6)
 
 
 def _continue(exact, model, system, solver, omegas, alphas, starts, target):
