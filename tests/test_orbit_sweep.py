@@ -33,11 +33,13 @@ def test_analyses_agree_at_small_angles_and_disagree_at_large(both):
     assert np.all(np.isin(codes[small], (0, 1))), "verdicts differ at α ≤ 0.2"
     assert np.any(np.isin(codes[large], (2, 3))), "no disagreement at α ≥ 0.7"
     # Measured on this grid: 23 of the 250 points with an orbit disagree (share 0.092; 13
-    # unstable only per §5, 10 only about the orbit), 10 points have no orbit. Bounds: the
-    # measured counts ± 30% (a shift of the exact tongues by one Ω step moves a few points).
+    # unstable only per §5, 10 only about the orbit). Bounds: the measured counts ± 30% (a
+    # shift of the exact tongues by one Ω step moves a few points). 5 points have no orbit
+    # (Ω = 1.2 at α ≥ 0.6, Ω = 2.3 at α = 0.9; 8 before the adaptive continuation of
+    # docs/theory.md §11.6, which also reaches (1.2, 0.3), (0.6, 0.6) and (0.6, 0.7)).
     assert 0.065 <= disagree <= 0.12, disagree
     assert 9 <= np.sum(codes == 2) <= 17 and 7 <= np.sum(codes == 3) <= 13
-    assert 7 <= np.sum(orbit.failed) <= 13
+    assert 3 <= np.sum(orbit.failed) <= 7
     # α = 0: both are the same constant-coefficient system (docs/theory.md §6)
     np.testing.assert_allclose(orbit.rho_max[0], kinematic.rho_max[0], atol=1e-9, rtol=0)
     # α ≤ 0.2: max|ρ| within 1e-4 wherever an orbit exists (measured 3.9e-5; the gap grows
@@ -49,7 +51,7 @@ def test_analyses_agree_at_small_angles_and_disagree_at_large(both):
 def test_failed_orbits_have_no_verdict(both):
     _, orbit = both
     failed = orbit.failed
-    assert failed.any(), "this grid crosses Ω = 1.2 ≈ ω2/2, where no orbit exists at α = 0.3"
+    assert failed.any(), "this grid crosses Ω = 1.2 ≈ ω2/2, where none is found at α ≥ 0.6"
     assert np.all(np.isnan(orbit.rho_max[failed]))
     assert not orbit.stable[failed].any() and not orbit.unstable[failed].any()
     assert np.all(orbit.zone[failed] == "")
@@ -216,7 +218,9 @@ def _task_bytes(output):
 
 def test_orbit_rows_are_the_same_bits_in_any_task_split():
     # Ω = 1.2 ≈ ω2/2: the linear start fails at both rows and the continuation from Ω = 1.1
-    # runs for the two rows together; it converges at α = 0.35 only (measured)
+    # runs for the two rows together, in adaptive substeps that differ between the rows
+    # (measured: both converge, α = 0.3 only with substeps halved; four equal substeps
+    # reached α = 0.35 only)
     sweep = _orbit_sweep_module()
     conf = with_overrides(parse_config({"name": "c", "sweep": {"omega": [1.1, 1.3, 3],
                                                                "alpha": [0.3, 0.35, 2]}}),
@@ -225,8 +229,7 @@ def test_orbit_rows_are_the_same_bits_in_any_task_split():
     together = sweep.compute_task(conf.model, conf.solver, omegas, rows)
     apart = [out for row in rows
              for out in sweep.compute_task(conf.model, conf.solver, omegas, [row])]
-    assert [list(r[4]["orbit"]) for r in together] == [
-        ["converged", "failed", "converged"], ["converged"] * 3]
+    assert [list(r[4]["orbit"]) for r in together] == [["converged"] * 3, ["converged"] * 3]
     assert _task_bytes(together) == _task_bytes(apart)
 
 
@@ -267,6 +270,7 @@ def test_orbit_sweep_csv_is_the_same_bytes_for_any_task_split_and_jobs(tmp_path,
         path = tmp_path / f"{len(files)}.csv"
         write_grid_csv(sweep.run_sweep(conf, jobs=jobs), path)
         files[name] = path.read_bytes()
-    # the continuation ran at Ω = 1.2 (and failed at 2 of the 9 rows, measured)
-    assert files["plan, 2 jobs"].count(b"failed") == 2
+    # the continuation ran at Ω = 1.2 (measured: with adaptive substeps no row fails there;
+    # four equal substeps failed at 2 of them)
+    assert files["plan, 2 jobs"].count(b"failed") == 0
     assert len(set(files.values())) == 1, "the grid CSV depends on the task split"

@@ -153,7 +153,7 @@ def step_mesh(alpha, steps, stop):
     active = np.arange(len(alphas))
     for _ in range(50):
         a, t = alphas[active], tau[active]
-        eta, _, _ = mdl.speed_ratio(t, a)
+        eta = mdl.speed_ratio_only(t, a)
         update = (t + mdl.output_angle(t, a) - s[active]) / (1.0 + eta)
         tau[active] = np.clip(t - update, 0.0, stop)
         active = active[np.max(np.abs(update), axis=1) >= 1e-15]
