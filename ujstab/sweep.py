@@ -39,7 +39,7 @@ _ORBIT_TASKS = 4  # orbit sweeps: rows of one task are shot together, so few lar
 _ORBIT_LEAD = 1  # … after a first task of one row (the smallest α), sent out first: it ends
 # within seconds, so the first progress report and its time left come early. Shot alone, a
 # row costs about as much as the loops of a whole task (below), so only grids of at least
-# _ORBIT_LEAD_ROWS rows get it (fig2 at 200 × 100: +2 % CPU; at 40 × 12 it would be +13 %).
+# _ORBIT_LEAD_ROWS rows get it (fig2 at 100 × 50: +4.8 % CPU measured; at 40 × 12 +13 %).
 _ORBIT_LEAD_ROWS = 20
 
 # Predicted cost of a task [CPU s on this project's machine], for the time left of the
