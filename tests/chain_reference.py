@@ -198,13 +198,10 @@ def full_deviation(chain, x, tau):
     return y
 
 
-def signals(chain, x, tau):
-    """Twist of each shaft (end minus start), then the torque each joint's input shaft carries
-    at its end from its last element's strain, T/k1 = μ_s n (y_a − 4 y_b + 3 y_c) (the
-    derivative of the quadratic shape functions at the element's end)."""
-    nodes, _ = layout(chain)
-    position = {node: k for k, node in enumerate(nodes)}
-    y = full_deviation(chain, x, tau)
+def _twists_and_torques(chain, y, position):
+    """[twist of each shaft, torque at each joint] from the node angles ``y`` (``position``:
+    node → index): twist = end − start; T/k1 = μ_s n (y_a − 4 y_b + 3 y_c), the derivative of
+    the quadratic shape functions at the input shaft's end."""
     mu = [1.0] + list(chain["mu"])
     twists, torques = [], []
     for s, n in enumerate(chain["elements"]):
@@ -213,6 +210,16 @@ def signals(chain, x, tau):
         if s < len(chain["alpha"]):
             torques.append(mu[s] * n * (end[0] - 4.0 * end[1] + 3.0 * end[2]))
     return np.array(twists + torques)
+
+
+def signals(chain, x, tau):
+    """Twist of each shaft (end minus start), then the torque each joint's input shaft carries
+    at its end from its last element's strain, T/k1 = μ_s n (y_a − 4 y_b + 3 y_c) (the
+    derivative of the quadratic shape functions at the element's end)."""
+    nodes, _ = layout(chain)
+    position = {node: k for k, node in enumerate(nodes)}
+    y = full_deviation(chain, x, tau)
+    return _twists_and_torques(chain, y, position)
 
 
 def forced_response(chain, omega, samples=20001):
@@ -285,14 +292,7 @@ def exact_signals(chain, big_x, tau):
         psi = chain["phase"][j]
         f, _, _ = joint(y[position[(j, 2 * chain["elements"][j])]] - psi, alpha)
         y[position[(j + 1, 0)]] = psi + np.real(f)
-    mu = [1.0] + list(chain["mu"])
-    twists, torques = [], []
-    for s, n in enumerate(chain["elements"]):
-        end = [y[position[(s, 2 * n - i)]] for i in (2, 1, 0)]
-        twists.append(end[2] - y[position[(s, 0)]])
-        if s < len(chain["alpha"]):
-            torques.append(mu[s] * n * (end[0] - 4.0 * end[1] + 3.0 * end[2]))
-    return np.array(twists + torques)
+    return _twists_and_torques(chain, y, position)
 
 
 def orbit_peaks(chain, omega, start, samples=20001):
