@@ -546,11 +546,11 @@ def test_ctrl_c_at_start_exits_130_in_one_line(tmp_path, delay):
 
 # Where a traceback may come from when Ctrl-C lands during start-up: the interpreter's own
 # start-up (site, .pth files, the import system: docs/theory.md §14.3) and the lines of the
-# console script that pip writes before ujstab's code runs: `import re` (line 3), `import sys`
-# (4) and the import of ujstab/__main__.py (5). (Seen once on a clean clone: the signal
-# landed in line 3's `import re`, 30 ms after the spawn.) Never ujstab's code, never a later
-# line of the script.
-_OWN_FRAME = re.compile(r'File "[^"]*/ujstab/[^"/]*\.py"|File "[^"]*/bin/ujstab", line (?![345],)')
+# console script that pip writes before ujstab's code runs: line 0 (the script not yet
+# started), `import re` (line 3), `import sys` (4) and the import of ujstab/__main__.py (5).
+# (Both seen on clean clones, whose first runs start slower: line 3 at 30 ms, line 0 at
+# 10 ms.) Never ujstab's code, never a later line of the script.
+_OWN_FRAME = re.compile(r'File "[^"]*/ujstab/[^"/]*\.py"|File "[^"]*/bin/ujstab", line (?![0-5],)')
 
 
 @pytest.mark.parametrize("delays", [(0, 3, 6, 10, 15, 20, 30), (45, 60, 80, 120, 200, 300)])
