@@ -17,8 +17,9 @@ of the right-hand side by complex steps (exact to round-off), scipy's DOP853 at 
 
 Along the converged orbit the forced response about it (docs/theory.md §13.7) is read off:
 the peak twist of every shaft and the peak torque at every joint, located between the
-integrator's steps as docs/theory.md §11.3 locates the two-shaft peaks (the step of largest
-value and its neighbours, quintic Hermite interpolation with u″ from the equations).
+integrator's steps as docs/theory.md §11.3 locates the two-shaft peaks (the largest local
+maxima of the step values and their neighbours, quintic Hermite interpolation with u″ from
+the equations).
 """
 
 from dataclasses import dataclass, field

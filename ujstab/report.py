@@ -186,7 +186,7 @@ class Zone:
     twist2: float = float("nan")
     torque1: float = float("nan")
     response: str = ""
-    more: tuple = ()  # a chain's other peaks, in the order of chain_peak_columns [rad, k1·rad]
+    more: tuple = ()  # a chain's other peaks, in the order of chain_response_columns [rad, k1·rad]
 
 
 RESPONSE_COLUMNS = ("twist1", "twist2", "torque1")
@@ -198,7 +198,7 @@ ZONE_RESPONSE_COLUMNS = ("peak_twist1", "peak_twist2", "peak_torque1")
 physical model and ``response``: "resonant" if any point of the zone is, else "finite")."""
 
 
-def chain_peak_columns(result):
+def chain_response_columns(result):
     """A chain's response beyond twist1, twist2 and torque1 (docs/theory.md §13.7): [(name,
     (ny, nx) values)] for twist3 … twistS [rad] and torque2 … torqueJ [k1·rad]; [] for a
     two-shaft model or without a forced response."""
@@ -214,7 +214,7 @@ def _peak(values):
 
 def _zone_response(result, row, segment):
     """Peak twist1, twist2, torque1 over a zone's points, its response word, and the peaks of
-    a chain's other columns (:func:`chain_peak_columns`)."""
+    a chain's other columns (:func:`chain_response_columns`)."""
     if result.twist1 is None:
         return float("nan"), float("nan"), float("nan"), "", ()
     peaks = [_peak(values[row, segment])
@@ -222,7 +222,7 @@ def _zone_response(result, row, segment):
     words = result.response[row, segment]
     word = "resonant" if np.any(words == "resonant") else ("finite" if np.any(
         words == "finite") else "")
-    more = tuple(_peak(values[row, segment]) for _, values in chain_peak_columns(result))
+    more = tuple(_peak(values[row, segment]) for _, values in chain_response_columns(result))
     return (*peaks, word, more)
 
 
@@ -332,9 +332,7 @@ def write_grid_csv(result, path):
     forced = result.twist1 is not None
     newton = result.torque1_nm
     # a chain's other shafts and joints (docs/theory.md §13.7): (name, (ny, nx) values)
-    more = [] if result.twists is None or not forced else \
-        [(f"twist{s + 1}", result.twists[..., s]) for s in range(2, result.twists.shape[-1])] \
-        + [(f"torque{j + 1}", result.torques[..., j]) for j in range(1, result.torques.shape[-1])]
+    more = chain_response_columns(result)
     if more and newton is not None:
         more += [(f"torque{j}_Nm", result.joint_torque(j))
                  for j in range(2, result.torques.shape[-1] + 1)]
@@ -410,7 +408,7 @@ def write_zones_csv(zone_list, path, rpm_per_omega=None, degrees=False, phase=Fa
     ``degrees`` also α in degrees, with ``phase`` (a chain's phase sweep) ψ in rad and °; then,
     with ``response``, each zone's peak forced response (:data:`ZONE_RESPONSE_COLUMNS`, in
     N·m too with ``torque_unit`` = k1 [N·m/rad]; for a chain the peaks of ``more``, the names
-    of :func:`chain_peak_columns`, as peak_twist3 … and peak_torque2 … (and their _Nm); then
+    of :func:`chain_response_columns`, as peak_twist3 … and peak_torque2 … (and their _Nm); then
     the response word)."""
     torques = [i for i, name in enumerate(more) if name.startswith("torque")]
     more_columns = tuple(f"peak_{name}" for name in more) + (
@@ -835,7 +833,7 @@ def write_sweep_outputs(config, result, directory, fmt="png", dpi=DPI):
         write_zones_csv(found, out.path(f"{name}_zones.csv"),
                         result.rpm_per_omega, result.degrees, result.phase is not None,
                         result.torque_unit, result.twist1 is not None,
-                        tuple(name for name, _ in chain_peak_columns(result)))
+                        tuple(name for name, _ in chain_response_columns(result)))
         write_config_toml(config, out.path(f"{name}.toml"))
     return _final_paths(out, files)
 
