@@ -356,30 +356,48 @@ def _continue(exact, model, system, solver, omegas, alphas, starts, target):
 
 def _orbit_row(found, d):
     """The per-row arrays of :func:`compute_orbit_rows` from a row of OrbitResults."""
-    from . import exact, forced
+    from . import exact
+
+    steps = np.array([f.steps for f in found], dtype=int)
+    rho, zone, converged, twist, torque, response = _orbit_verdicts(
+        found, d, 2, 1, lambda o: (o.peak_twist, (o.torque1,)),
+        lambda o: o.status == exact.SINGULAR)
+    return rho, zone, steps, converged, response
+
+
+def _orbit_verdicts(found, d, shafts, joints, peaks, singular):
+    """Multipliers, zones and forced response of a row of orbits (two-shaft or chain), the
+    one place that decides a point's verdict and response word. ``peaks(orbit)`` gives
+    (twists (S,), torques (J,)) of a converged orbit; ``singular(orbit)`` whether a failed
+    Newton met Φ − I singular. A converged orbit whose twist exceeds
+    :data:`ujstab.forced.TWIST_BOUND` keeps its verdict, with response "resonant" and no
+    numbers. Returns rho, zone, converged, twist (nx, S), torque (nx, J) and the response
+    dict (twist1, twist2, torque1, response, orbit)."""
+    from . import forced
 
     nx = len(found)
     rho = np.full((nx, d), np.nan, dtype=complex)
     zone = np.full(nx, "", dtype="<U11")
-    steps = np.array([f.steps for f in found], dtype=int)
     converged = np.array([f.success for f in found])
-    response = {key: np.full(nx, np.nan) for key in ("twist1", "twist2", "torque1")}
-    response["response"] = np.full(nx, "", dtype="<U8")
-    response["orbit"] = np.full(nx, "failed", dtype="<U9")
+    twist = np.full((nx, shafts), np.nan)
+    torque = np.full((nx, joints), np.nan)
+    word = np.full(nx, "", dtype="<U8")
+    status = np.full(nx, "failed", dtype="<U9")
     for col, orbit in enumerate(found):
         if orbit.success:
             rho[col], zone[col] = orbit.multipliers, orbit.zone
-            twist = orbit.peak_twist
-            response["orbit"][col] = "converged"
-            if max(twist) > forced.TWIST_BOUND:  # the verdict stands; the size is no number
-                response["response"][col] = "resonant"
+            status[col] = "converged"
+            twists, torques = peaks(orbit)
+            if max(twists) > forced.TWIST_BOUND:  # the verdict stands; the size is no number
+                word[col] = "resonant"
             else:
-                response["twist1"][col], response["twist2"][col] = twist
-                response["torque1"][col] = orbit.torque1
-                response["response"][col] = "finite"
-        elif orbit.status == exact.SINGULAR:
-            response["response"][col] = response["orbit"][col] = "resonant"
-    return rho, zone, steps, converged, response
+                twist[col], torque[col] = twists, torques
+                word[col] = "finite"
+        elif singular(orbit):
+            word[col] = status[col] = "resonant"
+    response = {"twist1": twist[:, 0], "twist2": twist[:, 1], "torque1": torque[:, 0],
+                "response": word, "orbit": status}
+    return rho, zone, converged, twist, torque, response
 
 
 def compute_chain_orbit_rows(model_spec, solver, omegas, rows):
@@ -407,31 +425,11 @@ def compute_chain_orbit_rows(model_spec, solver, omegas, rows):
 
 def _chain_orbit_row(found, chain):
     """The per-row arrays of :func:`compute_chain_orbit_rows` from a row of ChainOrbits."""
-    from . import forced
-
-    nx = len(found)
-    d = 2 * chain.n_free
-    rho = np.full((nx, d), np.nan, dtype=complex)
-    zone = np.full(nx, "", dtype="<U11")
-    converged = np.array([f.success for f in found])
-    twist = np.full((nx, chain.shafts), np.nan)
-    torque = np.full((nx, chain.joints), np.nan)
-    word = np.full(nx, "", dtype="<U8")
-    status = np.full(nx, "failed", dtype="<U9")
-    for col, orbit in enumerate(found):
-        if orbit.success:
-            rho[col], zone[col] = orbit.multipliers, orbit.zone
-            status[col] = "converged"
-            if max(orbit.peak_twist) > forced.TWIST_BOUND:  # the verdict stands; no number
-                word[col] = "resonant"
-            else:
-                twist[col], torque[col] = orbit.peak_twist, orbit.peak_torque
-                word[col] = "finite"
-        elif orbit.singular:
-            word[col] = status[col] = "resonant"
-    response = {"twist1": twist[:, 0], "twist2": twist[:, 1], "torque1": torque[:, 0],
-                "response": word, "orbit": status, "twist": twist, "torque": torque}
-    return rho, zone, np.zeros(nx, dtype=int), converged, response
+    rho, zone, converged, twist, torque, response = _orbit_verdicts(
+        found, 2 * chain.n_free, chain.shafts, chain.joints,
+        lambda o: (o.peak_twist, o.peak_torque), lambda o: o.singular)
+    response.update(twist=twist, torque=torque)
+    return rho, zone, np.zeros(len(found), dtype=int), converged, response
 
 
 def _compute_rows(model_spec, solver, omegas, rows):
