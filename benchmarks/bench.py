@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ujstab import floquet
+from ujstab import floquet, reduction
 from ujstab.config import load_config, with_grid, with_overrides
 from ujstab.model import Model
 from ujstab.sweep import run_sweep
@@ -283,6 +283,15 @@ def main():
     converged(quick)
 
 
+def _row_rho(model, omegas, alpha):
+    """max|ρ| and steps of a row, each speed with its basis as a chart has it (theory §12.3)."""
+    rho, steps = np.zeros(len(omegas)), np.zeros(len(omegas))
+    for part, where in reduction.speed_groups(model, omegas):
+        phi, steps[where] = floquet.monodromies(part, omegas[where], alpha)
+        rho[where] = np.abs(floquet.sorted_multipliers(phi)[:, 0])
+    return rho, steps
+
+
 def converged(quick):
     """Section 6 (issue 12): configs/damped_converged.toml (p = q = 10, modes = "auto") at
     200 x 100 on 2 jobs. The full p = q = 10 model is computed on a subset (three rows, every
@@ -294,10 +303,11 @@ def converged(quick):
     grid = with_grid(conf, nx, ny)
     reduced_model = grid.model.model()
     nodal = reduced_model.full
-    print(f"6. converged damped fig2 (p = q = 10, modes = \"auto\" → {reduced_model.modes}, "
-          f"{reduced_model.n_free} coordinates instead of {nodal.n_free}) at {nx} x {ny}, "
-          "2 jobs")
-    for name, m in (("reduced", reduced_model), ("full", nodal)):
+    bases = [part for part, _ in reduction.speed_groups(reduced_model, grid.sweep.omega.values())]
+    print(f"6. converged damped fig2 (p = q = 10, modes = \"auto\": {len(bases)} bases chosen "
+          f"speed by speed, {bases[0].modes} to {bases[-1].modes} modes, {bases[0].n_free} to "
+          f"{bases[-1].n_free} coordinates instead of {nodal.n_free}) at {nx} x {ny}, 2 jobs")
+    for name, m in (("smallest", bases[0]), ("largest", bases[-1]), ("full", nodal)):
         w_max, c_max = floquet.model_rates(m)
         print(f"   {name:>8}: {2 * m.n_free} states, highest frequency ω_max = {w_max:.1f}, "
               f"largest damping rate c_max = {c_max:.1f} (they set the step count)")
@@ -312,10 +322,10 @@ def converged(quick):
     cpu, steps, rho = {}, {}, {}
     for name, m in (("reduced", reduced_model), ("full", nodal)):
         start = time.process_time()
-        out = [floquet.monodromies(m, omegas, a) for a in reduced.alpha[rows]]
+        out = [_row_rho(m, omegas, a) for a in reduced.alpha[rows]]
         cpu[name] = 1e3 * (time.process_time() - start) / (len(rows) * len(omegas))
         steps[name] = np.mean([s for _, s in out])
-        rho[name] = [np.abs(floquet.sorted_multipliers(phi)[:, 0]) for phi, _ in out]
+        rho[name] = [r for r, _ in out]
     points = nx * ny
     print(f"   rows α = {', '.join(f'{a:.3f}' for a in reduced.alpha[rows])} rad, every fifth Ω "
           f"({len(omegas)} per row), one process, CPU ms per point:")

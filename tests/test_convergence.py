@@ -50,3 +50,22 @@ def test_converge_rejects_bad_element_lists(tmp_path):
         result = run("converge", config, "--elements", bad, "--out", tmp_path / "o")
         assert result.exit_code == 2 and "--elements" in result.output, bad
         assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_converge_names_the_bases_of_auto_chosen_speed_by_speed(tmp_path):
+    # modes = "auto" chooses a basis at each speed (docs/theory.md §12.3): the table shows
+    # the smallest and the largest of the chart, as reduction.auto_modes chooses them
+    from ujstab.model import Model
+    from ujstab.reduction import auto_modes
+
+    config = tmp_path / "cv.toml"
+    config.write_text(SMALL.replace("zeta = 0.01\n", 'zeta = 0.01\nmodes = "auto"\n'))
+    result = run("converge", config, "--elements", "2,4", "--out", tmp_path / "o",
+                 "--jobs", 1, "--grid", "8x2")
+    assert result.exit_code == 0, result.output
+    with open(tmp_path / "o" / "cv_convergence.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    low, high = auto_modes(Model((4, 4), zeta=0.01), 1.2), auto_modes(Model((4, 4), zeta=0.01), 3.0)
+    assert low != high
+    assert rows[1]["modes"] == f"{low[0]} {low[1]} to {high[0]} {high[1]}"
+    assert f"modes {low[0]} {low[1]} to {high[0]} {high[1]}" in result.output

@@ -9,8 +9,10 @@ from click.testing import CliRunner
 
 from ujstab import floquet, reduction
 from ujstab.cli import main
+from ujstab.config import parse_config
 from ujstab.model import Model, coefficients
 from ujstab.resonance import natural_frequencies
+from ujstab.sweep import compute_row
 
 GENERAL = Model((3, 2), gamma2=1.3, mu2=0.8, lam=0.1, zeta=0.01, nu1=0.2, nu2=0.1, theta2=1.2)
 
@@ -59,15 +61,35 @@ def test_projection_converges_as_the_modes_grow():
     assert errors[-1] < 1e-9  # (11, 11) keeps every mode of shaft 1 and 11 of shaft 2's 12
 
 
+def _chart_row(model, omegas, alpha):
+    """max|ρ| of a chart row of ``model`` over Ω ∈ [0.05, 6] with modes = "auto", as a sweep
+    computes it (each speed its own basis), and the bases used."""
+    config = parse_config({"name": "r", "model": {"elements": list(model.elements),
+                                                 "zeta": model.zeta, "modes": "auto"},
+                           "sweep": {"omega": [0.05, 6.0, 80], "alpha": [0.0, 1.2, 3]}})
+    rho, _, _ = compute_row(config.model, config.solver, np.asarray(omegas), alpha, None)
+    chart = config.model.model()
+    return np.abs(rho[:, 0]), [reduction.auto_modes(model, w) for w in omegas], chart
+
+
 @pytest.mark.parametrize("zeta", [0.005, 0.01])
 def test_auto_meets_the_accuracy_of_the_issue_on_a_fine_mesh(zeta):
-    """max|ρ| within 5e-4 of the full p = q = 8 model (ζ ≥ 0.005, α ≤ 0.8), where the
-    reduction's error is largest: high Ω and α = 0.8."""
-    model = Model((8, 8), zeta=zeta)
-    reduced = reduction.reduced_model(model, "auto", (0.05, 6.0))
-    assert reduced.modes == (5, 6)
-    for omega, alpha in ((5.8, 0.8), (6.0, 0.8), (2.9, 0.8), (4.4, 0.6)):
-        assert abs(rho(reduced, omega, alpha) - rho(model, omega, alpha)) < 5e-4
+    """max|ρ| within 5e-4 of the full p = q = 10 model (ζ ≥ 0.005, α ≤ 0.8) at the points
+    where the reduction erred most: Ω = 1.54 (the floor of 3 + 3 modes), 3.12 (where a cut-off
+    of 2 × 2 Ω missed by 2.5e-3), 5.8 (where one basis up to 1.5 × 2 Ω_max for the whole chart
+    missed by 6.9e-4) and 6.0, at α = 0.8."""
+    model = Model((10, 10), zeta=zeta)
+    omegas = [1.54, 3.12, 5.8, 6.0]
+    chart_rho, bases, chart = _chart_row(model, omegas, 0.8)
+    # each speed its own basis, up to 3 × 2 Ω: shaft 1 clamped ≈ kπ, shaft 2 ≈ (2k − 1)π/2
+    assert bases == [(3, 3), (5, 6), (10, 10), (10, 11)]
+    assert chart.per_speed and chart.modes == (10, 11)  # Ω_max's basis gives the frequencies
+    full = [rho(model, w, 0.8) for w in omegas]
+    assert np.max(np.abs(chart_rho - full)) < 3e-4, np.abs(chart_rho - full)
+    # a chart's point has the basis of `ujstab point` there
+    point = reduction.reduced_model(model, "auto", (3.12, 3.12))
+    assert point.modes == (5, 6) and not point.per_speed
+    assert abs(rho(point, 3.12, 0.8) - chart_rho[1]) < 1e-12
     # a point's own low Ω (C12+1 at α = 0.6) gets the floor of 3 modes per shaft
     point = reduction.reduced_model(model, "auto", (1.6, 1.6))
     assert abs(rho(point, 1.6, 0.6) - rho(model, 1.6, 0.6)) < 5e-4
@@ -76,7 +98,7 @@ def test_auto_meets_the_accuracy_of_the_issue_on_a_fine_mesh(zeta):
 def test_frequencies_of_a_reduced_model_are_the_full_ones_below_the_cutoff():
     model = Model((8, 8))
     reduced = reduction.reduced_model(model, "auto", (0.05, 3.0))
-    assert reduced.modes == (3, 3)
+    assert reduced.modes == (5, 6)  # up to 3 × 2 Ω_max = 18: kπ and (2k − 1)π/2
     w, w_full = natural_frequencies(reduced), natural_frequencies(model)
     below = w_full <= 6.0  # 2 Ω_max
     assert np.max(np.abs(w[: below.sum()] / w_full[below] - 1)) < 2e-4
@@ -93,7 +115,7 @@ def test_config_modes_key(tmp_path):
     assert 'modes = "auto"' in resolved
     out = json.loads(run("point", config, "--omega", 1.6, "--alpha", 0.3, "--json").stdout)
     m1, m2 = reduction.auto_modes(Model((4, 4)), 1.6)  # chosen for the point's Ω
-    assert (m1, m2) == (3, 3)  # 2 · 1.5 · 1.6 keeps 1 + 2 modes, the floor makes it 3 + 3
+    assert (m1, m2) == (3, 3)  # 2 · 3 · 1.6 keeps 3 + 3 modes (and so does the floor)
     assert len(out["multipliers"]) == 2 * (1 + m1 + 1 + m2 + 1)  # θ_2p, modes, corrections
     for bad in ("[1]", "[-1, 2]", '"all"', "[1.5, 2]"):
         config.write_text(f"[model]\nmodes = {bad}\n")

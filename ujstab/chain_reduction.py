@@ -29,7 +29,7 @@ import numpy as np
 from . import chain as chn
 from . import model as mdl
 from .errors import ConfigError
-from .reduction import AUTO, AUTO_MARGIN, _clamped_modes, _with_correction
+from .reduction import AUTO, _clamped_modes, _with_correction
 
 
 @dataclass(frozen=True, eq=False)
@@ -183,10 +183,16 @@ def _reduce_cached(chain, kept, correction):
                         tuple(boundary))
 
 
-def auto_chain_modes(chain, omega_max, margin=AUTO_MARGIN):
-    """Modes per shaft for an Ω range up to ``omega_max`` (``modes = "auto"``), as
-    :func:`ujstab.reduction.auto_modes`: each shaft keeps its fixed-interface modes up to
-    ``margin`` × 2 Ω_max. [-]"""
+CHAIN_AUTO_MARGIN = 1.5
+"""A chain's ``modes = "auto"`` keeps one basis for the whole chart, each shaft's modes up to
+CHAIN_AUTO_MARGIN × 2 Ω_max: the two-shaft model's bases chosen speed by speed
+(:func:`ujstab.reduction.speed_groups`, docs/theory.md §12.3) are not done for chains."""
+
+
+def auto_chain_modes(chain, omega_max, margin=CHAIN_AUTO_MARGIN):
+    """Modes per shaft for an Ω range up to ``omega_max`` (``modes = "auto"``): each shaft
+    keeps its fixed-interface modes up to ``margin`` × 2 Ω_max (:data:`CHAIN_AUTO_MARGIN`).
+    [-]"""
     if not (np.isfinite(omega_max) and omega_max > 0):
         raise ValueError(f"omega_max must be > 0, got {omega_max!r}")
     full = chain.full_matrices()

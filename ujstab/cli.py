@@ -886,7 +886,7 @@ def converge(config, out_dir, jobs, grid, force, elements_text, fmt, dpi):
             raise InputError(f"option '--elements': {count} elements: {exc}") from None
 
     def progress(index, total, mesh):
-        modes = "" if mesh.modes is None else ", modes " + " ".join(map(str, mesh.modes))
+        modes = "" if mesh.modes is None else ", modes " + mesh.modes_label
         click.echo(f"mesh {index + 1}/{total}: {mesh.elements} elements per shaft{modes}, "
                    f"{100 * mesh.result.unstable_fraction:.1f} % unstable, "
                    f"{mesh.result.seconds:.1f} s", err=True)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from . import reduction
 from .chain_config import ChainSpec, PhysicalChainSpec
 from .physical import PhysicalSpec
 from .sweep import run_sweep
@@ -32,6 +33,17 @@ class MeshResult:
     elements: int
     modes: tuple | None
     result: object  # a ujstab.sweep.SweepResult
+
+    @property
+    def modes_label(self):
+        """The modes kept, as the CSV and the progress lines show them: "full", "m1 m2", or
+        for ``modes = "auto"`` chosen speed by speed the smallest and largest basis,
+        "m1 m2 to m1 m2" (docs/theory.md §12.3)."""
+        if self.modes is None:
+            return "full"
+        if isinstance(self.modes[0], tuple):
+            return " to ".join(dict.fromkeys(" ".join(map(str, m)) for m in self.modes))
+        return " ".join(map(str, self.modes))
 
 
 def with_elements(config, elements):
@@ -60,6 +72,9 @@ def run_convergence(config, elements, jobs=2, progress=None):
         model = conf.model.model(conf.sweep.length_ratio if conf.sweep.y_name == "alpha"
                                  else None)
         modes = getattr(model, "modes", None)
+        if getattr(model, "per_speed", False):  # each speed its basis: the smallest, largest
+            bases = reduction.speed_groups(model, conf.sweep.omega.values())
+            modes = (bases[0][0].modes, bases[-1][0].modes)
         mesh = MeshResult(count, modes, run_sweep(conf, jobs=jobs))
         out.append(mesh)
         if progress is not None:
@@ -75,7 +90,7 @@ def table(meshes):
         r = mesh.result
         rows.append({
             "elements": mesh.elements,
-            "modes": "full" if mesh.modes is None else " ".join(str(m) for m in mesh.modes),
+            "modes": mesh.modes_label,
             "unstable_share": r.unstable_fraction,
             "disagreement": float(np.mean(r.unstable != finest.unstable)),
             "rho_change": float(np.max(np.abs(r.rho_max - finest.rho_max))),

@@ -29,7 +29,7 @@ With every mode kept, V is square and invertible and the reduced model has the m
 the full one; in between, the projection converges to it as the modes grow.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import numpy as np
@@ -38,8 +38,12 @@ from . import model as mdl
 from .errors import ConfigError
 
 AUTO = "auto"
-AUTO_MARGIN = 1.5
-"""``modes = "auto"`` keeps each shaft's modes up to AUTO_MARGIN × 2 Ω_max (order-1 lines)."""
+AUTO_MARGIN = 3.0
+"""``modes = "auto"`` keeps each shaft's modes up to AUTO_MARGIN × 2 Ω at each speed Ω of a
+chart (every mode an order-1 line at Ω involves has ω ≤ 2 Ω), see :func:`speed_groups`.
+Measured on the damped fig2 range at p = q = 10, ζ = 0.005, α = 0.8 (docs/theory.md §12.3):
+3.0 misses max|ρ| by 1.9e-4 at most, 2.0 by 2.5e-3; the former rule, one basis up to
+1.5 × 2 Ω_max for the whole chart, by 6.9e-4."""
 AUTO_MIN_MODES = 3
 """... and at least this many per shaft (a low Ω range still needs the shape of the first
 system modes: at Ω = 1.6, α = 0.6, ζ = 0.01, p = q = 10, 1 + 2 modes miss max|ρ| by 7.9e-4,
@@ -64,9 +68,13 @@ class ReducedModel:
     modes: tuple
     shapes: np.ndarray = field(repr=False)
     joint: np.ndarray = field(repr=False)
+    per_speed: bool = False
+    """True for ``modes = "auto"`` over a chart: this basis (chosen for the chart's highest
+    Ω) serves its frequencies and lines, and each speed's multipliers come from the basis
+    chosen for that speed (:func:`speed_groups`)."""
 
     def __getattr__(self, name):  # the physical parameters are those of the nodal model
-        if name in ("full", "modes", "shapes", "joint"):
+        if name in ("full", "modes", "shapes", "joint", "per_speed"):
             raise AttributeError(name)
         return getattr(self.full, name)
 
@@ -206,29 +214,51 @@ def _reduce_cached(model, kept, correction):
 
 
 def auto_modes(model, omega_max, margin=AUTO_MARGIN):
-    """Modes per shaft for an Ω range up to ``omega_max`` (``modes = "auto"``). [-]
+    """Modes per shaft for speeds up to ``omega_max`` (``modes = "auto"``). [-]
 
-    Every system mode that an order-1 Eq. 26 line in the range involves has ω ≤ 2 Ω_max
-    (harmonic ω_i/2, subharmonic ω_i, sum (ω_i + ω_j)/2). Each shaft keeps its fixed-interface
-    modes up to ``margin`` × 2 Ω_max, at least :data:`AUTO_MIN_MODES` (or all it has), plus its
-    static-correction shape, which carries the quasi-static response of the rest. Measured
-    on the damped fig2 range at p = q = 8, this keeps max|ρ| within 1.1e-4 of the full model
-    for α ≤ 0.8 (tests/test_reduction.py, benchmarks/bench.py).
+    Every system mode that an order-1 Eq. 26 line at Ω involves has ω ≤ 2 Ω (harmonic
+    ω_i/2, subharmonic ω_i, sum (ω_i + ω_j)/2). Each shaft keeps its fixed-interface modes up
+    to ``margin`` × 2 Ω_max, at least :data:`AUTO_MIN_MODES` (or all it has), plus its
+    static-correction shape, which carries the quasi-static response of the rest. Chosen at
+    each speed of a chart (:func:`speed_groups`), this keeps max|ρ| within 1.9e-4 of the full
+    model on the damped fig2 range at p = q = 10 (ζ ≥ 0.005, α ≤ 0.8; docs/theory.md §12.3,
+    tests/test_reduction.py, benchmarks/bench.py).
     """
     if not (np.isfinite(omega_max) and omega_max > 0):
         raise ValueError(f"omega_max must be > 0, got {omega_max!r}")
+    cutoff = 2.0 * margin * omega_max
+    return tuple(min(len(w), max(AUTO_MIN_MODES, int(np.sum(w <= cutoff))))
+                 for w in _clamped_frequencies(model))
+
+
+@lru_cache(maxsize=64)
+def _clamped_frequencies(model):
+    """Each shaft's fixed-interface frequencies (shaft 1 clamped at θ_0 and θ_2p, shaft 2 at
+    φ_0), ascending. [-]"""
     full = mdl.full_matrices(model)
     p, q = model.elements
-    cutoff = 2.0 * margin * omega_max
-    counts = []
+    out = []
     for nodes in (np.arange(1, 2 * p), np.arange(full.phi0 + 1, full.phi0 + 1 + 2 * q)):
-        if len(nodes) == 0:
-            counts.append(0)
-            continue
-        w, _ = _clamped_modes(full.mass[np.ix_(nodes, nodes)],
-                              full.stiffness[np.ix_(nodes, nodes)])
-        counts.append(min(len(w), max(AUTO_MIN_MODES, int(np.sum(w <= cutoff)))))
-    return tuple(counts)
+        out.append(_clamped_modes(full.mass[np.ix_(nodes, nodes)],
+                                  full.stiffness[np.ix_(nodes, nodes)])[0] if len(nodes)
+                   else np.zeros(0))
+    return tuple(out)
+
+
+def speed_groups(model, omegas):
+    """The models that give the multipliers at the speeds ``omegas``: a list of
+    ``(model, indices)``, the indices into ``omegas`` in ascending order.
+
+    ``model`` itself for every speed, unless it is the reduced model of ``modes = "auto"``
+    over a chart (``per_speed``): then each speed gets the basis :func:`auto_modes` chooses
+    for it, as ``ujstab point`` does, so a chart's point and the point alone have the same
+    basis. Low speeds, where the step count is highest, get the smallest bases.
+    """
+    if not getattr(model, "per_speed", False):
+        return [(model, np.arange(len(omegas)))]
+    chosen = [auto_modes(model.full, float(w)) for w in omegas]
+    return [(reduce(model.full, kept), np.array([i for i, c in enumerate(chosen) if c == kept]))
+            for kept in sorted(set(chosen))]
 
 
 def parse_modes(value):
@@ -255,7 +285,9 @@ def reduced_model(model, modes, omega_range=None):
             raise ConfigError("\"auto\" chooses the modes from the Ω range of [sweep] or of "
                               "the point; there is none here: give modes = [m1, m2]",
                               key="model.modes")
-        modes = auto_modes(model, max(omega_range))
+        chart = min(omega_range) < max(omega_range)  # a chart's range, not one point's
+        reduced = reduce(model, auto_modes(model, max(omega_range)))
+        return replace(reduced, per_speed=True) if chart else reduced
     return reduce(model, modes)
 
 

@@ -16,7 +16,7 @@ import os
 
 import numpy as np
 
-from . import floquet
+from . import floquet, reduction
 from .errors import ResourceError
 
 TIME_LIMIT = 3600.0
@@ -53,12 +53,12 @@ def sweep_seconds(config, jobs):
     total, d = 0.0, 0
     for i in picked:
         alpha, ratio = rows[i]
-        model = config.model.model(ratio)
-        d = 2 * model.n_free
-        omega_max, damping = floquet.model_rates(model)
-        steps = floquet.step_count(omegas, alpha, omega_max, solver.resolution, damping,
-                                   states=d)
-        total += float(np.sum(steps)) * (d / 8.0) ** _STATE_POWER
+        for model, where in reduction.speed_groups(config.model.model(ratio), omegas):
+            d = 2 * model.n_free  # (each speed's own basis with modes = "auto")
+            omega_max, damping = floquet.model_rates(model)
+            steps = floquet.step_count(omegas[where], alpha, omega_max, solver.resolution,
+                                       damping, states=d)
+            total += float(np.sum(steps)) * (d / 8.0) ** _STATE_POWER
     seconds = total * len(rows) / len(picked) * _STEP_SECONDS
     if solver.about == "orbit":
         seconds *= _ORBIT_FACTOR

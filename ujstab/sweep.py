@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import floquet
+from . import floquet, reduction
 
 
 def shutdown_workers():
@@ -187,7 +187,7 @@ def check_grid(config):
     needs more steps than the solver allows (the smallest Ω of each row decides)."""
     omega_min = float(config.sweep.omega.values().min())
     for alpha, length_ratio in grid_rows(config):
-        model = config.model.model(length_ratio)
+        ((model, _),) = reduction.speed_groups(config.model.model(length_ratio), [omega_min])
         omega_max, damping = floquet.model_rates(model)
         if config.solver.about == "orbit":
             from . import exact
@@ -199,10 +199,19 @@ def check_grid(config):
 
 
 def compute_row(model_spec, solver, omegas, alpha, length_ratio):
-    """Multipliers, verdicts and zones of one row. Pure: same inputs, same bits."""
+    """Multipliers, verdicts and zones of one row. Pure: same inputs, same bits.
+
+    With ``modes = "auto"`` each speed has the basis chosen for it
+    (:func:`ujstab.reduction.speed_groups`); the row's multipliers are then as many as the
+    chart's largest basis has, and those beyond a speed's own basis are 0.
+    """
     model = model_spec.model(length_ratio)
-    phi, steps = floquet.monodromies(model, omegas, alpha, solver.resolution, solver.method)
-    rho = floquet.sorted_multipliers(phi)
+    rho = np.zeros((len(omegas), 2 * model.n_free), dtype=complex)
+    steps = np.zeros(len(omegas), dtype=int)
+    for part, where in reduction.speed_groups(model, omegas):
+        phi, steps[where] = floquet.monodromies(part, omegas[where], alpha, solver.resolution,
+                                                solver.method)
+        rho[where, : phi.shape[-1]] = floquet.sorted_multipliers(phi)
     zones = [floquet.classify(r, solver.tolerance)[1] for r in rho]
     return rho, np.array(zones, dtype="<U11"), steps
 
