@@ -187,8 +187,10 @@ def convergence_chart(config, meshes, rows):
     side.set_ylabel("share of the grid's points [%]")
     side.grid(alpha=0.3)
     side.legend(fontsize=7)
-    for r in rows:
+    for r in rows:  # the finest mesh's note to the left of its point, inside the axes
         modes = "" if r["modes"] == "full" else f"\nmodes {r['modes']}"
+        last = r is rows[-1]
         side.annotate(f"{r['seconds']:.0f} s{modes}", (r["elements"], 100 * r["disagreement"]),
-                      xytext=(4, 6), textcoords="offset points", fontsize=6.5, color="0.3")
+                      xytext=(-4 if last else 4, 6), textcoords="offset points",
+                      ha="right" if last else "left", fontsize=6.5, color="0.3")
     return fig
