@@ -4,6 +4,7 @@ and whole-sentence help."""
 
 import json
 import math
+import re
 import tomllib
 
 import pytest
@@ -203,3 +204,46 @@ def test_time_left_comes_from_the_task_costs_and_the_workers(capsys):
     progress(10, 410)
     assert capsys.readouterr().err.strip() == \
         "10/410 points (2%), 2 s elapsed, about 40 s left"
+
+
+def test_progress_lines_follow_the_expected_time_and_name_the_charts(capsys):
+    # compare-like run: 10 cheap kinematic tasks in the first 0.4 s, then orbit tasks for
+    # 50 s, the run's estimate of the time left exact. Lines come at the first report and
+    # the end of each chart and at every tenth of the time, not of the points (10 % of the
+    # points is 0.2 s of this run)
+    now = [0.0]
+    progress = _Progress(clock=lambda: now[0], parts=("kinematic", "orbit"))
+    reports = [(0.04 * k, 0, 100 * k) for k in range(1, 11)]  # (time, chart, its points done)
+    reports += [(2.0, 1, 10)] + [(2.5 * j, 1, 50 * j) for j in range(2, 21)]
+    for t, chart, points in reports:
+        now[0] = t
+        progress.left(50.0 - t)
+        progress.part(chart, points, 1000)
+        progress(1000 * chart + points, 2000)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[:3] == ["kinematic: 100/1000 points (10%), 0 s elapsed, about 50 s left",
+                         "kinematic: 1000/1000 points (100%), 0 s elapsed, about 50 s left",
+                         "orbit: 10/1000 points (1%), 2 s elapsed, about 48 s left"]
+    assert [line.split(" elapsed")[0].split(", ")[-1] for line in lines[3:]] == \
+        [f"{t} s" for t in range(5, 51, 5)]
+    assert lines[-1] == "orbit: 1000/1000 points (100%), 50 s elapsed, done"
+
+
+def test_compare_reports_each_chart_apart(tmp_path):
+    config = tmp_path / "tiny.toml"
+    config.write_text('name = "tiny"\n[sweep]\nomega = [1.5, 3.0, 8]\nalpha = [0.0, 0.6, 3]\n')
+    result = CliRunner().invoke(main, ["compare", str(config), "--out", str(tmp_path / "o"),
+                                       "--jobs", "1"])
+    assert result.exit_code == 0, result.output
+    lines = [line for line in result.stderr.splitlines() if " points (" in line]
+    pattern = re.compile(r"^(kinematic|orbit): (\d+)/24 points \(\d+%\), \d+ s elapsed, "
+                         r"(about .+ left|done)$")
+    found = [pattern.match(line) for line in lines]
+    assert all(found), lines
+    charts = [m.group(1) for m in found]
+    # kinematic first (its tasks go out first); each chart's first report and its end
+    assert charts == sorted(charts) and charts[0] == "kinematic" and "orbit" in charts
+    assert [m.group(2) for m in found if m.group(1) == "orbit"][0] == "8"  # one row
+    assert [m.group(2) for m in found if m.group(1) == "kinematic"][-1] == "24"
+    assert lines[charts.index("orbit") - 1].endswith("left")  # the kinematic end: more to do
+    assert lines[-1].startswith("orbit: 24/24 points (100%)") and lines[-1].endswith("done")

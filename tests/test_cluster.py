@@ -37,7 +37,7 @@ zeta = [0.0, 0.01]
 """
 BIN = Path(sys.executable).parent
 
-PROGRESS = re.compile(r"^\d+/\d+ points \(")
+PROGRESS = re.compile(r"^(\w+: )?\d+/\d+ points \(")  # compare names the chart
 
 
 def error_lines(output):

@@ -35,7 +35,7 @@ SHAFT = {"length": 1.0, "outer_diameter": 0.09, "inner_diameter": 0.084,
          "shear_modulus": 80e9, "density": 7850.0}
 
 
-PROGRESS = re.compile(r"\d+/\d+ points")  # plain progress lines off a terminal
+PROGRESS = re.compile(r"(\w+: )?\d+/\d+ points")  # plain progress lines off a terminal
 
 
 def run(*args):

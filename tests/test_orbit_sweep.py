@@ -221,6 +221,8 @@ def test_orbit_rows_are_the_same_bits_in_any_task_split():
     # runs for the two rows together, in adaptive substeps that differ between the rows
     # (measured: both converge, α = 0.3 only with substeps halved; four equal substeps
     # reached α = 0.35 only)
+    from ujstab import exact, forced
+
     sweep = _orbit_sweep_module()
     conf = with_overrides(parse_config({"name": "c", "sweep": {"omega": [1.1, 1.3, 3],
                                                                "alpha": [0.3, 0.35, 2]}}),
@@ -231,25 +233,53 @@ def test_orbit_rows_are_the_same_bits_in_any_task_split():
              for out in sweep.compute_task(conf.model, conf.solver, omegas, [row])]
     assert [list(r[4]["orbit"]) for r in together] == [["converged"] * 3, ["converged"] * 3]
     assert _task_bytes(together) == _task_bytes(apart)
+    # The linear start at (1.2, 0.3) does fail, so a part of the row from Ω = 1.2 on must
+    # shoot Ω = 1.1 too, to continue from it as the whole row does
+    model = conf.model.model(None)
+    linear = forced.forced_responses(model, omegas, 0.3, conf.solver.resolution)
+    start = exact.kinematic_state(model, 0.3) + linear.initial_state
+    assert not exact.periodic_orbits(model, [1.2], [0.3], start[1:2], fallback=False)[0].success
+    # Parts of rows (columns [first, stop)), alone or with other rows and parts, are the
+    # same bits as those columns of the whole rows
+    (a, r), (b, _) = rows
+    for parts in ([(a, r, 1, 3)], [(a, r, 2, 3), (b, r, 0, 2)], [(a, r, 0, 1), (b, r)]):
+        out = sweep.compute_task(conf.model, conf.solver, omegas, parts)
+        want = [tuple(x[slice(*sweep.row_span(p, 3))] for x in whole[:4])
+                + ({k: v[slice(*sweep.row_span(p, 3))] for k, v in whole[4].items()},)
+                for p in parts for whole in [together[rows.index(p[:2])]]]
+        assert [len(o[0]) for o in out] == [len(w[0]) for w in want]
+        assert _task_bytes(out) == _task_bytes(want), parts
 
 
-def test_orbit_plan_sends_a_one_row_task_first_and_costs_it_lower():
+def test_orbit_plan_sends_a_part_of_a_row_first_and_costs_it_lower():
     sweep = _orbit_sweep_module()
 
-    def plan(ny):
+    def plan(nx, ny, low=0.05):
         return sweep.plan_sweep(with_overrides(parse_config(
-            {"name": "c", "sweep": {"omega": [0.5, 3.0, 20], "alpha": [0.0, 0.9, ny]}}),
+            {"name": "c", "sweep": {"omega": [low, 6.0, nx], "alpha": [0.0, 1.2, ny]}}),
             about="orbit"))
 
-    big = plan(21)
-    assert [len(c) for c in big.chunks] == [1, 5, 5, 5, 5]
-    assert [r for c in big.chunks for r in c] == big.rows
+    big = plan(200, 21)
+    (lead,), (rest, *_) = big.chunks[:2]
+    first = lead[2]
+    # the lead task is the largest Ω of the first row (the fewest steps), predicted to cost
+    # at most _ORBIT_LEAD_SECONDS; the rest of that row starts the next task
+    assert 0 < first < 200 and lead == (*big.rows[0], first, 200)
+    assert rest == (*big.rows[0], 0, first)
+    assert big.cost(0) <= sweep._ORBIT_LEAD_SECONDS
+    assert sweep.orbit_task_cost([0.0], [big._steps(None)(0.0)]) > sweep._ORBIT_LEAD_SECONDS
+    assert [len(c) for c in big.chunks] == [1, 6, 5, 5, 5]
+    assert [r for c in big.chunks[1:] for r in c if len(r) == 2] == big.rows[1:]
+    assert big.points(0) + big.points(1) == 200 * 6 and big.widths(1)[1:] == [200] * 5
     assert big.dispatch_order == [0, 4, 3, 2, 1]
     costs = [big.cost(i) for i in range(len(big.chunks))]
-    assert costs[0] < min(costs[1:]) / 2 and costs == sorted(costs)
-    # below 20 rows the one-row task would cost more than it is worth: 4 tasks as before
-    assert [len(c) for c in plan(19).chunks] == [5, 5, 5, 4]
-    assert plan(19).dispatch_order == [3, 2, 1, 0]
+    assert costs[0] < min(costs[1:]) / 4 and costs[1:] == sorted(costs[1:])
+    # a row cheap enough as a whole goes first whole
+    short = plan(20, 21, low=2.0)
+    assert short.chunks[0] == [short.rows[0]] and [len(c) for c in short.chunks] == [1, 5, 5, 5, 5]
+    # below 20 rows a lead task would cost more than it is worth: 4 tasks as before
+    assert [len(c) for c in plan(200, 19).chunks] == [5, 5, 5, 4]
+    assert plan(200, 19).dispatch_order == [3, 2, 1, 0]
 
 
 def test_orbit_sweep_csv_is_the_same_bytes_for_any_task_split_and_jobs(tmp_path, monkeypatch):
@@ -259,14 +289,18 @@ def test_orbit_sweep_csv_is_the_same_bytes_for_any_task_split_and_jobs(tmp_path,
     conf = with_overrides(parse_config({"name": "s", "sweep": {"omega": [1.1, 1.3, 3],
                                                                "alpha": [0.2, 0.4, 9]}}),
                           about="orbit")
-    runs = {"plan, 2 jobs": (sweep._ORBIT_TASKS, sweep._ORBIT_LEAD, 2),
-            "a row per task, 1 job": (9, 0, 1)}
-    monkeypatch.setattr(sweep, "_ORBIT_LEAD_ROWS", 9)  # a one-row first task on 9 rows
+    # the plan's 4 tasks after a lead task of the first row's last Ω (the rest of that row
+    # starts the next task), with 2 jobs; every row a task of its own, with 1 job
+    runs = {"plan, 2 jobs": (sweep._ORBIT_TASKS, 9, 0.0, 2),
+            "a row per task, 1 job": (9, 10, 2.0, 1)}
     files = {}
-    for name, (tasks, lead, jobs) in runs.items():
+    for name, (tasks, lead_rows, lead_seconds, jobs) in runs.items():
         monkeypatch.setattr(sweep, "_ORBIT_TASKS", tasks)
-        monkeypatch.setattr(sweep, "_ORBIT_LEAD", lead)
-        assert len(sweep.plan_sweep(conf).chunks) == {4: 5, 9: 9}[tasks]
+        monkeypatch.setattr(sweep, "_ORBIT_LEAD_ROWS", lead_rows)
+        monkeypatch.setattr(sweep, "_ORBIT_LEAD_SECONDS", lead_seconds)
+        plan = sweep.plan_sweep(conf)
+        assert [plan.widths(i) for i in range(len(plan.chunks))] == \
+            {4: [[1], [2, 3, 3], [3, 3], [3, 3], [3, 3]], 9: [[3]] * 9}[tasks]
         path = tmp_path / f"{len(files)}.csv"
         write_grid_csv(sweep.run_sweep(conf, jobs=jobs), path)
         files[name] = path.read_bytes()

@@ -157,6 +157,14 @@ def test_entries_round_trip_and_bad_ones_are_rejected(tmp_path):
     assert [list(r[4]["orbit"]) for r in back] == [["converged"] * 6] * 2
     bare = [(*row[:4], None) for row in output]
     assert [r[4] for r in decode(encode(key, bare), key, 2, 6)] == [None, None]
+    # rows of unequal length (parts of a row in an orbit task): each comes back whole
+    parts = [tuple(x[:2] for x in output[0][:4]) + ({k: v[:2] for k, v in
+                                                     output[0][4].items()},), output[1]]
+    back = decode(encode(key, parts), key, 2, [2, 6])
+    assert [len(r[0]) for r in back] == [2, 6]
+    assert [r[0].tobytes() for r in back] == [r[0].tobytes() for r in parts]
+    assert back[0][4]["twist1"].tobytes() == parts[0][4]["twist1"].tobytes()
+    assert decode(encode(key, parts), key, 2, 6) is None  # not the widths it was stored with
 
     cache = TaskCache(tmp_path / ".c.partial").open(resume=False)
     cache.store(plan, 0, output)

@@ -265,10 +265,16 @@ class _Clock:
     measured times of the tasks back, played out on the backend's slots. The first ``slots``
     tasks start at once; each further one when a task comes back. A running task is credited
     with the time it has run; one running longer than predicted is given a quarter of that
-    time again (it is costlier than predicted, by an unknown amount)."""
+    time again (it is costlier than predicted, by an unknown amount).
 
-    def __init__(self, backend, costs, clock=time.perf_counter):
+    ``kinds`` (one per task, e.g. "kinematic" and "orbit": costs predicted by different
+    rules) rescale each kind by the measured times of its own tasks, once one is back; until
+    then by those of all tasks back."""
+
+    def __init__(self, backend, costs, clock=time.perf_counter, kinds=None):
         self.costs = costs
+        self.kinds = [None] * len(costs) if kinds is None else list(kinds)
+        self.by_kind = {}  # kind → [predicted, measured] of its tasks back
         self.slots = max(1, backend.slots() if hasattr(backend, "slots") else 1)
         self.clock = clock
         self.running = {}  # task → when it started
@@ -289,20 +295,30 @@ class _Clock:
         self.back_.add(index)
         self.predicted += self.costs[index]
         self.measured += seconds
+        kind = self.by_kind.setdefault(self.kinds[index], [0.0, 0.0])
+        kind[0] += self.costs[index]
+        kind[1] += seconds
         self._fill(self.clock())
+
+    def _scale(self, index):
+        """Measured over predicted time, for task ``index``."""
+        predicted, measured = self.by_kind.get(self.kinds[index], (0.0, 0.0))
+        if predicted > 0:
+            return measured / predicted
+        return self.measured / self.predicted
 
     def left(self):
         """Seconds left (None before a task with a cost is back)."""
         if self.predicted <= 0:
             return None
-        scale, now = self.measured / self.predicted, self.clock()
-        free = [max(scale * self.costs[i] - (now - t), (now - t) / 4)
+        now = self.clock()
+        free = [max(self._scale(i) * self.costs[i] - (now - t), (now - t) / 4)
                 for i, t in self.running.items()]
         free += [0.0] * (self.slots - len(free))
         for k in range(self.queue, len(self.costs)):
             if k not in self.back_:
                 slot = free.index(min(free))  # the next task goes to the first slot free
-                free[slot] += scale * self.costs[k]
+                free[slot] += self._scale(k) * self.costs[k]
         return max(free)
 
 
@@ -313,8 +329,11 @@ def run_plans(plans, backend, progress=None, cache=None, started=None):
     progress : optional ``progress(points_done, points_total)``, called as tasks finish. If it
         has a method ``left(seconds)``, that is called just before with the time left [s]
         (None while unknown): the predicted costs of the tasks not yet back
-        (:meth:`ujstab.sweep.SweepPlan.cost`), rescaled by the measured times of those back,
-        played out on the backend's slots (:class:`_Clock`).
+        (:meth:`ujstab.sweep.SweepPlan.cost`), rescaled by the measured times of those back
+        (of the same :attr:`ujstab.sweep.SweepPlan.kind`), played out on the backend's slots
+        (:class:`_Clock`). If it has a method ``part(plan, done, total)``, that is called
+        before too, with the index of the plan of the task just back and that plan's points
+        done and in all (a run of several charts can report them apart).
     cache : optional :class:`ujstab.cache.TaskCache`; tasks found in it are not recomputed,
         every task computed is written to it as soon as it is back.
     started : optional ``started(tasks_from_cache, tasks_total, points_from_cache)``, called
@@ -324,8 +343,9 @@ def run_plans(plans, backend, progress=None, cache=None, started=None):
 
     start = time.perf_counter()
     outputs = [[None] * len(plan.chunks) for plan in plans]
-    total = sum(plan.points(i) for plan in plans for i in range(len(plan.chunks)))
-    todo, done = [], 0
+    totals = [sum(plan.points(i) for i in range(len(plan.chunks))) for plan in plans]
+    total = sum(totals)
+    todo, done, done_by_plan = [], 0, [0] * len(plans)
     for p, plan in enumerate(plans):
         for i in plan.dispatch_order:
             found = None if cache is None else cache.lookup(plan, i)
@@ -334,22 +354,27 @@ def run_plans(plans, backend, progress=None, cache=None, started=None):
             else:
                 outputs[p][i] = found
                 done += plan.points(i)
+                done_by_plan[p] += plan.points(i)
     if started is not None:
         started(sum(len(p.chunks) for p in plans) - len(todo), sum(len(p.chunks) for p in plans),
                 done)
     if progress is not None and done:
         progress(done, total)
-    clock = _Clock(backend, [plans[p].cost(i) for p, i in todo])
+    clock = _Clock(backend, [plans[p].cost(i) for p, i in todo],
+                   kinds=[plans[p].kind for p, _ in todo])
     for k, (seconds, output) in backend.run(timed_task, [plans[p].args(i) for p, i in todo]):
         p, i = todo[k]
         outputs[p][i] = output
         if cache is not None:
             cache.store(plans[p], i, output)
         done += plans[p].points(i)
+        done_by_plan[p] += plans[p].points(i)
         clock.back(k, seconds)
         if progress is not None:
             if hasattr(progress, "left"):
                 progress.left(clock.left())
+            if hasattr(progress, "part"):
+                progress.part(p, done_by_plan[p], totals[p])
             progress(done, total)
     seconds = time.perf_counter() - start
     return [assemble(plan, out, seconds) for plan, out in zip(plans, outputs)]

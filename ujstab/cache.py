@@ -4,9 +4,9 @@ A run's cache is the hidden directory ``OUT/.NAME.partial/`` beside its outputs.
 file per finished task, named by the task's key: a SHA-256 over the environment that decides
 the bits (ujstab, numpy, scipy and Python versions, :func:`ujstab.backends.environment`), the
 computational part of the resolved config ([model] or [physical], [sweep], [solver]: name,
-title and [plot] do not change a task's numbers) and the task's rows. The file is the task's
-arrays (multipliers, zones, steps, orbit flags and the forced response) as ``.npz`` (no
-pickles), followed by the SHA-256 of those bytes. An entry is used only
+title and [plot] do not change a task's numbers) and the task's rows (and columns, for parts
+of a row). The file is the task's arrays (multipliers, zones, steps, orbit flags and the
+forced response), its rows laid end to end, as ``.npz`` (no pickles), followed by the SHA-256 of those bytes. An entry is used only
 when its name, its recorded key, its checksum and its array shapes all check out; anything
 else is deleted and recomputed, never trusted.
 
@@ -59,13 +59,16 @@ def encode(key, output):
     """The bytes of a cache entry: the task's arrays as .npz, then their SHA-256.
 
     ``output`` is a task's list of rows (multipliers, zones, steps, converged, response) with
-    response a dict of arrays or None (see :func:`ujstab.sweep.compute_response_row`)."""
-    arrays = {name: np.stack([row[k] for row in output]) for k, name in enumerate(_ARRAYS)}
+    response a dict of arrays or None (see :func:`ujstab.sweep.compute_response_row`). Each
+    array holds the task's rows laid end to end along Ω (rows may differ in length: parts of
+    a row, :func:`ujstab.sweep.row_span`)."""
+    arrays = {name: np.concatenate([row[k] for row in output])
+              for k, name in enumerate(_ARRAYS)}
     responses = [row[4] for row in output]
     if any(r is not None for r in responses):
         names = _RESPONSE + ((_ORBIT,) if _ORBIT in responses[0] else ()) \
             + (_CHAIN if _CHAIN[0] in responses[0] else ())
-        arrays.update({name: np.stack([r[name] for r in responses]) for name in names})
+        arrays.update({name: np.concatenate([r[name] for r in responses]) for name in names})
     buffer = io.BytesIO()
     np.savez(buffer, key=np.array(key), **arrays)
     payload = buffer.getvalue()
@@ -80,7 +83,10 @@ def _valid_response(arrays, shape):
 
 
 def decode(data, key, rows, columns):
-    """The task output stored in ``data``, or None if anything about it does not check out."""
+    """The task output stored in ``data``, or None if anything about it does not check out.
+
+    rows : how many rows the task has; columns : the points of each (one number for all, or
+    one per row)."""
     payload, digest = data[:-_DIGEST], data[-_DIGEST:]
     if len(data) <= _DIGEST or hashlib.sha256(payload).digest() != digest:
         return None
@@ -97,20 +103,25 @@ def decode(data, key, rows, columns):
     except (ValueError, OSError, KeyError, EOFError):
         return None
     rho, zone, steps, converged = (arrays[name] for name in _ARRAYS)
-    shape = (rows, columns)
-    if rho.ndim != 3 or rho.shape[:2] != shape or rho.dtype != np.complex128 \
+    widths = [columns] * rows if np.ndim(columns) == 0 else list(columns)
+    if len(widths) != rows:
+        return None
+    shape = (sum(widths),)
+    if rho.ndim != 2 or rho.shape[:1] != shape or rho.dtype != np.complex128 \
             or any(a.shape != shape for a in (zone, steps, converged)) \
             or zone.dtype.kind != "U" or steps.dtype.kind not in "iu" \
             or converged.dtype != np.bool_:
         return None
     if _RESPONSE[0] in arrays and not _valid_response(arrays, shape):
         return None
-    if any(n in arrays and not (arrays[n].ndim == 3 and arrays[n].shape[:2] == shape
+    if any(n in arrays and not (arrays[n].ndim == 2 and arrays[n].shape[:1] == shape
                                 and arrays[n].dtype == np.float64) for n in _CHAIN):
         return None
     names = [n for n in _RESPONSE + (_ORBIT,) + _CHAIN if n in arrays]
-    return [(rho[r], zone[r], steps[r], converged[r],
-             {n: arrays[n][r] for n in names} if names else None) for r in range(rows)]
+    ends = np.cumsum([0] + widths)
+    return [(rho[a:b], zone[a:b], steps[a:b], converged[a:b],
+             {n: arrays[n][a:b] for n in names} if names else None)
+            for a, b in zip(ends[:-1], ends[1:])]
 
 
 class TaskCache:
@@ -149,7 +160,7 @@ class TaskCache:
             return None
         except OSError:
             data = b""
-        output = decode(data, key, len(plan.chunks[index]), len(plan.omegas))
+        output = decode(data, key, len(plan.chunks[index]), plan.widths(index))
         if output is None:
             self.rejected += 1
             path.unlink(missing_ok=True)

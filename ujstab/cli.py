@@ -620,14 +620,18 @@ def _parse_grid(text):
 
 class _Progress:
     """Points done, rate and time left on stderr: a bar redrawn in place on a terminal, else
-    (a log file, a batch job) one plain line at the first report, which gives an early ETA, and
-    at every further tenth of the points.
+    (a log file, a batch job) plain lines: one at the first report, which gives an early ETA,
+    one at every further tenth of the run's expected time (of its points while the run gives
+    no time left) and one at the end.
 
     The time left is the run's own estimate when it gives one (:meth:`left`, from the
     predicted and measured task costs: tasks of unequal cost, such as an orbit chart's small
-    first task, and several workers), else the points left at the rate so far."""
+    first task, and several workers), else the points left at the rate so far. A run of
+    several charts named by ``parts`` (compare: "kinematic", "orbit") reports each chart's
+    points apart, "orbit: 200/20000 points (1%), …", with the first report and the end of
+    each chart always printed; the time left is always the whole run's."""
 
-    def __init__(self, label="points", clock=time.perf_counter):
+    def __init__(self, label="points", clock=time.perf_counter, parts=None):
         self.tty = sys.stderr.isatty()
         self.label = label
         self.clock = clock
@@ -635,10 +639,18 @@ class _Progress:
         self.next_tenth = 0  # the first report with points done is always printed
         self.skipped = 0  # points taken from the task cache (--resume): no work done now
         self.estimate = None  # seconds left as the run estimates them, if it does
+        self.parts = parts
+        self.current = None  # (part, done, total) of the task just back, with parts
+        self.reported = set()  # the parts whose first report was printed
 
     def left(self, seconds):
         """The time left [s] as the run estimates it (None: unknown), for the next report."""
         self.estimate = seconds
+
+    def part(self, index, done, total):
+        """The next report is for chart ``index`` of ``parts``, ``done`` of its ``total``
+        points done."""
+        self.current = (index, done, total)
 
     def cached(self, points):
         """``points`` are done already (from the task cache): the rate and the time left
@@ -651,23 +663,33 @@ class _Progress:
         fresh = done - self.skipped
         rate = fresh / elapsed if elapsed > 0 and fresh > 0 else 0.0
         left = (total - done) / rate if rate > 0 else float("nan")
+        tenths = 10 * done // total  # of the work done: of the time, if the run estimates it
         if self.estimate is not None and fresh > 0:
             left = self.estimate
+            tenths = int(10 * elapsed / (elapsed + left)) if elapsed + left > 0 else 10
+        name, shown, of = "", done, total
+        part, self.current = self.current, None
+        if self.parts is not None and part is not None:
+            name, shown, of = f"{self.parts[part[0]]}: ", part[1], part[2]
         if self.tty:
             width = 30
             bar = "#" * int(width * done / total)
-            click.echo(f"\r[{bar:<{width}}] {done}/{total} {self.label}  {rate:,.0f} pts/s  "
-                       f"{left:5.0f} s left ", nl=False, err=True)
+            click.echo(f"\r{name}[{bar:<{width}}] {done}/{total} {self.label}  "
+                       f"{rate:,.0f} pts/s  {left:5.0f} s left ", nl=False, err=True)
             if done == total:
                 click.echo("", err=True)
             return
-        if done == 0 or 10 * done < self.next_tenth * total:
+        first = bool(name) and part[0] not in self.reported
+        if done == 0 or not (first or done == total or (name and shown == of)
+                             or tenths >= self.next_tenth):
             return
+        if name:
+            self.reported.add(part[0])
         # after the report of the cached points, the first computed ones give the early ETA
-        self.next_tenth = 0 if fresh <= 0 else 10 * done // total + 1
+        self.next_tenth = 0 if fresh <= 0 else max(self.next_tenth, tenths + 1)
         eta = "done" if done == total else "from the cache" if fresh <= 0 \
             else f"about {_duration(left)} left"
-        click.echo(f"{done}/{total} {self.label} ({100 * done / total:.0f}%), "
+        click.echo(f"{name}{shown}/{of} {self.label} ({100 * shown / of:.0f}%), "
                    f"{_duration(elapsed)} elapsed, {eta}", err=True)
 
 
@@ -782,7 +804,7 @@ def compare(config, out_dir, jobs, grid, force, scheduler, resume, fmt, dpi):
     plans = [plan_sweep(cfg.with_overrides(conf, about=about)) for about in cfg.ABOUT]
     with OutputSet(out_dir, f"{conf.name}_compare") as out:  # the cache under its lock
         (kinematic, orbit), (written, disagree), _ = execute(
-            plans, backend, out, resume, _Progress(),
+            plans, backend, out, resume, _Progress(parts=cfg.ABOUT),
             lambda results: write_compare_outputs(conf, *results, out, fmt, dpi))
     ny, nx = kinematic.shape
     click.echo(f"{conf.name}: {nx * ny} points ({nx} × {ny}); verdicts disagree at "

@@ -36,10 +36,12 @@ def shutdown_workers():
 
 _ROWS_PER_TASK = 2  # small tasks keep both workers busy and the progress bar moving
 _ORBIT_TASKS = 4  # orbit sweeps: rows of one task are shot together, so few large tasks …
-_ORBIT_LEAD = 1  # … after a first task of one row (the smallest α), sent out first: it ends
-# within seconds, so the first progress report and its time left come early. Shot alone, a
-# row costs about as much as the loops of a whole task (below), so only grids of at least
-# _ORBIT_LEAD_ROWS rows get it (fig2 at 100 × 50: +4.8 % CPU measured; at 40 × 12 +13 %).
+_ORBIT_LEAD_SECONDS = 2.0  # … after a first task sent out alone, of the first row's largest
+# Ω only (the cheapest points: fewest steps per period), as many as fit in about this
+# predicted CPU time: it ends within seconds, so the first progress report and its time
+# left come early. The rest of that row rides with the next rows in their task (its Newton
+# loops are theirs), so the lead costs only its own loops. Grids of fewer than
+# _ORBIT_LEAD_ROWS rows have no lead task.
 _ORBIT_LEAD_ROWS = 20
 
 # Predicted cost of a task [CPU s on this project's machine], for the time left of the
@@ -245,6 +247,12 @@ def compute_response_row(model_spec, solver, omegas, alpha, length_ratio):
     return (rho, np.array(zones, dtype="<U11"), steps, np.ones(len(omegas), bool), response)
 
 
+def row_span(row, nx):
+    """The columns [first, stop) of a task's row entry: (alpha, length_ratio) is a whole row
+    of ``nx`` points, (alpha, length_ratio, first, stop) a part of it (orbit charts only)."""
+    return (row[2], row[3]) if len(row) > 2 else (0, nx)
+
+
 def compute_orbit_rows(model_spec, solver, omegas, rows):
     """Rows analysed about the exact periodic orbit (docs/theory.md §10).
 
@@ -257,12 +265,17 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
     found none). Points without an orbit have NaN multipliers, zone "" and no verdict. A
     converged orbit whose twist exceeds :data:`ujstab.forced.TWIST_BOUND` keeps its verdict;
     its response is "resonant" (no numbers).
+
+    A row entry (alpha, length_ratio, first, stop) is the part of the row from column
+    ``first`` to ``stop`` (:func:`row_span`), the same bits as in the whole row: where its
+    first point fails from the linear start (its continuation would start before
+    ``first``), the columns before it are shot too, and dropped.
     """
     from . import exact, forced  # only orbit sweeps need them
 
     out = [None] * len(rows)
     by_model = {}
-    for i, (_, ratio) in enumerate(rows):
+    for i, (_, ratio, *_) in enumerate(rows):
         by_model.setdefault(ratio, []).append(i)
     nx = len(omegas)
     for ratio, index in by_model.items():
@@ -271,16 +284,18 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
         alphas = np.array([rows[i][0] for i in index])
         ny = len(index)
         d = 2 * model.n_free
+        # the linear starts of the whole row: a point's start does not depend on the columns
         guesses = np.full((ny, nx, d), np.nan)
         for k, alpha in enumerate(alphas):
             linear = forced.forced_responses(model, omegas, alpha, solver.resolution)
             guesses[k] = exact.kinematic_state(model, alpha) + linear.initial_state
-        grid_alpha = np.repeat(alphas, nx)
-        grid_omega = np.tile(omegas, ny)
-        found = exact.periodic_orbits(model, grid_omega, grid_alpha, guesses.reshape(-1, d),
-                                      solver.tolerance, resolution=solver.resolution,
-                                      system=system, fallback=False)
-        found = [found[k * nx : (k + 1) * nx] for k in range(ny)]
+        spans = [row_span(rows[i], nx) for i in index]
+        found = [[None] * nx for _ in range(ny)]
+        _shoot_columns(exact, model, system, solver, omegas, alphas, guesses, found,
+                       [range(*span) for span in spans])
+        first = [f if found[k][f].success else 0 for k, (f, _) in enumerate(spans)]
+        _shoot_columns(exact, model, system, solver, omegas, alphas, guesses, found,
+                       [range(f, stop) for f, (_, stop) in zip(first, spans)])
         # Continuation along Ω where the linear start failed: from the last converged orbit
         # of the row, in adaptive substeps with a secant predictor (docs/theory.md §11.6).
         # A row whose continuation from an orbit failed is not continued from that orbit
@@ -289,7 +304,9 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
         for col in range(1, nx):
             retry, last = [], []
             for k in range(ny):
-                done = [c for c in range(col) if found[k][c].success]
+                if not first[k] < col < spans[k][1]:
+                    continue
+                done = [c for c in range(first[k], col) if found[k][c].success]
                 if not found[k][col].success and done and done[-1] != given_up[k]:
                     retry.append(k)
                     last.append(done[-1])
@@ -302,8 +319,22 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
                     if orbit is None or not orbit.success:
                         given_up[k] = c
         for k, i in enumerate(index):
-            out[i] = _orbit_row(found[k], d)
+            out[i] = _orbit_row(found[k][slice(*spans[k])], d)
     return out
+
+
+def _shoot_columns(exact, model, system, solver, omegas, alphas, guesses, found, columns):
+    """Shoot, from their linear starts ``guesses`` (rows, nx, 2n), the points of every row k
+    at ``columns[k]`` not yet in ``found[k]`` (all in one batch: a point's orbit is the same
+    bits in any batch, docs/theory.md §11.6), into ``found``."""
+    where = [(k, c) for k, cols in enumerate(columns) for c in cols if found[k][c] is None]
+    if not where:
+        return
+    k, c = (np.array(v) for v in zip(*where))
+    shot = exact.periodic_orbits(model, omegas[c], alphas[k], guesses[k, c], solver.tolerance,
+                                 resolution=solver.resolution, system=system, fallback=False)
+    for k, c, orbit in zip(k, c, shot):
+        found[k][c] = orbit
 
 
 _FIRST_SUBSTEP = 0.25  # first continuation substep, as a share of the gap to the failed Ω
@@ -447,10 +478,13 @@ def _compute_rows(model_spec, solver, omegas, rows):
 @dataclass(frozen=True)
 class SweepPlan:
     """The tasks of one chart: ``chunks[i]`` is a list of (alpha, length_ratio) rows, computed
-    by ``compute_task(plan, i)``. Task sizes depend on the grid only, never on the number of
+    by ``compute_task(plan, i)``; an orbit chart's first row may be split in two parts
+    (alpha, length_ratio, first, stop) of columns [first, stop) (:func:`row_span`), in the
+    lead task and the next. Task sizes depend on the grid only, never on the number of
     workers or on where they run; and every row's results are the same bits whatever rows
-    share its task (about the orbit too: docs/theory.md §11.6), so the results depend on
-    neither. ``lead`` tasks at the start are sent out first (small ones: an early report)."""
+    or parts of rows share its task (about the orbit too: docs/theory.md §11.6), so the
+    results depend on neither. ``lead`` tasks at the start are sent out first (small ones:
+    an early report)."""
 
     config: object
     omegas: np.ndarray
@@ -462,25 +496,41 @@ class SweepPlan:
         """The arguments of :func:`_compute_rows` for task ``index``."""
         return (self.config.model, self.config.solver, self.omegas, self.chunks[index])
 
+    def widths(self, index):
+        """The number of points of each row entry of task ``index``."""
+        nx = len(self.omegas)
+        return [stop - first for first, stop in (row_span(row, nx) for row in self.chunks[index])]
+
     def points(self, index):
-        return len(self.chunks[index]) * len(self.omegas)
+        return sum(self.widths(index))
+
+    @property
+    def kind(self):
+        """What the cost of a task is predicted for: "kinematic", "orbit" or "chain orbit"
+        (the time left rescales each kind by its own measured times)."""
+        if self.config.solver.about != "orbit":
+            return "kinematic"
+        return "chain orbit" if getattr(self.config.model, "joints", None) is not None \
+            else "orbit"
 
     def cost(self, index):
         """Predicted CPU time of task ``index`` [s] (see :data:`_ORBIT_STEP_SECONDS`): a
-        rough guide (±50 %) for the time left, never for the results."""
-        chunk = self.chunks[index]
-        spec, solver = self.config.model, self.config.solver
-        if solver.about != "orbit" or getattr(spec, "joints", None) is not None:
+        rough guide for the time left, never for the results."""
+        if self.kind != "orbit":
             return _KINEMATIC_POINT_SECONDS * self.points(index)
+        chunk, nx = self.chunks[index], len(self.omegas)
+        steps = self._steps(chunk[0][1])
+        return orbit_task_cost([row[0] for row in chunk],
+                               [steps(row[0])[slice(*row_span(row, nx))] for row in chunk])
+
+    def _steps(self, length_ratio):
+        """steps(alpha): the RK steps per period of every Ω of a row (exact.step_count)."""
         from . import exact
 
-        omega_max, damping = floquet.model_rates(spec.model(chunk[0][1]))
-        steps = np.array([exact.step_count(self.omegas, np.full(len(self.omegas), alpha),
-                                           omega_max, solver.resolution, damping)
-                          for alpha, _ in chunk])
-        top = max(float(alpha) for alpha, _ in chunk)
-        loops = float(np.unique(steps).sum()) * (1.0 + _ORBIT_ALPHA_COST * top)
-        return _ORBIT_STEP_SECONDS * float(steps.sum()) + _ORBIT_LOOP_SECONDS * loops
+        solver = self.config.solver
+        omega_max, damping = floquet.model_rates(self.config.model.model(length_ratio))
+        return lambda alpha: exact.step_count(self.omegas, np.full(len(self.omegas), alpha),
+                                              omega_max, solver.resolution, damping)
 
     @property
     def dispatch_order(self):
@@ -489,16 +539,43 @@ class SweepPlan:
         return list(range(self.lead)) + list(reversed(range(self.lead, len(self.chunks))))
 
 
+def orbit_task_cost(alphas, steps):
+    """Predicted CPU time [s] of an orbit task whose rows (or parts of rows) have joint
+    angles ``alphas`` [rad] and RK steps per period ``steps`` (one array per row, one entry
+    per point), see :data:`_ORBIT_STEP_SECONDS`."""
+    top = max(float(alpha) for alpha in alphas)
+    every = np.concatenate(steps)
+    loops = float(np.unique(every).sum()) * (1.0 + _ORBIT_ALPHA_COST * top)
+    return _ORBIT_STEP_SECONDS * float(every.sum()) + _ORBIT_LOOP_SECONDS * loops
+
+
 def plan_sweep(config):
     """The :class:`SweepPlan` of ``config`` (which must have a [sweep])."""
     omegas = config.sweep.omega.values()
     rows = grid_rows(config)
     if config.solver.about != "orbit":
         return SweepPlan(config, omegas, rows, _chunked(rows, _ROWS_PER_TASK))
-    lead = _ORBIT_LEAD if len(rows) >= _ORBIT_LEAD_ROWS else 0
-    rest = rows[lead:]
-    chunks = [[row] for row in rows[:lead]] + _chunked(rest, -(-len(rest) // _ORBIT_TASKS))
-    return SweepPlan(config, omegas, rows, chunks, lead)
+    if len(rows) < _ORBIT_LEAD_ROWS:
+        return SweepPlan(config, omegas, rows, _chunked(rows, -(-len(rows) // _ORBIT_TASKS)))
+    plan = SweepPlan(config, omegas, rows, [])
+    chunks = _chunked(rows[1:], -(-(len(rows) - 1) // _ORBIT_TASKS))
+    # a chain's points continue from the previous Ω: its rows are not split
+    first = 0 if plan.kind == "chain orbit" else _lead_columns(plan, rows[0])
+    if first == 0:  # the whole first row is cheap enough (or a chain's)
+        return SweepPlan(config, omegas, rows, [[rows[0]]] + chunks, 1)
+    chunks[0] = [(*rows[0], 0, first)] + chunks[0]
+    return SweepPlan(config, omegas, rows, [[(*rows[0], first, len(omegas))]] + chunks, 1)
+
+
+def _lead_columns(plan, row):
+    """The first column of the lead task: the smallest for which the Ω from it to the end
+    of ``row`` are predicted to cost at most :data:`_ORBIT_LEAD_SECONDS` (the largest Ω are
+    the cheapest); 0 where the whole row does."""
+    steps = plan._steps(row[1])(row[0])
+    for first in range(len(steps)):
+        if orbit_task_cost([row[0]], [steps[first:]]) <= _ORBIT_LEAD_SECONDS:
+            return first
+    return len(steps) - 1
 
 
 def _chunked(rows, size):
@@ -513,7 +590,13 @@ steps, converged, response), see :func:`compute_response_row`."""
 def timed_task(*args):
     """(seconds, compute_task(*args)): the function every backend runs (local processes or a
     Dask cluster); the wall time of the task where it ran sets the time left of the progress
-    reports."""
+    reports. The modules a task needs are imported before the clock starts: a worker's first
+    task would otherwise count their import (about 0.6 s of CPU for an orbit chart), which
+    no later task pays."""
+    from . import forced  # noqa: F401 - every chart's rows need it
+
+    if args[1].about == "orbit":
+        from . import exact  # noqa: F401
     start = time.perf_counter()
     output = compute_task(*args)
     return time.perf_counter() - start, output
@@ -542,11 +625,35 @@ def torque_unit_of(physical):
     return physical.shafts[0].shaft.stiffness  # a chain: shaft 1 sets the units
 
 
+def _whole_rows(plan, outputs):
+    """The outputs of the rows of ``plan`` in order, the parts of a split row (adjacent in
+    task order, :func:`plan_sweep`) joined along Ω."""
+    nx = len(plan.omegas)
+    rows, parts = [], []
+    for chunk, output in zip(plan.chunks, outputs):
+        for row, computed in zip(chunk, output):
+            if len(row) == 2:
+                rows.append(computed)
+                continue
+            parts.append((row_span(row, nx)[0], computed))
+            if sum(len(c[2]) for _, c in parts) == nx:
+                rows.append(_joined([c for _, c in sorted(parts, key=lambda p: p[0])]))
+                parts = []
+    return rows
+
+
+def _joined(parts):
+    """One row's output from the outputs of its parts, in order of Ω."""
+    response = None if parts[0][4] is None else \
+        {key: np.concatenate([p[4][key] for p in parts]) for key in parts[0][4]}
+    return tuple(np.concatenate([p[k] for p in parts]) for k in range(4)) + (response,)
+
+
 def assemble(plan, outputs, seconds):
     """The :class:`SweepResult` of ``plan`` from the outputs of its tasks (in task order)."""
     config, omegas, rows = plan.config, plan.omegas, plan.rows
     sweep = config.sweep
-    computed = [row for chunk in outputs for row in chunk]
+    computed = _whole_rows(plan, outputs)
 
     rho = np.stack([c[0] for c in computed])
     physical = config.model if config.model.table == "physical" else None
