@@ -6,9 +6,9 @@ the bits (ujstab, numpy, scipy and Python versions, :func:`ujstab.backends.envir
 computational part of the resolved config ([model] or [physical], [sweep], [solver]: name,
 title and [plot] do not change a task's numbers) and the task's rows (and columns, for parts
 of a row). The file is the task's arrays (multipliers, zones, steps, orbit flags and the
-forced response), its rows laid end to end, as ``.npz`` (no pickles), followed by the SHA-256 of those bytes. An entry is used only
-when its name, its recorded key, its checksum and its array shapes all check out; anything
-else is deleted and recomputed, never trusted.
+forced response), its rows laid end to end, as ``.npz`` (no pickles), followed by the
+SHA-256 of those bytes. An entry is used only when its name, its recorded key, its checksum
+and its array shapes all check out; anything else is deleted and recomputed, never trusted.
 
 Entries are written under a temporary name and renamed, so a run killed at any instant
 (SIGKILL included) leaves only whole entries. Without ``resume`` an existing cache is thrown

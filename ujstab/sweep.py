@@ -45,16 +45,24 @@ _ORBIT_LEAD_SECONDS = 2.0  # … after a first task sent out alone, of the first
 _ORBIT_LEAD_ROWS = 20
 
 # Predicted cost of a task [CPU s on this project's machine], for the time left of the
-# progress reports (only ratios matter: run_plans rescales them by the measured task times).
-# Kinematic rows: per point. Orbit tasks (measured on fig2, p = q = 1, rows alone and in
-# tasks of 4 and 25 rows): the Newton loops of a task cost about 0.4 ms per step of each
-# step count that occurs (3.2 s at 200 Ω from 0.05 to 6), times 1 + 11 α_max (its slowest
-# rows converge last: 46 s at α = 1.2), however many rows share them; on top of that every
-# point costs about 0.17 ms per step (13 ms at 200 Ω). ±50 %, measured on one model.
+# progress reports (run_plans rescales each kind by the measured task times). Kinematic rows:
+# per point. Orbit tasks (docs/theory.md §11.6, fitted on fig2, p = q = 1, at 200 × 100
+# from the integrator's own counts): the RK integrator costs about _ORBIT_LOOP_SECONDS per
+# step it takes for a batch, whatever its size, plus _ORBIT_STEP_SECONDS per step and point,
+# and every point _ORBIT_POINT_SECONDS (its linear start, multipliers and peaks).
+# A task's batch has one group per step count, each marched for as many Newton iterations as
+# its slowest point needs (about 1 + 4.1 α_max); a point takes about 1.4 + 2.6 α of them
+# (α ≤ 0.9; 1 at α = 0). A share 0.3 (α − 0.35)² of the points (by steps) fails from its
+# linear start and is continued along Ω, for about 16 point-steps and 3.2 (25 / rows)^0.6
+# batch steps of its own step count (the failing rows of a column share their batch).
 _KINEMATIC_POINT_SECONDS = 1.3e-4
-_ORBIT_STEP_SECONDS = 1.7e-4
-_ORBIT_LOOP_SECONDS = 4e-4
-_ORBIT_ALPHA_COST = 11.0
+_ORBIT_LOOP_SECONDS = 1.28e-3
+_ORBIT_STEP_SECONDS = 1.46e-5
+_ORBIT_POINT_SECONDS = 1.22e-3
+_ORBIT_GROUP_ITERATIONS = (1.0, 4.1)  # 1 + 4.1 α_max
+_ORBIT_POINT_ITERATIONS = (1.4, 2.6, 0.9)  # 1.4 + 2.6 min(α, 0.9)
+_ORBIT_FAILING = (0.3, 0.35)  # 0.3 max(0, α − 0.35)²
+_ORBIT_CONTINUATION = (3.2, 0.6, 16.0)  # 3.2 (25 / rows)^0.6 batch steps, 16 point-steps
 
 
 @dataclass(frozen=True)
@@ -330,10 +338,11 @@ def _shoot_columns(exact, model, system, solver, omegas, alphas, guesses, found,
     where = [(k, c) for k, cols in enumerate(columns) for c in cols if found[k][c] is None]
     if not where:
         return
-    k, c = (np.array(v) for v in zip(*where))
-    shot = exact.periodic_orbits(model, omegas[c], alphas[k], guesses[k, c], solver.tolerance,
-                                 resolution=solver.resolution, system=system, fallback=False)
-    for k, c, orbit in zip(k, c, shot):
+    rows, cols = (np.array(v) for v in zip(*where))
+    shot = exact.periodic_orbits(model, omegas[cols], alphas[rows], guesses[rows, cols],
+                                 solver.tolerance, resolution=solver.resolution, system=system,
+                                 fallback=False)
+    for (k, c), orbit in zip(where, shot):
         found[k][c] = orbit
 
 
@@ -514,14 +523,21 @@ class SweepPlan:
             else "orbit"
 
     def cost(self, index):
-        """Predicted CPU time of task ``index`` [s] (see :data:`_ORBIT_STEP_SECONDS`): a
-        rough guide for the time left, never for the results."""
+        """Predicted CPU time of task ``index`` [s] (see :data:`_ORBIT_LOOP_SECONDS`): a
+        guide for the time left (docs/theory.md §11.6 gives its accuracy), never for the
+        results."""
         if self.kind != "orbit":
             return _KINEMATIC_POINT_SECONDS * self.points(index)
-        chunk, nx = self.chunks[index], len(self.omegas)
-        steps = self._steps(chunk[0][1])
-        return orbit_task_cost([row[0] for row in chunk],
-                               [steps(row[0])[slice(*row_span(row, nx))] for row in chunk])
+        nx, by_model = len(self.omegas), {}
+        for row in self.chunks[index]:  # the rows of one model are shot as one batch
+            by_model.setdefault(row[1], []).append(row)
+        total = 0.0
+        for ratio, rows in by_model.items():
+            steps = self._steps(ratio)
+            total += orbit_task_cost([row[0] for row in rows],
+                                     [steps(row[0])[slice(*row_span(row, nx))] for row in rows],
+                                     not self.config.model.model(ratio).damped)
+        return total
 
     def _steps(self, length_ratio):
         """steps(alpha): the RK steps per period of every Ω of a row (exact.step_count)."""
@@ -539,14 +555,28 @@ class SweepPlan:
         return list(range(self.lead)) + list(reversed(range(self.lead, len(self.chunks))))
 
 
-def orbit_task_cost(alphas, steps):
+def orbit_task_cost(alphas, steps, reversible=True):
     """Predicted CPU time [s] of an orbit task whose rows (or parts of rows) have joint
     angles ``alphas`` [rad] and RK steps per period ``steps`` (one array per row, one entry
-    per point), see :data:`_ORBIT_STEP_SECONDS`."""
-    top = max(float(alpha) for alpha in alphas)
-    every = np.concatenate(steps)
-    loops = float(np.unique(every).sum()) * (1.0 + _ORBIT_ALPHA_COST * top)
-    return _ORBIT_STEP_SECONDS * float(every.sum()) + _ORBIT_LOOP_SECONDS * loops
+    per point), see :data:`_ORBIT_LOOP_SECONDS`. ``reversible``: undamped, so Newton
+    integrates half periods."""
+    alphas = np.asarray(alphas, dtype=float)
+    half = [np.asarray(s, dtype=float) / (2.0 if reversible else 1.0) for s in steps]
+    every = np.concatenate(half)
+    base, slope = _ORBIT_GROUP_ITERATIONS
+    loops = float(np.unique(every).sum()) * (1.0 if alphas.max() == 0 else
+                                               base + slope * alphas.max())
+    base, slope, top = _ORBIT_POINT_ITERATIONS
+    scale, onset = _ORBIT_FAILING
+    iterations = np.where(alphas == 0, 1.0, base + slope * np.minimum(alphas, top))
+    failing = scale * np.maximum(alphas - onset, 0.0) ** 2
+    work = np.array([h.sum() for h in half])
+    continued = float(failing @ work)
+    shared, exponent, steps_each = _ORBIT_CONTINUATION
+    loops += shared * (25.0 / len(alphas)) ** exponent * continued
+    points = float(iterations @ work) + steps_each * continued
+    return (_ORBIT_LOOP_SECONDS * loops + _ORBIT_STEP_SECONDS * points
+            + _ORBIT_POINT_SECONDS * len(every))
 
 
 def plan_sweep(config):
@@ -573,7 +603,8 @@ def _lead_columns(plan, row):
     the cheapest); 0 where the whole row does."""
     steps = plan._steps(row[1])(row[0])
     for first in range(len(steps)):
-        if orbit_task_cost([row[0]], [steps[first:]]) <= _ORBIT_LEAD_SECONDS:
+        if orbit_task_cost([row[0]], [steps[first:]], not plan.config.model.model(row[1]).damped) \
+                <= _ORBIT_LEAD_SECONDS:
             return first
     return len(steps) - 1
 
