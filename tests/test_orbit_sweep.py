@@ -282,6 +282,32 @@ def test_orbit_plan_sends_a_part_of_a_row_first_and_costs_it_lower():
     assert plan(200, 19).dispatch_order == [3, 2, 1, 0]
 
 
+# CPU seconds of fig2's orbit tasks (the lead task of the first row from column 10 (200 Ω)
+# or 2 (100 Ω) on, then the plan's 4 tasks), each computed alone in one process (22 Dec 2026, load 2.4–6.4; CPU time does not grow with the load the
+# way wall time does): at 200 × 100 with counting wrappers around the integrator, at 100 × 50
+# by benchmarks/orbit_tasks.py. Costs within a task span 1.2 s to 208 s.
+MEASURED_TASK_CPU = {(200, 100): (10, [1.2, 22.8, 41.7, 93.1, 208.0]),
+                     (100, 50): (2, [1.8, 11.5, 17.7, 38.9, 96.0])}
+
+
+@pytest.mark.parametrize("grid", sorted(MEASURED_TASK_CPU))
+def test_orbit_task_costs_follow_the_measured_cpu(grid):
+    # the time left rescales the predicted costs by the measured times of the tasks back, so
+    # what matters is their ratios: measured/predicted within 0.83–1.16 for these 10 tasks
+    # (the model was fitted on them); the earlier model had 0.29–1.67 at 200 × 100
+    from ujstab.config import load_config, with_grid
+
+    sweep = _orbit_sweep_module()
+    plan = sweep.plan_sweep(with_overrides(with_grid(load_config("configs/fig2.toml"), *grid),
+                                           about="orbit"))
+    (first, measured), row = MEASURED_TASK_CPU[grid], plan.rows[0]
+    chunks = [[(*row, first, grid[0])], [(*row, 0, first)] + plan.chunks[1][1:]] + plan.chunks[2:]
+    plan = sweep.SweepPlan(plan.config, plan.omegas, plan.rows, chunks, 1)
+    ratio = np.array(measured) / [plan.cost(i) for i in range(5)]
+    assert np.all((0.75 <= ratio) & (ratio <= 1.25)), ratio
+    assert ratio.max() / ratio.min() <= 1.4, ratio
+
+
 def test_orbit_sweep_csv_is_the_same_bytes_for_any_task_split_and_jobs(tmp_path, monkeypatch):
     from ujstab.report import write_grid_csv
 
