@@ -283,9 +283,10 @@ def test_orbit_plan_sends_a_part_of_a_row_first_and_costs_it_lower():
 
 
 # CPU seconds of fig2's orbit tasks (the lead task of the first row from column 10 (200 Ω)
-# or 2 (100 Ω) on, then the plan's 4 tasks), each computed alone in one process (22 Dec 2026, load 2.4–6.4; CPU time does not grow with the load the
-# way wall time does): at 200 × 100 with counting wrappers around the integrator, at 100 × 50
-# by benchmarks/orbit_tasks.py. Costs within a task span 1.2 s to 208 s.
+# or 2 (100 Ω) on, then the plan's 4 tasks), each computed alone in one process, with
+# counters around the integrator (22 Dec 2026, load 2.4–6.4; CPU time does not grow with the
+# load the way wall time does; benchmarks/orbit_tasks.py measures the same without the
+# counters). The tasks span 1.2 s to 208 s.
 MEASURED_TASK_CPU = {(200, 100): (10, [1.2, 22.8, 41.7, 93.1, 208.0]),
                      (100, 50): (2, [1.8, 11.5, 17.7, 38.9, 96.0])}
 

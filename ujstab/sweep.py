@@ -45,8 +45,11 @@ _ORBIT_LEAD_SECONDS = 2.0  # … after a first task sent out alone, of the first
 _ORBIT_LEAD_ROWS = 20
 
 # Predicted cost of a task [CPU s on this project's machine], for the time left of the
-# progress reports (run_plans rescales each kind by the measured task times). Kinematic rows:
-# per point. Orbit tasks (docs/theory.md §11.6, fitted on fig2, p = q = 1, at 200 × 100
+# progress reports (run_plans rescales each kind by the measured task times). Kinematic rows
+# (fig2, 100 × 50 and 200 × 100, CPU: 45 ms and 62 ms per row at α = 0, twice that at
+# α = 1.2): _KINEMATIC_ROW_SECONDS + _KINEMATIC_POINT_SECONDS per point, times
+# 0.46 + 0.54 / cos α. A chain's orbit point (truck_two_joint: 4.1–6.8 s): _CHAIN_ORBIT_-
+# POINT_SECONDS. Orbit tasks (docs/theory.md §11.6; fitted on fig2, p = q = 1, at 200 × 100
 # from the integrator's own counts): the RK integrator costs about _ORBIT_LOOP_SECONDS per
 # step it takes for a batch, whatever its size, plus _ORBIT_STEP_SECONDS per step and point,
 # and every point _ORBIT_POINT_SECONDS (its linear start, multipliers and peaks).
@@ -55,7 +58,9 @@ _ORBIT_LEAD_ROWS = 20
 # (α ≤ 0.9; 1 at α = 0). A share 0.3 (α − 0.35)² of the points (by steps) fails from its
 # linear start and is continued along Ω, for about 16 point-steps and 3.2 (25 / rows)^0.6
 # batch steps of its own step count (the failing rows of a column share their batch).
-_KINEMATIC_POINT_SECONDS = 1.3e-4
+_KINEMATIC_ROW_SECONDS = 0.028
+_KINEMATIC_POINT_SECONDS = 1.7e-4
+_CHAIN_ORBIT_POINT_SECONDS = 5.0
 _ORBIT_LOOP_SECONDS = 1.28e-3
 _ORBIT_STEP_SECONDS = 1.46e-5
 _ORBIT_POINT_SECONDS = 1.22e-3
@@ -526,8 +531,12 @@ class SweepPlan:
         """Predicted CPU time of task ``index`` [s] (see :data:`_ORBIT_LOOP_SECONDS`): a
         guide for the time left (docs/theory.md §11.6 gives its accuracy), never for the
         results."""
-        if self.kind != "orbit":
-            return _KINEMATIC_POINT_SECONDS * self.points(index)
+        if self.kind == "chain orbit":
+            return _CHAIN_ORBIT_POINT_SECONDS * self.points(index)
+        if self.kind == "kinematic":
+            return float(sum((_KINEMATIC_ROW_SECONDS + _KINEMATIC_POINT_SECONDS * width)
+                             * (0.46 + 0.54 / np.cos(row[0]))
+                             for row, width in zip(self.chunks[index], self.widths(index))))
         nx, by_model = len(self.omegas), {}
         for row in self.chunks[index]:  # the rows of one model are shot as one batch
             by_model.setdefault(row[1], []).append(row)
@@ -575,8 +584,8 @@ def orbit_task_cost(alphas, steps, reversible=True):
     shared, exponent, steps_each = _ORBIT_CONTINUATION
     loops += shared * (25.0 / len(alphas)) ** exponent * continued
     points = float(iterations @ work) + steps_each * continued
-    return (_ORBIT_LOOP_SECONDS * loops + _ORBIT_STEP_SECONDS * points
-            + _ORBIT_POINT_SECONDS * len(every))
+    return float(_ORBIT_LOOP_SECONDS * loops + _ORBIT_STEP_SECONDS * points
+                 + _ORBIT_POINT_SECONDS * len(every))
 
 
 def plan_sweep(config):
@@ -622,8 +631,11 @@ def timed_task(*args):
     """(seconds, compute_task(*args)): the function every backend runs (local processes or a
     Dask cluster); the wall time of the task where it ran sets the time left of the progress
     reports. The modules a task needs are imported before the clock starts: a worker's first
-    task would otherwise count their import (about 0.6 s of CPU for an orbit chart), which
-    no later task pays."""
+    task would otherwise count their import (0.25 s of CPU for a kinematic chart, against
+    0.09 s for a task of 200 points; about 0.6 s more for an orbit chart), which no later
+    task pays."""
+    import scipy.linalg  # noqa: F401 - the model's rates and the multipliers need it
+
     from . import forced  # noqa: F401 - every chart's rows need it
 
     if args[1].about == "orbit":
