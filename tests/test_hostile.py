@@ -568,11 +568,61 @@ def test_ctrl_c_at_any_delay_never_shows_a_traceback_of_ujstab(tmp_path, delays)
                  if not line.startswith("ujstab: warning:") and not PROGRESS.match(line)]
         if "Traceback" not in err:
             if code == 1 and err.strip() == "KeyboardInterrupt":
-                continue  # the rare residual of docs/theory.md §14.3 (once in 228 tries during
-                # numpy's import, not explained): known and documented, not yet fixed
+                continue  # the interpreter's window too (docs/theory.md §14.3): Python
+                # compiling pip's script when the signal comes, before any line of it runs
             assert code in (-signal.SIGINT, 0, 130), (delay, code, err)
             assert code != 130 or lines == ["ujstab: interrupted"] or (
                 len(lines) == 1 and lines[0].startswith("ujstab: interrupted; ")), (delay, err)
+
+
+# The console script's main() with a command that first runs ``prelude`` (Python source),
+# then sleeps: a stand-in for a library doing something awkward when Ctrl-C comes.
+_PRELUDE_RUN = """
+import sys, time
+sys.argv = ["ujstab", "frequencies"]
+import ujstab.__main__ as entry
+from ujstab import cli_group
+def command(self, *args, **kwargs):
+{prelude}
+    time.sleep(20)
+cli_group.LazyGroup.main = command
+entry.main()
+"""
+
+
+def _console_main_with(prelude, tmp_path):
+    code = _PRELUDE_RUN.format(prelude="\n".join("    " + line for line in prelude))
+    started = time.monotonic()
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=60)
+    return proc.returncode, proc.stderr, time.monotonic() - started
+
+
+def test_ctrl_c_inside_a_callback_that_cannot_raise_still_ends_the_run(tmp_path):
+    # a weakref callback (importlib's module locks have one at every import) cannot raise:
+    # Python prints the KeyboardInterrupt as "Exception ignored" and the run went on to its end
+    code, err, seconds = _console_main_with([
+        "import os, signal, weakref",
+        "class Thing: pass",
+        "thing = Thing()",
+        "ref = weakref.ref(thing, lambda r: os.kill(os.getpid(), signal.SIGINT))",
+        "del thing",
+    ], tmp_path)
+    assert (code, err.strip()) == (130, "ujstab: interrupted"), (code, err)
+    assert seconds < 15  # not after the 20 s command
+
+
+def test_ctrl_c_ends_at_once_although_a_thread_is_left(tmp_path):
+    # an import or a pool cut short by Ctrl-C can leave a thread (or a half-made extension
+    # module) that the interpreter's finalization waits for or trips over; the one line and
+    # exit 130 come without it
+    code, err, seconds = _console_main_with([
+        "import os, signal, threading",
+        "threading.Thread(target=time.sleep, args=(30,)).start()",
+        "os.kill(os.getpid(), signal.SIGINT)",
+    ], tmp_path)
+    assert (code, err.strip()) == (130, "ujstab: interrupted"), (code, err)
+    assert seconds < 15  # not after the thread's 30 s
 
 
 def test_ctrl_c_that_comes_out_as_another_error_is_still_the_interrupt(monkeypatch):

@@ -81,8 +81,42 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def _unraisable(hook, main_thread):
+    """``sys.unraisablehook`` that sends a signal's exception on instead of printing it.
+
+    Python cannot raise out of a weakref callback, a ``__del__`` or a garbage-collector
+    callback: an exception there is "ignored" (printed, and the run goes on). importlib's
+    module-lock callback runs at nearly every import, so a Ctrl-C during an import was lost
+    this way (the sweep ran to its end with exit 0: 1 in 600 tries at 40–400 ms). The signal
+    is sent again to ``main_thread`` (a thread id) a millisecond later, from a helper thread:
+    by then the callback is over, and a real signal also wakes a main thread blocked in a wait.
+    Should it land in such a callback again, it goes round again. Other unraisable
+    exceptions go to ``hook``.
+    """
+    import _thread
+
+    def resend(signum):
+        import time
+
+        time.sleep(1e-3)
+        signal.pthread_kill(main_thread, signum)
+
+    def unraisable(info):
+        signum = {KeyboardInterrupt: signal.SIGINT, Terminated: signal.SIGTERM}.get(
+            info.exc_type)
+        if signum is None:
+            hook(info)
+        else:
+            _thread.start_new_thread(resend, (signum,))
+
+    return unraisable
+
+
 def main():
     try:
+        import _thread
+
+        sys.unraisablehook = _unraisable(sys.unraisablehook, _thread.get_ident())
         if signal.getsignal(signal.SIGINT) is _before_main:  # else ignored: stay so
             signal.signal(signal.SIGINT, _interrupt)
         signal.signal(signal.SIGTERM, _terminate)
@@ -93,14 +127,39 @@ def main():
         leave("interrupted", EXIT_INTERRUPTED)
     except Terminated:
         leave("terminated (SIGTERM)", EXIT_TERMINATED)
+    except SystemExit as exc:  # the command group's end; a signal's is said already
+        if exc.code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+            end(exc.code)
+        raise
 
 
 def leave(what, code):
-    """Say ``what`` in one line on stderr and exit with ``code``, ignoring further signals."""
+    """Say ``what`` in one line on stderr and :func:`end` with ``code``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     _write(what)
-    sys.exit(code)
+    end(code)
+
+
+def end(code):
+    """Exit with ``code`` after a signal, ignoring further signals, without the interpreter's
+    finalization (``os._exit``; only the standard streams are flushed).
+
+    Every clean-up of ujstab's own (output sets, locks, worker pools) has run on the way here.
+    A signal that cut an import or a pool's start-up short can leave a thread or a
+    half-initialized extension module behind that crashes finalization ("Fatal Python error:
+    PyThreadState_Get", SIGABRT, after the one line: seen in 5 of 600 tries).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, AttributeError):  # closed or gone: nothing to flush
+            pass
+    os._exit(code)
 
 
 if __name__ == "__main__":
