@@ -61,6 +61,8 @@ error)."""
 _BATCH_ENTRIES = floquet._MAX_BATCH
 """Matrix entries of step propagators held at once per chunk of points (10 MB, the product
 tree's levels about as much again)."""
+_PIECE_NODES = int(__import__("os").environ.get("PS", 768))
+_GROUP_STEPS = int(__import__("os").environ.get("GS", 1000000))
 _HELD_ENTRIES = 4 * _BATCH_ENTRIES
 """Matrix entries of product-tree levels held, over several meshes, before their periodic
 starts and states are solved together (about 40 MB: a whole row of the seed's model)."""
@@ -98,59 +100,27 @@ def residual_forcing(model, alpha, tau, full=None):
     return inertial, drag
 
 
-class _AffinePolynomial:
-    """[[A, f], [0, 0]] with A a matrix polynomial (coef (k, ..., d, d)) and f a vector
-    polynomial (coef (k, ..., d)) in 1/Ω. The matrix part goes through exactly the operations
-    of the stability engine, so the generators' matrices are its bits."""
-
-    def __init__(self, mat, vec):
-        self.mat, self.vec = mat, vec
-
-    def __add__(self, other):
-        return _AffinePolynomial(self.mat + other.mat, self.vec + other.vec)
-
-    def __sub__(self, other):
-        return _AffinePolynomial(self.mat - other.mat, self.vec - other.vec)
-
-    def __mul__(self, scale):
-        vec_scale = scale[..., 0] if np.ndim(scale) >= 2 else scale
-        return _AffinePolynomial(self.mat * scale, self.vec * vec_scale)
-
-    @staticmethod
-    def commutator(p, q):
-        # [[A, f], [0, 0]] commuted with [[B, g], [0, 0]] is [[AB − BA, A g − B f], [0, 0]].
-        a, b, f, g = p.mat.coef, q.mat.coef, p.vec.coef, q.vec.coef
-        vec = np.zeros((len(a) + len(g) - 1,) + np.broadcast_shapes(f.shape[1:], g.shape[1:]))
-        # A_i g_j for all i, j in one product (the g_j as columns), B_j f_i likewise
-        ag = a @ np.stack(list(g), axis=-1)  # (i, ..., d, j)
-        bf = b @ np.stack(list(f), axis=-1)  # (j, ..., d, i)
-        for i in range(len(a)):
-            for j in range(len(g)):
-                vec[i + j] += ag[i, ..., j] - bf[j, ..., i]
-        return _AffinePolynomial(floquet._MatrixPolynomial.commutator(p.mat, q.mat),
-                                 floquet._MatrixPolynomial(vec))
+def _augmented_commutator(p, q):
+    """[[A, f], [0, 0]] commuted with [[B, g], [0, 0]], given and returned by their top rows
+    [A | f], [B | g] (..., d, d + 1): [AB − BA | A g − B f]. The first d columns of A [B | g]
+    are the stability engine's A B (the same products, as in :func:`expm_augmented`), so the
+    matrix part is its commutator's bits and the vector part rides along as a column."""
+    d = p.shape[-2]
+    ahead = p[..., :d] @ q  # [A B | A g]
+    behind = q[..., :d] @ p  # [B A | B f]
+    return ahead - behind
 
 
-class _AffineArray:
-    """The same for plain arrays (few points per mesh, as the stability engine does then)."""
-
-    def __init__(self, mat, vec):
-        self.mat, self.vec = mat, vec
-
-    def __add__(self, other):
-        return _AffineArray(self.mat + other.mat, self.vec + other.vec)
-
-    def __sub__(self, other):
-        return _AffineArray(self.mat - other.mat, self.vec - other.vec)
-
-    def __mul__(self, scale):
-        vec_scale = scale[..., 0] if np.ndim(scale) >= 2 else scale
-        return _AffineArray(self.mat * scale, self.vec * vec_scale)
-
-    @staticmethod
-    def commutator(p, q):
-        return _AffineArray(floquet._commutator(p.mat, q.mat),
-                            _matvec(p.mat, q.vec) - _matvec(q.mat, p.vec))
+def _polynomial_commutator(p, q):
+    """:func:`_augmented_commutator` of two polynomials in x with augmented coefficients
+    (k, ..., d, d + 1) (:class:`ujstab.floquet._MatrixPolynomial`), term by term as the
+    stability engine's :meth:`~ujstab.floquet._MatrixPolynomial.commutator`."""
+    a, b = p.coef, q.coef
+    out = np.zeros((len(a) + len(b) - 1,) + np.broadcast_shapes(a.shape[1:], b.shape[1:]))
+    for i in range(len(a)):
+        for j in range(len(b)):
+            out[i + j] += _augmented_commutator(a[i], b[j])
+    return floquet._MatrixPolynomial(out)
 
 
 def _matvec(a, v):
@@ -328,19 +298,24 @@ def refined_peaks(signals_at, times, x, dx, ddx, alpha, kinds=None):
 
 def _step_pieces(model, alpha, starts, h):
     """The augmented state matrix at the Gauss nodes of the steps that start at ``starts``
-    (S,) with lengths ``h`` (S,): the state matrix pieces (k, S, 3, d, d) and the forcing
-    pieces (k, S, 3, d), split by powers of x = 1/Ω (1/Ω² undamped: k = 2, else 3).
+    (S,) with lengths ``h`` (S,), by its top rows [A_w | f]: pieces (k, S, 3, d, d + 1) split
+    by powers of x = 1/Ω (1/Ω² undamped: k = 2, else 3), the state matrix's the stability
+    engine's bits.
 
     Everything here is pointwise in the steps, so the steps of several meshes can be
     evaluated together: one evaluation of the model for the meshes of a slab instead of one
     per mesh (a row meets 10–20 step counts)."""
     d = 2 * model.n_free
     nodes = (starts[:, None] + floquet._GAUSS3[None] * h[:, None]).ravel()
-    mat = mdl.canonical_pieces(model, alpha, nodes).reshape(3, len(h), 3, d, d)
-    vec = _canonical_forcing(model, alpha, nodes).reshape(3, len(h), 3, d)
-    if not model.damped:  # A = P0 + P2/Ω²: a polynomial in 1/Ω² (P1 = 0); views, no copies
-        mat, vec = mat[::2], vec[::2]
-    return mat, vec
+    pieces = np.empty((3, len(h) * 3, d, d + 1))
+    for lo in range(0, len(nodes), _PIECE_NODES):  # in small batches: temporaries stay cached
+        at = slice(lo, lo + _PIECE_NODES)
+        mdl.canonical_pieces(model, alpha, nodes[at], out=pieces[:, at, :, :d])
+    pieces[:, :, :, d] = _canonical_forcing(model, alpha, nodes)
+    pieces = pieces.reshape(3, len(h), 3, d, d + 1)
+    if not model.damped:  # A = P0 + P2/Ω²: a polynomial in 1/Ω² (P1 = 0); a view, no copy
+        pieces = pieces[::2]
+    return pieces
 
 
 def _slab_steps(model, alpha, meshes, batched):
@@ -355,15 +330,14 @@ def _slab_steps(model, alpha, meshes, batched):
     """
     bounds = np.cumsum([0] + [len(t) - 1 for t in meshes])
     h = np.concatenate([np.diff(t) for t in meshes])
-    mat, vec = _step_pieces(model, alpha, np.concatenate([t[:-1] for t in meshes]), h)
+    pieces = _step_pieces(model, alpha, np.concatenate([t[:-1] for t in meshes]), h)
     big = [g for g in range(len(meshes)) if batched[g]]
     generator = None
     if big:
         index = (slice(None) if len(big) == len(meshes) else
                  np.concatenate([np.arange(bounds[g], bounds[g + 1]) for g in big]))
-        poly = _generator_polynomial(mat[:, index], vec[:, index], h[index])
         # one polynomial of the augmented generators' top rows [Ω_k | v_k], (k', S, d, d + 1)
-        generator = np.concatenate([poly.mat.coef, poly.vec.coef[..., None]], axis=-1)
+        generator = _generator_polynomial(pieces[:, index], h[index]).coef
         first = dict(zip(big, np.cumsum([0] + [bounds[g + 1] - bounds[g] for g in big])))
 
     def steps_of(g):
@@ -371,7 +345,7 @@ def _slab_steps(model, alpha, meshes, batched):
         part = None
         if batched[g]:
             part = floquet._MatrixPolynomial(generator[:, first[g] : first[g] + hi - lo])
-        return lambda x: _affine_steps(x, mat[:, lo:hi], vec[:, lo:hi], h[lo:hi], part)
+        return lambda x: _affine_steps(x, pieces[:, lo:hi], h[lo:hi], part)
 
     return [steps_of(g) for g in range(len(meshes))]
 
@@ -382,42 +356,40 @@ def _speed_variable(model, omegas):
     return 1.0 / omegas if model.damped else 1.0 / omegas**2
 
 
-def _generator_polynomial(mat, vec, h):
-    """Augmented Magnus-6 generators [[Ω_k, v_k], [0, 0]] of all steps as polynomials in x,
-    from the pieces of :func:`_step_pieces` (coefficients (k', S, d, d) and (k', S, d))."""
-    nodes3 = [_AffinePolynomial(floquet._MatrixPolynomial(mat[:, :, i]),
-                                floquet._MatrixPolynomial(vec[:, :, i])) for i in range(3)]
-    return floquet._magnus6(*nodes3, h[:, None, None], _AffinePolynomial.commutator)
+def _generator_polynomial(pieces, h):
+    """Augmented Magnus-6 generators [[Ω_k, v_k], [0, 0]] of all steps as one polynomial in x
+    of their top rows [Ω_k | v_k] (coefficients (k', S, d, d + 1)), from the pieces of
+    :func:`_step_pieces` (k, S, 3, d, d + 1)."""
+    nodes3 = [floquet._MatrixPolynomial(pieces[:, :, i]) for i in range(3)]
+    return floquet._magnus6(*nodes3, h[:, None, None], _polynomial_commutator)
 
 
-def _affine_steps(x, mat, vec, h, generator=None):
+def _affine_steps(x, pieces, h, generator=None):
     """Step propagators w ← E_k w + c_k over one mesh for the points of speed variable x
     (B,), as augmented steps [E_k | c_k] (B, S, d, d + 1).
 
     The augmented state matrix [[A_w, f], [0, 0]] is, like A_w, a polynomial in x, so the
-    stability engine's Magnus-6 generator polynomial applies to it: its matrix part is the
-    engine's (same operations), its vector part is formed alongside
-    (:class:`_AffinePolynomial`); the exponential is taken by :func:`expm_augmented`. With
-    ``generator`` (this mesh's slice of :func:`_generator_polynomial`, as one polynomial of
-    [Ω_k | v_k]) the generators are evaluated from it; without, they are formed per point
-    from the evaluated state matrix (cheaper for a few points, as the stability engine does).
+    stability engine's Magnus-6 generator polynomial applies to it, on the top rows
+    [A_w | f] (``pieces`` (k, S, 3, d, d + 1) of :func:`_step_pieces`): its matrix part is
+    the engine's (same operations), its vector part rides along as a last column
+    (:func:`_augmented_commutator`); the exponential is taken by :func:`expm_augmented`. With
+    ``generator`` (this mesh's slice of :func:`_generator_polynomial`) the generators are
+    evaluated from it; without, they are formed per point from the evaluated state matrix
+    (cheaper for a few points, as the stability engine does).
     """
-    steps, d = mat.shape[1], mat.shape[-1]
-    out = np.empty((len(x), steps, d, d + 1))
+    steps, d = pieces.shape[1], pieces.shape[-2]
     chunk = max(1, floquet._MAX_BATCH // (steps * d * d))
+    out = []
     for lo in range(0, len(x), chunk):
         part = x[lo : lo + chunk]
         if generator is None:
-            am = floquet._MatrixPolynomial(mat).evaluate(part)
-            av = floquet._MatrixPolynomial(vec).evaluate(part)
-            gen = floquet._magnus6(*[_AffineArray(am[..., i, :, :], av[..., i, :])
-                                     for i in range(3)], h[:, None, None],
-                                   _AffineArray.commutator)
-            gen = np.concatenate([gen.mat, gen.vec[..., None]], axis=-1)
+            nodes = floquet._MatrixPolynomial(pieces).evaluate(part)
+            gen = floquet._magnus6(*[nodes[..., i, :, :] for i in range(3)], h[:, None, None],
+                                   _augmented_commutator)
         else:
             gen = generator.evaluate(part)
-        out[lo : lo + chunk] = expm_augmented(gen)
-    return out
+        out.append(expm_augmented(gen))
+    return out[0] if len(out) == 1 else np.concatenate(out)
 
 
 def expm_affine(x, v):
@@ -655,34 +627,26 @@ def _slab_batches(counts, meshes, slab):
     return batches + ([current] if current else [])
 
 
-def _whole_period(model, mesh, states):
-    """Times (T + 1,) and, for states (B, S + 1, 2n) on the mesh, the states (B, T + 1, 2n)
-    over one period: for undamped models the mesh is half a period and
-    w(π − τ) = −R w(τ) (x odd, p even about the half period)."""
-    if model.damped:
-        return mesh, states
-    n = model.n_free
-    tau = np.concatenate([mesh, mdl.PERIOD - mesh[-2::-1]])
-    if states is None:
-        return tau, None
-    mirrored = states[:, -2::-1].copy()
-    mirrored[:, :, :n] *= -1.0
-    return tau, np.concatenate([states, mirrored], axis=1)
-
-
 def _state_brackets(model, alpha, solved):
     """:func:`response_signals` and :func:`peak_brackets` along the periodic solutions of
     several meshes at once. ``solved`` is a list of (tau (T_g + 1,), states (b_g, T_g + 1,
-    2n)) over whole periods. All the points' states are laid end to end, so the signals and
-    each point's :data:`PEAK_CANDIDATES` largest local maxima take a few calls for all meshes
-    (the same maxima, ties to the earlier step point as there). Returns (nodes, times,
-    around): the bracketing step points (P, C K, 3) (indices into each point's own period),
-    their times unwrapped across the period's end (P, C K, 3) and the states there
-    (P, C K, 3, 2n)."""
+    2n)) on the meshes: a whole period for damped models (the last point repeats the first),
+    half a period for undamped ones. There w(π − τ) = −R w(τ) (docs/theory.md §11.2): x is odd
+    about the half period and vanishes at 0 and π/2, and so are the three signals, so their
+    extremes over a period are those of the half period's inner points, each again mirrored in
+    the second half, which is therefore never formed (and the second candidate is a second
+    extreme, not the mirror image of the first). All the points' states are laid end to end,
+    so the signals and each point's :data:`PEAK_CANDIDATES` largest local maxima take a few
+    calls for all meshes (the same maxima as :func:`peak_brackets`, ties to the earlier step
+    point). Returns (nodes, times, around): the bracketing step points (P, C K, 3) (indices
+    into each point's own mesh), their times unwrapped across the period's end (P, C K, 3)
+    and the states there (P, C K, 3, 2n)."""
     p, _ = model.elements
     n = model.n_free
+    cyclic = model.damped
     lengths = np.concatenate([np.full(len(states), len(tau)) for tau, states in solved])
     starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    ends = starts + lengths - 1
     flat = np.concatenate([states.reshape(-1, 2 * n) for _, states in solved])
     tau = np.concatenate([np.tile(tau, len(states)) for tau, states in solved])
     # θ_2p − θ_0, φ_2q − φ_0 = φ_2q − η θ_2p and T1/k1 (:func:`torque_vector`), per state.
@@ -691,28 +655,36 @@ def _state_brackets(model, alpha, solved):
     torque = sum(weights[i] * flat[:, i] for i in np.flatnonzero(weights))
     size = np.abs(np.stack([theta, flat[:, n - 1] - mdl.speed_ratio_only(tau, alpha) * theta,
                             torque], axis=1))
-    # Local maxima over each period's T step points (cyclic; the last point repeats the first).
     at = np.arange(len(size))
-    last = np.repeat(starts + lengths - 2, lengths)  # each point's last distinct step point
-    first = np.repeat(starts, lengths)
-    before = np.where(at == first, last, at - 1)
-    after = np.where(at >= last, first, at + 1)  # (the repeated point is dropped below)
+    if cyclic:  # local maxima over each period's T step points; the last repeats the first
+        last = np.repeat(ends - 1, lengths)  # each point's last distinct step point
+        first = np.repeat(starts, lengths)
+        before = np.where(at == first, last, at - 1)
+        after = np.where(at >= last, first, at + 1)  # (the repeated point is dropped below)
+    else:  # the inner points of each half period (its ends are dropped below)
+        before, after = np.maximum(at - 1, 0), np.minimum(at + 1, len(size) - 1)
     score = np.where((size >= size[before]) & (size >= size[after]), size, -np.inf)
-    score[starts + lengths - 1] = -np.inf
+    score[ends] = -np.inf
+    fallback = starts
+    if not cyclic:
+        score[starts] = -np.inf
+        fallback = starts + 1
     picks = []
     for _ in range(PEAK_CANDIDATES):  # the largest remaining maximum, earliest among equals
         top = np.repeat(np.maximum.reduceat(score, starts, axis=0), lengths, axis=0)
         hit = np.where((score == top) & np.isfinite(score), at[:, None], len(size))
         pick = np.minimum.reduceat(hit, starts, axis=0)  # (P, K), len(size) where none
-        picks.append(np.where(pick < len(size), pick, picks[0] if picks else starts[:, None]))
+        picks.append(np.where(pick < len(size), pick, picks[0] if picks else fallback[:, None]))
         np.put_along_axis(score, np.minimum(picks[-1], len(size) - 1), -np.inf, axis=0)
     k = np.concatenate(picks, axis=1) - starts[:, None]  # (P, C K): bracket c K + k
-    period = (lengths - 1)[:, None, None]
-    nodes = np.stack([k - 1, k, k + 1], axis=-1) % period
+    nodes = np.stack([k - 1, k, k + 1], axis=-1)
+    if cyclic:
+        nodes %= (lengths - 1)[:, None, None]
     index = starts[:, None, None] + nodes
     times = tau[index]
-    times[..., 0] -= np.where(k == 0, mdl.PERIOD, 0.0)
-    times[..., 2] += np.where(nodes[..., 2] == 0, mdl.PERIOD, 0.0)
+    if cyclic:
+        times[..., 0] -= np.where(k == 0, mdl.PERIOD, 0.0)
+        times[..., 2] += np.where(nodes[..., 2] == 0, mdl.PERIOD, 0.0)
     return nodes, times, flat[index]
 
 
@@ -790,10 +762,10 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
         for (part, mesh, phi, cond, solvable, states), at in zip(found, mesh_offsets):
             canonical[part], condition[part] = phi, cond
             if solvable.any():
-                tau, states = _whole_period(model, mesh, states[solvable])
+                states = states[solvable]
                 w0[part[solvable]] = states[:, 0]
                 index.append(part[solvable])
-                solved.append((tau, states))
+                solved.append((mesh, states))
                 solved_offsets.append(np.full(len(states), at))
         if solved:
             nodes, bracket_times, states = _state_brackets(model, alpha, solved)
@@ -801,7 +773,7 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
             brackets.append(nodes + np.concatenate(solved_offsets)[:, None, None])
             times.append(bracket_times)
 
-    for batch in _slab_batches(counts, [meshes[c] for c in counts], slab):
+    for batch in _slab_batches(counts, [meshes[c] for c in counts], min(slab, _GROUP_STEPS)):
         long = len(meshes[batch[0]]) - 1 > slab
         if not long:
             steps_of = _slab_steps(model, alpha, [meshes[c] for c in batch],
@@ -809,7 +781,7 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
         for g, count in enumerate(batch):
             where, mesh = members[count], meshes[count]
             at = offset
-            periods.append(_whole_period(model, mesh, None)[0])
+            periods.append(mesh)
             offset += len(periods[-1])
             if long:
                 found = [(where, mesh) + chunk[1:] for chunk in

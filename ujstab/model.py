@@ -266,12 +266,14 @@ def first_order_matrix(model, omega, alpha, tau, full=None):
     return out
 
 
-def canonical_pieces(model, alpha, tau):
+def canonical_pieces(model, alpha, tau, out=None):
     """State matrix in canonical coordinates w = [x; p], p = M x' + B x, split by powers of 1/Ω.
 
     With B = Gᵀ Mf G' the undamped equations of §5 are Hamiltonian in (x, p), so their state
     matrix is Hamiltonian and exponentials of it are exactly symplectic. Returns an array of
     shape (3, T, 2n, 2n): ``A_w(τ) = P[0] + P[1]/Ω + P[2]/Ω²``. With ζ = 0, P[1] is zero.
+    ``out``, an array of that shape (a view of a larger one, say), receives the same values
+    instead of a new array.
 
     Derivation: x' = M⁻¹(p − B x); with C = 2B + C_d and M' = B + Bᵀ,
     p' = (Bᵀ − C_d) M⁻¹ (p − B x) + (G'ᵀ Mf G' − Gᵀ Cf G' − K_s) x, where K_s is K without
@@ -287,7 +289,12 @@ def canonical_pieces(model, alpha, tau):
     ks1 = co.stiffness1 - co.damping_shift
     ks2 = co.stiffness2
 
-    pieces = np.zeros((3, len(tau), 2 * n, 2 * n))
+    if out is None:
+        pieces = np.zeros((3, len(tau), 2 * n, 2 * n))
+    else:
+        pieces = out
+        pieces[1:, :, :n] = 0.0
+        pieces[2, :, n:, n:] = 0.0
     minv_b = minv @ b
     # Ω⁰ part
     pieces[0, :, :n, :n] = -minv_b
