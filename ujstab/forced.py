@@ -490,20 +490,23 @@ def _augmented_tree(steps):
 def prefix_states(levels, total, start, count):
     """States at all ``count`` + 1 step points from ``start`` (B, d): a down-sweep of the
     product tree (log S batched products instead of S sequential ones). (B, S + 1, d).
-    ``total`` is (Φ, c) of the whole tree."""
-    states = start[:, None, :]  # states at the starts of the blocks of the current level
+    ``total`` is (Φ, c) of the whole tree.
+
+    The states are carried as [w; 1] (a column), so that each left child's step [E | c]
+    applies to them in one product, E w + c."""
     d = start.shape[-1]
+    batch = len(start)
+    states = np.ones((batch, 1, d + 1, 1))  # [w; 1] at the starts of the current level's blocks
+    states[:, 0, :d, 0] = start
     for steps in reversed(levels):
         half = steps.shape[1] // 2
-        states = states[:, :half]  # drop the states of padding blocks
-        left = steps[:, 0::2]
-        both = np.empty((len(start), half, 2, d))  # each block's start, after its left child
-        both[:, :, 0] = states
-        np.matmul(left[..., :d], states[..., None], out=both[:, :, 1, :, None])
-        both[:, :, 1] += left[..., d]
-        states = both.reshape(len(start), -1, d)
+        both = np.empty((batch, half, 2, d + 1, 1))  # each block's start, after its left child
+        both[:, :, 0] = states[:, :half]  # (the states of padding blocks dropped)
+        both[:, :, 1, d] = 1.0
+        np.matmul(steps[:, 0::2], both[:, :, 0], out=both[:, :, 1, :d])
+        states = both.reshape(batch, -1, d + 1, 1)
     last = _matvec(total[0], start) + total[1]
-    return np.concatenate([states[:, :count], last[:, None]], axis=1)
+    return np.concatenate([states[:, :count, :d, 0], last[:, None]], axis=1)
 
 
 def _safe_inverse(matrix):
@@ -644,44 +647,56 @@ def _state_brackets(model, alpha, solved):
     p, _ = model.elements
     n = model.n_free
     cyclic = model.damped
-    lengths = np.concatenate([np.full(len(states), len(tau)) for tau, states in solved])
-    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-    ends = starts + lengths - 1
+    lengths = np.array([len(tau) for tau, _ in solved])
+    counts = np.array([len(states) for _, states in solved])
     flat = np.concatenate([states.reshape(-1, 2 * n) for _, states in solved])
-    tau = np.concatenate([np.tile(tau, len(states)) for tau, states in solved])
-    # θ_2p − θ_0, φ_2q − φ_0 = φ_2q − η θ_2p and T1/k1 (:func:`torque_vector`), per state.
+    # θ_2p − θ_0, φ_2q − φ_0 = φ_2q − η θ_2p and T1/k1 (:func:`torque_vector`), per state
+    # (η once per mesh).
+    eta = np.concatenate([np.tile(mdl.speed_ratio_only(tau, alpha), len(states))
+                          for tau, states in solved])
     theta = flat[:, 2 * p - 1]
     weights = torque_vector(model)
-    torque = sum(weights[i] * flat[:, i] for i in np.flatnonzero(weights))
-    size = np.abs(np.stack([theta, flat[:, n - 1] - mdl.speed_ratio_only(tau, alpha) * theta,
-                            torque], axis=1))
-    at = np.arange(len(size))
-    if cyclic:  # local maxima over each period's T step points; the last repeats the first
-        last = np.repeat(ends - 1, lengths)  # each point's last distinct step point
-        first = np.repeat(starts, lengths)
-        before = np.where(at == first, last, at - 1)
-        after = np.where(at >= last, first, at + 1)  # (the repeated point is dropped below)
-    else:  # the inner points of each half period (its ends are dropped below)
-        before, after = np.maximum(at - 1, 0), np.minimum(at + 1, len(size) - 1)
-    score = np.where((size >= size[before]) & (size >= size[after]), size, -np.inf)
+    size = np.empty((len(flat), 3))
+    size[:, 0] = theta
+    size[:, 1] = flat[:, n - 1] - eta * theta
+    size[:, 2] = sum(weights[i] * flat[:, i] for i in np.flatnonzero(weights))
+    np.abs(size, out=size)
+    # Local maxima: not below either neighbour. Over each period's T step points cyclically
+    # (its last point repeats the first and is dropped); over the inner points of each half
+    # period (its ends dropped).
+    starts = np.repeat(np.cumsum(lengths * counts) - lengths * counts, counts) + np.concatenate(
+        [np.arange(b) * t for t, b in zip(lengths, counts)])  # each point's first state
+    ends = starts + np.repeat(lengths, counts) - 1
+    before, after = np.empty(size.shape, bool), np.empty(size.shape, bool)
+    before[1:] = size[1:] >= size[:-1]
+    after[:-1] = size[:-1] >= size[1:]
+    if cyclic:
+        before[starts] = size[starts] >= size[ends - 1]
+        after[ends - 1] = size[ends - 1] >= size[starts]
+    score = np.where(before & after, size, -np.inf)
     score[ends] = -np.inf
-    fallback = starts
     if not cyclic:
         score[starts] = -np.inf
-        fallback = starts + 1
-    picks = []
-    for _ in range(PEAK_CANDIDATES):  # the largest remaining maximum, earliest among equals
-        top = np.repeat(np.maximum.reduceat(score, starts, axis=0), lengths, axis=0)
-        hit = np.where((score == top) & np.isfinite(score), at[:, None], len(size))
-        pick = np.minimum.reduceat(hit, starts, axis=0)  # (P, K), len(size) where none
-        picks.append(np.where(pick < len(size), pick, picks[0] if picks else fallback[:, None]))
-        np.put_along_axis(score, np.minimum(picks[-1], len(size) - 1), -np.inf, axis=0)
-    k = np.concatenate(picks, axis=1) - starts[:, None]  # (P, C K): bracket c K + k
+    # The largest maxima of each point's signals, earliest among equals: one mesh at a time,
+    # whose points' states are (b, T + 1) blocks.
+    k, lo = [], 0
+    for length, count in zip(lengths, counts):
+        block = score[lo : lo + length * count].reshape(count, length, 3)
+        lo += length * count
+        rows, signal = np.arange(count)[:, None], np.arange(3)[None]
+        picks = []
+        for _ in range(PEAK_CANDIDATES):
+            pick = np.argmax(block, axis=1)  # (b, K)
+            none = ~np.isfinite(block[rows, pick, signal])
+            picks.append(np.where(none, picks[0] if picks else int(not cyclic), pick))
+            block[rows, picks[-1], signal] = -np.inf
+        k.append(np.concatenate(picks, axis=1))  # (b, C K): bracket c K + k
+    k = np.concatenate(k)
     nodes = np.stack([k - 1, k, k + 1], axis=-1)
     if cyclic:
-        nodes %= (lengths - 1)[:, None, None]
+        nodes %= np.repeat(lengths - 1, counts)[:, None, None]
     index = starts[:, None, None] + nodes
-    times = tau[index]
+    times = np.concatenate([np.tile(tau, len(states)) for tau, states in solved])[index]
     if cyclic:
         times[..., 0] -= np.where(k == 0, mdl.PERIOD, 0.0)
         times[..., 2] += np.where(nodes[..., 2] == 0, mdl.PERIOD, 0.0)
