@@ -63,7 +63,7 @@ _BATCH_ENTRIES = floquet._MAX_BATCH
 tree's levels about as much again)."""
 _PIECE_NODES = int(__import__("os").environ.get("PS", 768))
 _GROUP_STEPS = int(__import__("os").environ.get("GS", 1000000))
-_HELD_ENTRIES = 4 * _BATCH_ENTRIES
+_HELD_ENTRIES = int(__import__("os").environ.get("HELD", 4)) * _BATCH_ENTRIES
 """Matrix entries of product-tree levels held, over several meshes, before their periodic
 starts and states are solved together (about 40 MB: a whole row of the seed's model)."""
 
@@ -200,19 +200,24 @@ def response_signals(model, alpha, tau, x):
     return out
 
 
-def _own_signals(model, alpha, tau, x):
-    """Each bracket's own signal for :func:`refined_peaks` (``kinds`` = 3): bracket c·3 + k
-    of x (B, 3C, m, n) at times tau (B, 3C, m) gets signal k of :func:`response_signals`
-    only, (B, 3C, m); alpha (B,). [rad, rad, k1·rad]"""
+def _bracket_projections(model, candidates):
+    """Two functionals per bracket that give its own signal: for x (…, n), q = x @ P has
+    signal k of :func:`response_signals` as q0 − η q1, bracket c·3 + k (θ_2p and 0; φ_2q
+    and θ_2p; T1/k1 (:func:`torque_vector`) and 0). P is (3C, n, 2)."""
     p, _ = model.elements
     n = model.n_free
-    out = np.empty(x.shape[:-1])
-    theta = x[..., 2 * p - 1]
-    out[:, 0::3] = theta[:, 0::3]
-    eta = mdl.speed_ratio_only(tau[:, 1::3], np.asarray(alpha, dtype=float)[:, None, None])
-    out[:, 1::3] = x[:, 1::3, :, n - 1] - eta * theta[:, 1::3]
-    out[:, 2::3] = x[:, 2::3] @ torque_vector(model)
-    return out
+    rows = np.zeros((3, n, 2))
+    rows[0, 2 * p - 1, 0] = rows[1, n - 1, 0] = rows[1, 2 * p - 1, 1] = 1.0
+    rows[2, :, 0] = torque_vector(model)
+    return np.tile(rows, (candidates, 1, 1))
+
+
+def _projected_signals(tau, q, alpha):
+    """Each bracket's own signal q0 − η q1 from projections q (B, 3C, m, 2) of
+    :func:`_bracket_projections` at times tau (B, 3C, m); alpha (B,). (B, 3C, m)
+    [rad, rad, k1·rad]"""
+    eta = mdl.speed_ratio_only(tau, np.asarray(alpha, dtype=float)[:, None, None])
+    return q[..., 0] - eta * q[..., 1]
 
 
 def _hermite_basis(t):
@@ -418,7 +423,7 @@ def expm_augmented(generator):
     d = generator.shape[-2]
     norm = np.max(np.sum(np.abs(generator[..., :d]), axis=-2))
     squarings = max(0, int(np.ceil(np.log2(norm)))) if norm > 1.0 else 0
-    p1 = generator / 2.0**squarings  # [x | v]
+    p1 = generator / 2.0**squarings if squarings else generator  # [x | v]
     p2 = p1[..., :d] @ p1  # [x² | x v]
     p3 = p2[..., :d] @ p1  # [x³ | x² v]
     p4 = p2[..., :d] @ p2  # [x⁴ | x³ v]
@@ -427,26 +432,27 @@ def expm_augmented(generator):
     coef = _TAYLOR
     # E = Σ_{j≤16} x^j/j! and c = Σ_{j≤15} x^j v/(j + 1)!, in blocks of four powers; the
     # vector column of block k needs one term more (x³ v/(4k + 4)!, the last column of p4)
-    # than the columns [x^i | x^(i−1) v] give.
+    # than the columns [x^i | x^(i−1) v] give. The sums and products are those of
+    # expm_batch, into four buffers reused throughout (fewer large temporaries).
+    result, spare, summed, term = (np.empty_like(p2) for _ in range(4))
 
-    def block(k):  # [Σ_{i<4} coef[4k+i] x^i | Σ_{i<4} coef[4k+i+1] x^i v]
-        out = coef[4 * k + 1] * p1
+    def block(k):  # [Σ_{i<4} coef[4k+i] x^i | Σ_{i<4} coef[4k+i+1] x^i v] into ``summed``
+        out = np.multiply(p1, coef[4 * k + 1], out=summed)
         out += coef[4 * k] * p0
-        out += coef[4 * k + 2] * p2
-        out += coef[4 * k + 3] * p3
+        out += np.multiply(p2, coef[4 * k + 2], out=term)
+        out += np.multiply(p3, coef[4 * k + 3], out=term)
         return out
 
     x4 = p4[..., :d]
-    result = block(3)
-    result += coef[16] * p4
+    np.copyto(result, block(3))
+    result += np.multiply(p4, coef[16], out=term)
     for k in (2, 1, 0):
-        result = x4 @ result
+        result, spare = np.matmul(x4, result, out=spare), result
         result += block(k)
         result[..., d] += coef[4 * k + 4] * p4[..., d]
     for _ in range(squarings):
-        squared = result[..., :d] @ result
-        squared[..., d] += result[..., d]
-        result = squared
+        result, spare = np.matmul(result[..., :d], result, out=spare), result
+        result[..., d] += spare[..., d]
     return result
 
 
@@ -827,9 +833,11 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
         x, dx, ddx = (v[:, 0, 0][again.reshape(nodes.shape)] for v in _bracket_derivatives(
             model, omegas[index][point], pieces, nodes.reshape(-1)[first][:, None, None],
             np.concatenate(around).reshape(-1, 2 * n)[first][:, None, None]))
+        # each bracket's signal is a functional of x (and τ): interpolate only its two rows
+        rows = _bracket_projections(model, PEAK_CANDIDATES)  # (3C, n, 2)
         peaks[index] = refined_peaks(
-            lambda t, x, a: _own_signals(model, a, t, x), np.concatenate(times),
-            x, dx, ddx, np.full(len(index), float(alpha)), kinds=3)
+            _projected_signals, np.concatenate(times), x @ rows, dx @ rows, ddx @ rows,
+            np.full(len(index), float(alpha)), kinds=3)
     s = mdl.canonical_transform(model, alpha, 0.0)
     monodromy = np.linalg.solve(s, canonical @ s)
     z0 = np.full((size, d), np.nan)
