@@ -238,3 +238,19 @@ def test_peaks_where_two_extremes_are_nearly_equal(omega, alpha, which, measured
     ours = np.array([found.twist1[0], found.twist2[0], found.torque1[0]])
     assert abs(ours[which] / peaks[which] - 1.0) <= 2e-7
     np.testing.assert_allclose(ours, peaks, rtol=2e-7)
+
+
+def test_undamped_peaks_are_two_extremes_of_the_half_period():
+    # Undamped, x is odd about the half period (docs/theory.md §11.2), so every extreme of a
+    # signal's magnitude appears twice per period, at τ and π − τ. Searched over the whole
+    # period, the second candidate was the first one's mirror image, and where two different
+    # extremes differ by less than the steps' sampling error the lower one was refined: twist1
+    # came out 4.4e-4 low here (seed model, 24 steps). Searched over the half period, against
+    # the independent forced response of tests/reference.py (DOP853 rtol 1e-12, 20001 dense
+    # samples): measured 1.4e-8, within the claim of 2e-7.
+    import reference as ref
+
+    found = forced.forced_response(SEED, 1.72, 0.58)
+    _, peaks, _ = ref.forced_response(SEED, 1.72, 0.58, samples=20001)
+    ours = np.array([found.twist1[0], found.twist2[0], found.torque1[0]])
+    np.testing.assert_allclose(ours, peaks, rtol=2e-7)

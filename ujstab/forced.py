@@ -23,10 +23,11 @@ models are time-reversible also with the forcing (N is odd in τ), so half a per
 as for the monodromy.
 
 The maxima over a period of the twist and torque are located between the step points: the
-two largest local maxima of the step values (:data:`PEAK_CANDIDATES`) are each refined by
-quintic Hermite interpolation of x (x, x', x'' at both ends of the two steps around it, x''
-from the equations of motion), evaluated on a fine sub-grid and sharpened by a parabola
-through the best sub-grid point; the larger is the peak.
+two largest local maxima of the step values (:data:`PEAK_CANDIDATES`; undamped, those of the
+half period, which the second half only mirrors) are each refined by quintic Hermite
+interpolation of x (x, x', x'' at both ends of the two steps around it, x'' from the
+equations of motion), evaluated on a fine sub-grid and sharpened by a parabola through the
+best sub-grid point; the larger is the peak.
 
 Quantities per point (all of the response, i.e. peak of the periodic solution):
     twist1 = max_τ |θ_2p − θ_0| [rad], twist2 = max_τ |φ_2q − φ_0| [rad] (φ_0 = η0 θ_2p),
@@ -61,9 +62,10 @@ error)."""
 _BATCH_ENTRIES = floquet._MAX_BATCH
 """Matrix entries of step propagators held at once per chunk of points (10 MB, the product
 tree's levels about as much again)."""
-_PIECE_NODES = int(__import__("os").environ.get("PS", 768))
-_GROUP_STEPS = int(__import__("os").environ.get("GS", 1000000))
-_HELD_ENTRIES = int(__import__("os").environ.get("HELD", 4)) * _BATCH_ENTRIES
+_PIECE_NODES = 768
+"""Gauss nodes whose state matrix pieces are evaluated at once (:func:`_step_pieces`): small
+enough that the model's temporaries stay in the cache, large enough to amortize its calls."""
+_HELD_ENTRIES = 4 * _BATCH_ENTRIES
 """Matrix entries of product-tree levels held, over several meshes, before their periodic
 starts and states are solved together (about 40 MB: a whole row of the seed's model)."""
 
@@ -794,7 +796,7 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
             brackets.append(nodes + np.concatenate(solved_offsets)[:, None, None])
             times.append(bracket_times)
 
-    for batch in _slab_batches(counts, [meshes[c] for c in counts], min(slab, _GROUP_STEPS)):
+    for batch in _slab_batches(counts, [meshes[c] for c in counts], slab):
         long = len(meshes[batch[0]]) - 1 > slab
         if not long:
             steps_of = _slab_steps(model, alpha, [meshes[c] for c in batch],
