@@ -643,15 +643,15 @@ def _state_brackets(model, alpha, solved):
     several meshes at once. ``solved`` is a list of (tau (T_g + 1,), states (b_g, T_g + 1,
     2n)) on the meshes: a whole period for damped models (the last point repeats the first),
     half a period for undamped ones. There w(π − τ) = −R w(τ) (docs/theory.md §11.2): x is odd
-    about the half period and vanishes at 0 and π/2, and so are the three signals, so their
-    extremes over a period are those of the half period's inner points, each again mirrored in
-    the second half, which is therefore never formed (and the second candidate is a second
-    extreme, not the mirror image of the first). All the points' states are laid end to end,
-    so the signals and each point's :data:`PEAK_CANDIDATES` largest local maxima take a few
-    calls for all meshes (the same maxima as :func:`peak_brackets`, ties to the earlier step
-    point). Returns (nodes, times, around): the bracketing step points (P, C K, 3) (indices
-    into each point's own mesh), their times unwrapped across the period's end (P, C K, 3)
-    and the states there (P, C K, 3, 2n)."""
+    about τ = π/2 and vanishes at 0 and π/2, and so do the three signals, so their extremes
+    over a period are those of the half period's inner points, each mirrored once more in the
+    second half, which is therefore never formed (and the second candidate is a second
+    extreme, not the mirror image of the first). The signals of all the points' states are
+    formed in a few calls for all meshes, their :data:`PEAK_CANDIDATES` largest local maxima
+    by an argmax per mesh (ties to the earlier step point, as in :func:`peak_brackets`).
+    Returns (nodes, times, around): the bracketing step points (P, C K, 3) (indices into each
+    point's own mesh), their times unwrapped across the period's end (P, C K, 3) and the
+    states there (P, C K, 3, 2n)."""
     p, _ = model.elements
     n = model.n_free
     cyclic = model.damped
