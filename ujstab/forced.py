@@ -23,10 +23,11 @@ models are time-reversible also with the forcing (N is odd in τ), so half a per
 as for the monodromy.
 
 The maxima over a period of the twist and torque are located between the step points: the
-two largest local maxima of the step values (:data:`PEAK_CANDIDATES`) are each refined by
-quintic Hermite interpolation of x (x, x', x'' at both ends of the two steps around it, x''
-from the equations of motion), evaluated on a fine sub-grid and sharpened by a parabola
-through the best sub-grid point; the larger is the peak.
+two largest local maxima of the step values (:data:`PEAK_CANDIDATES`; undamped, those of the
+half period, which the second half only mirrors) are each refined by quintic Hermite
+interpolation of x (x, x', x'' at both ends of the two steps around it, x'' from the
+equations of motion), evaluated on a fine sub-grid and sharpened by a parabola through the
+best sub-grid point; the larger is the peak.
 
 Quantities per point (all of the response, i.e. peak of the periodic solution):
     twist1 = max_τ |θ_2p − θ_0| [rad], twist2 = max_τ |φ_2q − φ_0| [rad] (φ_0 = η0 θ_2p),
@@ -61,6 +62,9 @@ error)."""
 _BATCH_ENTRIES = floquet._MAX_BATCH
 """Matrix entries of step propagators held at once per chunk of points (10 MB, the product
 tree's levels about as much again)."""
+_PIECE_NODES = 768
+"""Gauss nodes whose state matrix pieces are evaluated at once (:func:`_step_pieces`): small
+enough that the model's temporaries stay in the cache, large enough to amortize its calls."""
 _HELD_ENTRIES = 4 * _BATCH_ENTRIES
 """Matrix entries of product-tree levels held, over several meshes, before their periodic
 starts and states are solved together (about 40 MB: a whole row of the seed's model)."""
@@ -98,59 +102,27 @@ def residual_forcing(model, alpha, tau, full=None):
     return inertial, drag
 
 
-class _AffinePolynomial:
-    """[[A, f], [0, 0]] with A a matrix polynomial (coef (k, ..., d, d)) and f a vector
-    polynomial (coef (k, ..., d)) in 1/Ω. The matrix part goes through exactly the operations
-    of the stability engine, so the generators' matrices are its bits."""
-
-    def __init__(self, mat, vec):
-        self.mat, self.vec = mat, vec
-
-    def __add__(self, other):
-        return _AffinePolynomial(self.mat + other.mat, self.vec + other.vec)
-
-    def __sub__(self, other):
-        return _AffinePolynomial(self.mat - other.mat, self.vec - other.vec)
-
-    def __mul__(self, scale):
-        vec_scale = scale[..., 0] if np.ndim(scale) >= 2 else scale
-        return _AffinePolynomial(self.mat * scale, self.vec * vec_scale)
-
-    @staticmethod
-    def commutator(p, q):
-        # [[A, f], [0, 0]] commuted with [[B, g], [0, 0]] is [[AB − BA, A g − B f], [0, 0]].
-        a, b, f, g = p.mat.coef, q.mat.coef, p.vec.coef, q.vec.coef
-        vec = np.zeros((len(a) + len(g) - 1,) + np.broadcast_shapes(f.shape[1:], g.shape[1:]))
-        # A_i g_j for all i, j in one product (the g_j as columns), B_j f_i likewise
-        ag = a @ np.stack(list(g), axis=-1)  # (i, ..., d, j)
-        bf = b @ np.stack(list(f), axis=-1)  # (j, ..., d, i)
-        for i in range(len(a)):
-            for j in range(len(g)):
-                vec[i + j] += ag[i, ..., j] - bf[j, ..., i]
-        return _AffinePolynomial(floquet._MatrixPolynomial.commutator(p.mat, q.mat),
-                                 floquet._MatrixPolynomial(vec))
+def _augmented_commutator(p, q):
+    """[[A, f], [0, 0]] commuted with [[B, g], [0, 0]], given and returned by their top rows
+    [A | f], [B | g] (..., d, d + 1): [AB − BA | A g − B f]. The first d columns of A [B | g]
+    are the stability engine's A B (the same products, as in :func:`expm_augmented`), so the
+    matrix part is its commutator's bits and the vector part rides along as a column."""
+    d = p.shape[-2]
+    ahead = p[..., :d] @ q  # [A B | A g]
+    behind = q[..., :d] @ p  # [B A | B f]
+    return ahead - behind
 
 
-class _AffineArray:
-    """The same for plain arrays (few points per mesh, as the stability engine does then)."""
-
-    def __init__(self, mat, vec):
-        self.mat, self.vec = mat, vec
-
-    def __add__(self, other):
-        return _AffineArray(self.mat + other.mat, self.vec + other.vec)
-
-    def __sub__(self, other):
-        return _AffineArray(self.mat - other.mat, self.vec - other.vec)
-
-    def __mul__(self, scale):
-        vec_scale = scale[..., 0] if np.ndim(scale) >= 2 else scale
-        return _AffineArray(self.mat * scale, self.vec * vec_scale)
-
-    @staticmethod
-    def commutator(p, q):
-        return _AffineArray(floquet._commutator(p.mat, q.mat),
-                            _matvec(p.mat, q.vec) - _matvec(q.mat, p.vec))
+def _polynomial_commutator(p, q):
+    """:func:`_augmented_commutator` of two polynomials in x with augmented coefficients
+    (k, ..., d, d + 1) (:class:`ujstab.floquet._MatrixPolynomial`), term by term as the
+    stability engine's :meth:`~ujstab.floquet._MatrixPolynomial.commutator`."""
+    a, b = p.coef, q.coef
+    out = np.zeros((len(a) + len(b) - 1,) + np.broadcast_shapes(a.shape[1:], b.shape[1:]))
+    for i in range(len(a)):
+        for j in range(len(b)):
+            out[i + j] += _augmented_commutator(a[i], b[j])
+    return floquet._MatrixPolynomial(out)
 
 
 def _matvec(a, v):
@@ -230,19 +202,24 @@ def response_signals(model, alpha, tau, x):
     return out
 
 
-def _own_signals(model, alpha, tau, x):
-    """Each bracket's own signal for :func:`refined_peaks` (``kinds`` = 3): bracket c·3 + k
-    of x (B, 3C, m, n) at times tau (B, 3C, m) gets signal k of :func:`response_signals`
-    only, (B, 3C, m); alpha (B,). [rad, rad, k1·rad]"""
+def _bracket_projections(model, candidates):
+    """Two functionals per bracket that give its own signal: for x (…, n), q = x @ P has
+    signal k of :func:`response_signals` as q0 − η q1, bracket c·3 + k (θ_2p and 0; φ_2q
+    and θ_2p; T1/k1 (:func:`torque_vector`) and 0). P is (3C, n, 2)."""
     p, _ = model.elements
     n = model.n_free
-    out = np.empty(x.shape[:-1])
-    theta = x[..., 2 * p - 1]
-    out[:, 0::3] = theta[:, 0::3]
-    eta = mdl.speed_ratio_only(tau[:, 1::3], np.asarray(alpha, dtype=float)[:, None, None])
-    out[:, 1::3] = x[:, 1::3, :, n - 1] - eta * theta[:, 1::3]
-    out[:, 2::3] = x[:, 2::3] @ torque_vector(model)
-    return out
+    rows = np.zeros((3, n, 2))
+    rows[0, 2 * p - 1, 0] = rows[1, n - 1, 0] = rows[1, 2 * p - 1, 1] = 1.0
+    rows[2, :, 0] = torque_vector(model)
+    return np.tile(rows, (candidates, 1, 1))
+
+
+def _projected_signals(tau, q, alpha):
+    """Each bracket's own signal q0 − η q1 from projections q (B, 3C, m, 2) of
+    :func:`_bracket_projections` at times tau (B, 3C, m); alpha (B,). (B, 3C, m)
+    [rad, rad, k1·rad]"""
+    eta = mdl.speed_ratio_only(tau, np.asarray(alpha, dtype=float)[:, None, None])
+    return q[..., 0] - eta * q[..., 1]
 
 
 def _hermite_basis(t):
@@ -328,19 +305,24 @@ def refined_peaks(signals_at, times, x, dx, ddx, alpha, kinds=None):
 
 def _step_pieces(model, alpha, starts, h):
     """The augmented state matrix at the Gauss nodes of the steps that start at ``starts``
-    (S,) with lengths ``h`` (S,): the state matrix pieces (k, S, 3, d, d) and the forcing
-    pieces (k, S, 3, d), split by powers of x = 1/Ω (1/Ω² undamped: k = 2, else 3).
+    (S,) with lengths ``h`` (S,), by its top rows [A_w | f]: pieces (k, S, 3, d, d + 1) split
+    by powers of x = 1/Ω (1/Ω² undamped: k = 2, else 3), the state matrix's the stability
+    engine's bits.
 
     Everything here is pointwise in the steps, so the steps of several meshes can be
     evaluated together: one evaluation of the model for the meshes of a slab instead of one
     per mesh (a row meets 10–20 step counts)."""
     d = 2 * model.n_free
     nodes = (starts[:, None] + floquet._GAUSS3[None] * h[:, None]).ravel()
-    mat = mdl.canonical_pieces(model, alpha, nodes).reshape(3, len(h), 3, d, d)
-    vec = _canonical_forcing(model, alpha, nodes).reshape(3, len(h), 3, d)
-    if not model.damped:  # A = P0 + P2/Ω²: a polynomial in 1/Ω² (P1 = 0); views, no copies
-        mat, vec = mat[::2], vec[::2]
-    return mat, vec
+    pieces = np.empty((3, len(h) * 3, d, d + 1))
+    for lo in range(0, len(nodes), _PIECE_NODES):  # in small batches: temporaries stay cached
+        at = slice(lo, lo + _PIECE_NODES)
+        mdl.canonical_pieces(model, alpha, nodes[at], out=pieces[:, at, :, :d])
+    pieces[:, :, :, d] = _canonical_forcing(model, alpha, nodes)
+    pieces = pieces.reshape(3, len(h), 3, d, d + 1)
+    if not model.damped:  # A = P0 + P2/Ω²: a polynomial in 1/Ω² (P1 = 0); a view, no copy
+        pieces = pieces[::2]
+    return pieces
 
 
 def _slab_steps(model, alpha, meshes, batched):
@@ -355,15 +337,14 @@ def _slab_steps(model, alpha, meshes, batched):
     """
     bounds = np.cumsum([0] + [len(t) - 1 for t in meshes])
     h = np.concatenate([np.diff(t) for t in meshes])
-    mat, vec = _step_pieces(model, alpha, np.concatenate([t[:-1] for t in meshes]), h)
+    pieces = _step_pieces(model, alpha, np.concatenate([t[:-1] for t in meshes]), h)
     big = [g for g in range(len(meshes)) if batched[g]]
     generator = None
     if big:
         index = (slice(None) if len(big) == len(meshes) else
                  np.concatenate([np.arange(bounds[g], bounds[g + 1]) for g in big]))
-        poly = _generator_polynomial(mat[:, index], vec[:, index], h[index])
         # one polynomial of the augmented generators' top rows [Ω_k | v_k], (k', S, d, d + 1)
-        generator = np.concatenate([poly.mat.coef, poly.vec.coef[..., None]], axis=-1)
+        generator = _generator_polynomial(pieces[:, index], h[index]).coef
         first = dict(zip(big, np.cumsum([0] + [bounds[g + 1] - bounds[g] for g in big])))
 
     def steps_of(g):
@@ -371,7 +352,7 @@ def _slab_steps(model, alpha, meshes, batched):
         part = None
         if batched[g]:
             part = floquet._MatrixPolynomial(generator[:, first[g] : first[g] + hi - lo])
-        return lambda x: _affine_steps(x, mat[:, lo:hi], vec[:, lo:hi], h[lo:hi], part)
+        return lambda x: _affine_steps(x, pieces[:, lo:hi], h[lo:hi], part)
 
     return [steps_of(g) for g in range(len(meshes))]
 
@@ -382,42 +363,40 @@ def _speed_variable(model, omegas):
     return 1.0 / omegas if model.damped else 1.0 / omegas**2
 
 
-def _generator_polynomial(mat, vec, h):
-    """Augmented Magnus-6 generators [[Ω_k, v_k], [0, 0]] of all steps as polynomials in x,
-    from the pieces of :func:`_step_pieces` (coefficients (k', S, d, d) and (k', S, d))."""
-    nodes3 = [_AffinePolynomial(floquet._MatrixPolynomial(mat[:, :, i]),
-                                floquet._MatrixPolynomial(vec[:, :, i])) for i in range(3)]
-    return floquet._magnus6(*nodes3, h[:, None, None], _AffinePolynomial.commutator)
+def _generator_polynomial(pieces, h):
+    """Augmented Magnus-6 generators [[Ω_k, v_k], [0, 0]] of all steps as one polynomial in x
+    of their top rows [Ω_k | v_k] (coefficients (k', S, d, d + 1)), from the pieces of
+    :func:`_step_pieces` (k, S, 3, d, d + 1)."""
+    nodes3 = [floquet._MatrixPolynomial(pieces[:, :, i]) for i in range(3)]
+    return floquet._magnus6(*nodes3, h[:, None, None], _polynomial_commutator)
 
 
-def _affine_steps(x, mat, vec, h, generator=None):
+def _affine_steps(x, pieces, h, generator=None):
     """Step propagators w ← E_k w + c_k over one mesh for the points of speed variable x
     (B,), as augmented steps [E_k | c_k] (B, S, d, d + 1).
 
     The augmented state matrix [[A_w, f], [0, 0]] is, like A_w, a polynomial in x, so the
-    stability engine's Magnus-6 generator polynomial applies to it: its matrix part is the
-    engine's (same operations), its vector part is formed alongside
-    (:class:`_AffinePolynomial`); the exponential is taken by :func:`expm_augmented`. With
-    ``generator`` (this mesh's slice of :func:`_generator_polynomial`, as one polynomial of
-    [Ω_k | v_k]) the generators are evaluated from it; without, they are formed per point
-    from the evaluated state matrix (cheaper for a few points, as the stability engine does).
+    stability engine's Magnus-6 generator polynomial applies to it, on the top rows
+    [A_w | f] (``pieces`` (k, S, 3, d, d + 1) of :func:`_step_pieces`): its matrix part is
+    the engine's (same operations), its vector part rides along as a last column
+    (:func:`_augmented_commutator`); the exponential is taken by :func:`expm_augmented`. With
+    ``generator`` (this mesh's slice of :func:`_generator_polynomial`) the generators are
+    evaluated from it; without, they are formed per point from the evaluated state matrix
+    (cheaper for a few points, as the stability engine does).
     """
-    steps, d = mat.shape[1], mat.shape[-1]
-    out = np.empty((len(x), steps, d, d + 1))
+    steps, d = pieces.shape[1], pieces.shape[-2]
     chunk = max(1, floquet._MAX_BATCH // (steps * d * d))
+    out = []
     for lo in range(0, len(x), chunk):
         part = x[lo : lo + chunk]
         if generator is None:
-            am = floquet._MatrixPolynomial(mat).evaluate(part)
-            av = floquet._MatrixPolynomial(vec).evaluate(part)
-            gen = floquet._magnus6(*[_AffineArray(am[..., i, :, :], av[..., i, :])
-                                     for i in range(3)], h[:, None, None],
-                                   _AffineArray.commutator)
-            gen = np.concatenate([gen.mat, gen.vec[..., None]], axis=-1)
+            nodes = floquet._MatrixPolynomial(pieces).evaluate(part)
+            gen = floquet._magnus6(*[nodes[..., i, :, :] for i in range(3)], h[:, None, None],
+                                   _augmented_commutator)
         else:
             gen = generator.evaluate(part)
-        out[lo : lo + chunk] = expm_augmented(gen)
-    return out
+        out.append(expm_augmented(gen))
+    return out[0] if len(out) == 1 else np.concatenate(out)
 
 
 def expm_affine(x, v):
@@ -446,7 +425,7 @@ def expm_augmented(generator):
     d = generator.shape[-2]
     norm = np.max(np.sum(np.abs(generator[..., :d]), axis=-2))
     squarings = max(0, int(np.ceil(np.log2(norm)))) if norm > 1.0 else 0
-    p1 = generator / 2.0**squarings  # [x | v]
+    p1 = generator / 2.0**squarings if squarings else generator  # [x | v]
     p2 = p1[..., :d] @ p1  # [x² | x v]
     p3 = p2[..., :d] @ p1  # [x³ | x² v]
     p4 = p2[..., :d] @ p2  # [x⁴ | x³ v]
@@ -455,26 +434,27 @@ def expm_augmented(generator):
     coef = _TAYLOR
     # E = Σ_{j≤16} x^j/j! and c = Σ_{j≤15} x^j v/(j + 1)!, in blocks of four powers; the
     # vector column of block k needs one term more (x³ v/(4k + 4)!, the last column of p4)
-    # than the columns [x^i | x^(i−1) v] give.
+    # than the columns [x^i | x^(i−1) v] give. The sums and products are those of
+    # expm_batch, into four buffers reused throughout (fewer large temporaries).
+    result, spare, summed, term = (np.empty_like(p2) for _ in range(4))
 
-    def block(k):  # [Σ_{i<4} coef[4k+i] x^i | Σ_{i<4} coef[4k+i+1] x^i v]
-        out = coef[4 * k + 1] * p1
+    def block(k):  # [Σ_{i<4} coef[4k+i] x^i | Σ_{i<4} coef[4k+i+1] x^i v] into ``summed``
+        out = np.multiply(p1, coef[4 * k + 1], out=summed)
         out += coef[4 * k] * p0
-        out += coef[4 * k + 2] * p2
-        out += coef[4 * k + 3] * p3
+        out += np.multiply(p2, coef[4 * k + 2], out=term)
+        out += np.multiply(p3, coef[4 * k + 3], out=term)
         return out
 
     x4 = p4[..., :d]
-    result = block(3)
-    result += coef[16] * p4
+    np.copyto(result, block(3))
+    result += np.multiply(p4, coef[16], out=term)
     for k in (2, 1, 0):
-        result = x4 @ result
+        result, spare = np.matmul(x4, result, out=spare), result
         result += block(k)
         result[..., d] += coef[4 * k + 4] * p4[..., d]
     for _ in range(squarings):
-        squared = result[..., :d] @ result
-        squared[..., d] += result[..., d]
-        result = squared
+        result, spare = np.matmul(result[..., :d], result, out=spare), result
+        result[..., d] += spare[..., d]
     return result
 
 
@@ -518,20 +498,23 @@ def _augmented_tree(steps):
 def prefix_states(levels, total, start, count):
     """States at all ``count`` + 1 step points from ``start`` (B, d): a down-sweep of the
     product tree (log S batched products instead of S sequential ones). (B, S + 1, d).
-    ``total`` is (Φ, c) of the whole tree."""
-    states = start[:, None, :]  # states at the starts of the blocks of the current level
+    ``total`` is (Φ, c) of the whole tree.
+
+    The states are carried as [w; 1] (a column), so that each left child's step [E | c]
+    applies to them in one product, E w + c."""
     d = start.shape[-1]
+    batch = len(start)
+    states = np.ones((batch, 1, d + 1, 1))  # [w; 1] at the starts of the current level's blocks
+    states[:, 0, :d, 0] = start
     for steps in reversed(levels):
         half = steps.shape[1] // 2
-        states = states[:, :half]  # drop the states of padding blocks
-        left = steps[:, 0::2]
-        both = np.empty((len(start), half, 2, d))  # each block's start, after its left child
-        both[:, :, 0] = states
-        np.matmul(left[..., :d], states[..., None], out=both[:, :, 1, :, None])
-        both[:, :, 1] += left[..., d]
-        states = both.reshape(len(start), -1, d)
+        both = np.empty((batch, half, 2, d + 1, 1))  # each block's start, after its left child
+        both[:, :, 0] = states[:, :half]  # (the states of padding blocks dropped)
+        both[:, :, 1, d] = 1.0
+        np.matmul(steps[:, 0::2], both[:, :, 0], out=both[:, :, 1, :d])
+        states = both.reshape(batch, -1, d + 1, 1)
     last = _matvec(total[0], start) + total[1]
-    return np.concatenate([states[:, :count], last[:, None]], axis=1)
+    return np.concatenate([states[:, :count, :d, 0], last[:, None]], axis=1)
 
 
 def _safe_inverse(matrix):
@@ -655,64 +638,76 @@ def _slab_batches(counts, meshes, slab):
     return batches + ([current] if current else [])
 
 
-def _whole_period(model, mesh, states):
-    """Times (T + 1,) and, for states (B, S + 1, 2n) on the mesh, the states (B, T + 1, 2n)
-    over one period: for undamped models the mesh is half a period and
-    w(π − τ) = −R w(τ) (x odd, p even about the half period)."""
-    if model.damped:
-        return mesh, states
-    n = model.n_free
-    tau = np.concatenate([mesh, mdl.PERIOD - mesh[-2::-1]])
-    if states is None:
-        return tau, None
-    mirrored = states[:, -2::-1].copy()
-    mirrored[:, :, :n] *= -1.0
-    return tau, np.concatenate([states, mirrored], axis=1)
-
-
 def _state_brackets(model, alpha, solved):
     """:func:`response_signals` and :func:`peak_brackets` along the periodic solutions of
     several meshes at once. ``solved`` is a list of (tau (T_g + 1,), states (b_g, T_g + 1,
-    2n)) over whole periods. All the points' states are laid end to end, so the signals and
-    each point's :data:`PEAK_CANDIDATES` largest local maxima take a few calls for all meshes
-    (the same maxima, ties to the earlier step point as there). Returns (nodes, times,
-    around): the bracketing step points (P, C K, 3) (indices into each point's own period),
-    their times unwrapped across the period's end (P, C K, 3) and the states there
-    (P, C K, 3, 2n)."""
+    2n)) on the meshes: a whole period for damped models (the last point repeats the first),
+    half a period for undamped ones. There w(π − τ) = −R w(τ) (docs/theory.md §11.2): x is odd
+    about τ = π/2 and vanishes at 0 and π/2, and so do the three signals, so their extremes
+    over a period are those of the half period's inner points, each mirrored once more in the
+    second half, which is therefore never formed (and the second candidate is a second
+    extreme, not the mirror image of the first). The signals of all the points' states are
+    formed in a few calls for all meshes, their :data:`PEAK_CANDIDATES` largest local maxima
+    by an argmax per mesh (ties to the earlier step point, as in :func:`peak_brackets`).
+    Returns (nodes, times, around): the bracketing step points (P, C K, 3) (indices into each
+    point's own mesh), their times unwrapped across the period's end (P, C K, 3) and the
+    states there (P, C K, 3, 2n)."""
     p, _ = model.elements
     n = model.n_free
-    lengths = np.concatenate([np.full(len(states), len(tau)) for tau, states in solved])
-    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    cyclic = model.damped
+    lengths = np.array([len(tau) for tau, _ in solved])
+    counts = np.array([len(states) for _, states in solved])
     flat = np.concatenate([states.reshape(-1, 2 * n) for _, states in solved])
-    tau = np.concatenate([np.tile(tau, len(states)) for tau, states in solved])
-    # θ_2p − θ_0, φ_2q − φ_0 = φ_2q − η θ_2p and T1/k1 (:func:`torque_vector`), per state.
+    # θ_2p − θ_0, φ_2q − φ_0 = φ_2q − η θ_2p and T1/k1 (:func:`torque_vector`), per state
+    # (η once per mesh).
+    eta = np.concatenate([np.tile(mdl.speed_ratio_only(tau, alpha), len(states))
+                          for tau, states in solved])
     theta = flat[:, 2 * p - 1]
     weights = torque_vector(model)
-    torque = sum(weights[i] * flat[:, i] for i in np.flatnonzero(weights))
-    size = np.abs(np.stack([theta, flat[:, n - 1] - mdl.speed_ratio_only(tau, alpha) * theta,
-                            torque], axis=1))
-    # Local maxima over each period's T step points (cyclic; the last point repeats the first).
-    at = np.arange(len(size))
-    last = np.repeat(starts + lengths - 2, lengths)  # each point's last distinct step point
-    first = np.repeat(starts, lengths)
-    before = np.where(at == first, last, at - 1)
-    after = np.where(at >= last, first, at + 1)  # (the repeated point is dropped below)
-    score = np.where((size >= size[before]) & (size >= size[after]), size, -np.inf)
-    score[starts + lengths - 1] = -np.inf
-    picks = []
-    for _ in range(PEAK_CANDIDATES):  # the largest remaining maximum, earliest among equals
-        top = np.repeat(np.maximum.reduceat(score, starts, axis=0), lengths, axis=0)
-        hit = np.where((score == top) & np.isfinite(score), at[:, None], len(size))
-        pick = np.minimum.reduceat(hit, starts, axis=0)  # (P, K), len(size) where none
-        picks.append(np.where(pick < len(size), pick, picks[0] if picks else starts[:, None]))
-        np.put_along_axis(score, np.minimum(picks[-1], len(size) - 1), -np.inf, axis=0)
-    k = np.concatenate(picks, axis=1) - starts[:, None]  # (P, C K): bracket c K + k
-    period = (lengths - 1)[:, None, None]
-    nodes = np.stack([k - 1, k, k + 1], axis=-1) % period
+    size = np.empty((len(flat), 3))
+    size[:, 0] = theta
+    size[:, 1] = flat[:, n - 1] - eta * theta
+    size[:, 2] = sum(weights[i] * flat[:, i] for i in np.flatnonzero(weights))
+    np.abs(size, out=size)
+    # Local maxima: not below either neighbour. Over each period's T step points cyclically
+    # (its last point repeats the first and is dropped); over the inner points of each half
+    # period (its ends dropped).
+    starts = np.repeat(np.cumsum(lengths * counts) - lengths * counts, counts) + np.concatenate(
+        [np.arange(b) * t for t, b in zip(lengths, counts)])  # each point's first state
+    ends = starts + np.repeat(lengths, counts) - 1
+    before, after = np.empty(size.shape, bool), np.empty(size.shape, bool)
+    before[1:] = size[1:] >= size[:-1]
+    after[:-1] = size[:-1] >= size[1:]
+    if cyclic:
+        before[starts] = size[starts] >= size[ends - 1]
+        after[ends - 1] = size[ends - 1] >= size[starts]
+    score = np.where(before & after, size, -np.inf)
+    score[ends] = -np.inf
+    if not cyclic:
+        score[starts] = -np.inf
+    # The largest maxima of each point's signals, earliest among equals: one mesh at a time,
+    # whose points' states are (b, T + 1) blocks.
+    k, lo = [], 0
+    for length, count in zip(lengths, counts):
+        block = score[lo : lo + length * count].reshape(count, length, 3)
+        lo += length * count
+        rows, signal = np.arange(count)[:, None], np.arange(3)[None]
+        picks = []
+        for _ in range(PEAK_CANDIDATES):
+            pick = np.argmax(block, axis=1)  # (b, K)
+            none = ~np.isfinite(block[rows, pick, signal])
+            picks.append(np.where(none, picks[0] if picks else int(not cyclic), pick))
+            block[rows, picks[-1], signal] = -np.inf
+        k.append(np.concatenate(picks, axis=1))  # (b, C K): bracket c K + k
+    k = np.concatenate(k)
+    nodes = np.stack([k - 1, k, k + 1], axis=-1)
+    if cyclic:
+        nodes %= np.repeat(lengths - 1, counts)[:, None, None]
     index = starts[:, None, None] + nodes
-    times = tau[index]
-    times[..., 0] -= np.where(k == 0, mdl.PERIOD, 0.0)
-    times[..., 2] += np.where(nodes[..., 2] == 0, mdl.PERIOD, 0.0)
+    times = np.concatenate([np.tile(tau, len(states)) for tau, states in solved])[index]
+    if cyclic:
+        times[..., 0] -= np.where(k == 0, mdl.PERIOD, 0.0)
+        times[..., 2] += np.where(nodes[..., 2] == 0, mdl.PERIOD, 0.0)
     return nodes, times, flat[index]
 
 
@@ -790,10 +785,10 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
         for (part, mesh, phi, cond, solvable, states), at in zip(found, mesh_offsets):
             canonical[part], condition[part] = phi, cond
             if solvable.any():
-                tau, states = _whole_period(model, mesh, states[solvable])
+                states = states[solvable]
                 w0[part[solvable]] = states[:, 0]
                 index.append(part[solvable])
-                solved.append((tau, states))
+                solved.append((mesh, states))
                 solved_offsets.append(np.full(len(states), at))
         if solved:
             nodes, bracket_times, states = _state_brackets(model, alpha, solved)
@@ -809,7 +804,7 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
         for g, count in enumerate(batch):
             where, mesh = members[count], meshes[count]
             at = offset
-            periods.append(_whole_period(model, mesh, None)[0])
+            periods.append(mesh)
             offset += len(periods[-1])
             if long:
                 found = [(where, mesh) + chunk[1:] for chunk in
@@ -840,9 +835,11 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
         x, dx, ddx = (v[:, 0, 0][again.reshape(nodes.shape)] for v in _bracket_derivatives(
             model, omegas[index][point], pieces, nodes.reshape(-1)[first][:, None, None],
             np.concatenate(around).reshape(-1, 2 * n)[first][:, None, None]))
+        # each bracket's signal is a functional of x (and τ): interpolate only its two rows
+        rows = _bracket_projections(model, PEAK_CANDIDATES)  # (3C, n, 2)
         peaks[index] = refined_peaks(
-            lambda t, x, a: _own_signals(model, a, t, x), np.concatenate(times),
-            x, dx, ddx, np.full(len(index), float(alpha)), kinds=3)
+            _projected_signals, np.concatenate(times), x @ rows, dx @ rows, ddx @ rows,
+            np.full(len(index), float(alpha)), kinds=3)
     s = mdl.canonical_transform(model, alpha, 0.0)
     monodromy = np.linalg.solve(s, canonical @ s)
     z0 = np.full((size, d), np.nan)
