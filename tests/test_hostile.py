@@ -665,6 +665,27 @@ def test_sigterm_stops_the_pool_and_writes_nothing(tmp_path):
     assert marked(mark) == {}, "workers or resource trackers outlived the command"
 
 
+def test_sigterm_whose_exception_another_error_replaced_is_still_sigterm(tmp_path, monkeypatch):
+    # SIGTERM while joblib starts its pool's manager thread came out of the pool's shutdown
+    # as "RuntimeError: cannot join thread before it is started": an internal error, exit 1
+    # (4 in 24 tries of test_sigterm_stops_the_pool_and_writes_nothing, run 6 at a time)
+    from ujstab import cli_study
+
+    def run_plans(*args, **kwargs):
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)  # the command's handler raises Terminated
+            time.sleep(5)
+        except KeyboardInterrupt:
+            raise RuntimeError("cannot join thread before it is started") from None
+
+    monkeypatch.setattr(cli_study, "run_plans", run_plans)
+    result = run("sweep", FIG2, "--out", tmp_path / "o", "--grid", "8x4", "--jobs", 1)
+    assert result.exit_code == 143, result.output
+    assert result.output.strip().splitlines()[-1] == \
+        "ujstab: terminated (SIGTERM); no task had finished", result.output
+    assert not (tmp_path / "o").exists() or list((tmp_path / "o").iterdir()) == []
+
+
 def test_a_killed_worker_is_one_line_exit_1(tmp_path):
     proc, mark = start(["sweep", FIG2, "--out", tmp_path / "o", "--grid", "400x200"], tmp_path)
     os.kill(wait_for_workers(proc, mark)[0], signal.SIGKILL)

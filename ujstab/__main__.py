@@ -65,7 +65,13 @@ class Terminated(BaseException):
     """SIGTERM arrived: unwind like KeyboardInterrupt (outputs discarded, workers stopped)."""
 
 
+terminated = False
+"""True once SIGTERM came while :func:`main` runs (as :data:`interrupted` for Ctrl-C)."""
+
+
 def _terminate(signum, frame):
+    global terminated
+    terminated = True
     raise Terminated()
 
 
@@ -102,12 +108,14 @@ def _unraisable(hook, main_thread):
         signal.pthread_kill(main_thread, signum)
 
     def unraisable(info):
-        signum = {KeyboardInterrupt: signal.SIGINT, Terminated: signal.SIGTERM}.get(
-            info.exc_type)
-        if signum is None:
-            hook(info)
+        kind = info.exc_type if isinstance(info.exc_type, type) else type(None)
+        if issubclass(kind, Terminated) or (issubclass(kind, KeyboardInterrupt)
+                                            and kind.__name__ == "Terminated"):
+            _thread.start_new_thread(resend, (signal.SIGTERM,))  # (also a command's own)
+        elif issubclass(kind, KeyboardInterrupt):
+            _thread.start_new_thread(resend, (signal.SIGINT,))
         else:
-            _thread.start_new_thread(resend, (signum,))
+            hook(info)
 
     return unraisable
 
@@ -142,18 +150,26 @@ def leave(what, code):
 
 
 def end(code):
-    """Exit with ``code`` after a signal, ignoring further signals, without the interpreter's
-    finalization (``os._exit``; only the standard streams are flushed).
+    """Exit with ``code`` after a signal, ignoring further signals, without the rest of the
+    interpreter's finalization (``os._exit`` after the ``atexit`` functions and a flush of the
+    standard streams).
 
     Every clean-up of ujstab's own (output sets, locks, worker pools) has run on the way here.
     A signal that cut an import or a pool's start-up short can leave a thread or a
     half-initialized extension module behind that crashes finalization ("Fatal Python error:
-    PyThreadState_Get", SIGABRT, after the one line: seen in 5 of 600 tries).
+    PyThreadState_Get", SIGABRT, after the one line: seen in 5 of 600 tries). The ``atexit``
+    functions still run: multiprocessing's unlinks the pool's semaphores, without which
+    joblib's resource tracker prints a "leaked semlock objects" warning after the one line.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    import atexit
     import os
 
+    try:
+        atexit._run_exitfuncs()
+    except BaseException:  # pragma: no cover (a library's exit function failed: exit anyway)
+        pass
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

@@ -16,7 +16,7 @@ import sys
 
 import click
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 """Exit codes: 2 bad input (nothing computed), 1 a failed run (computation, workers, writing
 the outputs, another run holding the name), 130 Ctrl-C (143 for SIGTERM, ujstab/__main__.py)."""
 
@@ -98,6 +98,8 @@ class LazyGroup(click.Group):
         except Exception as exc:  # a bug: still one line, unless debugging
             if _interrupted():  # Ctrl-C came out as another error (ujstab/__main__.py)
                 code = _fail("interrupted", EXIT_INTERRUPTED, prefix=PREFIX)
+            elif _terminated():  # … or SIGTERM did
+                code = _fail("terminated (SIGTERM)", EXIT_TERMINATED, prefix=PREFIX)
             elif os.environ.get("UJSTAB_DEBUG", "") not in ("", "0"):
                 raise
             else:
@@ -147,6 +149,11 @@ def main():
 def _interrupted():
     """Whether Ctrl-C came during this run of the console script (ujstab/__main__.py)."""
     return getattr(sys.modules.get("ujstab.__main__"), "interrupted", False)
+
+
+def _terminated():
+    """Whether SIGTERM came during this run of the console script (ujstab/__main__.py)."""
+    return getattr(sys.modules.get("ujstab.__main__"), "terminated", False)
 
 
 def _one_line(text):

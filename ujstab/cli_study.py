@@ -24,7 +24,7 @@ from .backends import (
     run_plans,
 )
 from .cache import TaskCache, cache_dir
-from .cli_group import ERROR, NOTE, PREFIX, say
+from .cli_group import ERROR, NOTE, PREFIX, _interrupted, say
 from .cli_options import chart_options
 
 SCHEDULER_ENV = "UJSTAB_SCHEDULER"
@@ -92,11 +92,30 @@ def backend_for(option, jobs, compute, config_path):
     return DaskBackend(value)
 
 
+_sigterm_seen = False  # SIGTERM came during execute's run (its exception may be replaced)
+
+
+def _signal_seen():
+    """The one line and exit code of a signal that came during :func:`execute`'s run, or
+    None. An exception raised by a signal can be replaced by another one on the way out:
+    SIGTERM while joblib starts its pool's manager thread comes out as "RuntimeError: cannot
+    join thread before it is started" from the pool's shutdown (4 in 24 tries)."""
+    if _sigterm_seen:
+        return "terminated (SIGTERM)", 143
+    if _interrupted():
+        return "interrupted", 130
+    return None
+
+
 @contextmanager
 def _sigterm_raises():
     """Turn SIGTERM into :class:`Terminated` while running (main thread only)."""
+    global _sigterm_seen
+    _sigterm_seen = False
 
     def handler(signum, frame):
+        global _sigterm_seen
+        _sigterm_seen = True
         raise Terminated()
 
     try:
@@ -161,6 +180,13 @@ def execute(plans, backend, out, resume, progress, write):
     except OSError as exc:
         raise RunError(f"cannot write the outputs into {out_dir}: {exc}; "
                        f"{_kept(cache, tasks)}", 1) from None
+    except Exception:
+        seen = _signal_seen()
+        if seen is None:
+            raise
+        _newline(progress)
+        raise RunError(f"{seen[0]}; {_kept(cache, tasks, committed)}", seen[1],
+                       prefix=SIGNAL_PREFIX) from None
     return results, written, where
 
 
