@@ -75,14 +75,16 @@ def _chart_row(model, omegas, alpha):
 @pytest.mark.parametrize("zeta", [0.005, 0.01])
 def test_auto_meets_the_accuracy_of_the_issue_on_a_fine_mesh(zeta):
     """max|ρ| within 5e-4 of the full p = q = 10 model (ζ ≥ 0.005, α ≤ 0.8) at the points
-    where the reduction erred most: Ω = 1.54 (the floor of 3 + 3 modes), 3.12 (where a cut-off
-    of 2 × 2 Ω missed by 2.5e-3), 5.8 (where one basis up to 1.5 × 2 Ω_max for the whole chart
-    missed by 6.9e-4) and 6.0, at α = 0.8."""
+    where the reduction erred most: Ω = 1.56 (a floor of 3 + 3 modes missed by 1.7e-3 on the
+    difference-type bundle at π/2), 3.12 (where a cut-off of 2 × 2 Ω missed by 2.5e-3), 5.8
+    (where one basis up to 1.5 × 2 Ω_max for the whole chart missed by 6.9e-4) and 6.0, at
+    α = 0.8."""
     model = Model((10, 10), zeta=zeta)
-    omegas = [1.54, 3.12, 5.8, 6.0]
+    omegas = [1.56, 3.12, 5.8, 6.0]
     chart_rho, bases, chart = _chart_row(model, omegas, 0.8)
-    # each speed its own basis, up to 3 × 2 Ω: shaft 1 clamped ≈ kπ, shaft 2 ≈ (2k − 1)π/2
-    assert bases == [(3, 3), (5, 6), (10, 10), (10, 11)]
+    # each speed its own basis, up to 3 × 2 Ω (at least 4): shaft 1 clamped ≈ kπ, shaft 2
+    # ≈ (2k − 1)π/2
+    assert bases == [(4, 4), (5, 6), (10, 10), (10, 11)]
     assert chart.per_speed and chart.modes == (10, 11)  # Ω_max's basis gives the frequencies
     full = [rho(model, w, 0.8) for w in omegas]
     assert np.max(np.abs(chart_rho - full)) < 3e-4, np.abs(chart_rho - full)
@@ -90,8 +92,9 @@ def test_auto_meets_the_accuracy_of_the_issue_on_a_fine_mesh(zeta):
     point = reduction.reduced_model(model, "auto", (3.12, 3.12))
     assert point.modes == (5, 6) and not point.per_speed
     assert abs(rho(point, 3.12, 0.8) - chart_rho[1]) < 1e-12
-    # a point's own low Ω (C12+1 at α = 0.6) gets the floor of 3 modes per shaft
+    # a point's own low Ω (C12+1 at α = 0.6) gets the floor of 4 modes per shaft
     point = reduction.reduced_model(model, "auto", (1.6, 1.6))
+    assert point.modes == (4, 4)
     assert abs(rho(point, 1.6, 0.6) - rho(model, 1.6, 0.6)) < 5e-4
 
 
@@ -115,7 +118,7 @@ def test_config_modes_key(tmp_path):
     assert 'modes = "auto"' in resolved
     out = json.loads(run("point", config, "--omega", 1.6, "--alpha", 0.3, "--json").stdout)
     m1, m2 = reduction.auto_modes(Model((4, 4)), 1.6)  # chosen for the point's Ω
-    assert (m1, m2) == (3, 3)  # 2 · 3 · 1.6 keeps 3 + 3 modes (and so does the floor)
+    assert (m1, m2) == (4, 4)  # 2 · 3 · 1.6 keeps 3 + 3 modes, the floor makes it 4 + 4
     assert len(out["multipliers"]) == 2 * (1 + m1 + 1 + m2 + 1)  # θ_2p, modes, corrections
     for bad in ("[1]", "[-1, 2]", '"all"', "[1.5, 2]"):
         config.write_text(f"[model]\nmodes = {bad}\n")

@@ -186,7 +186,8 @@ def convergence_chart(config, meshes, rows):
     side.set_xlabel("elements per shaft")
     side.set_ylabel("share of the grid's points [%]")
     side.grid(alpha=0.3)
-    side.legend(fontsize=7)
+    side.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.01), borderaxespad=0.0)
+    # (above the axes: inside, it covered the finest mesh's note at the bottom right)
     for r in rows:  # the finest mesh's note to the left of its point, inside the axes
         modes = "" if r["modes"] == "full" else f"\nmodes {r['modes']}"
         last = r is rows[-1]

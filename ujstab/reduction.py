@@ -42,12 +42,14 @@ AUTO_MARGIN = 3.0
 """``modes = "auto"`` keeps each shaft's modes up to AUTO_MARGIN × 2 Ω at each speed Ω of a
 chart (every mode an order-1 line at Ω involves has ω ≤ 2 Ω), see :func:`speed_groups`.
 Measured on the damped fig2 range at p = q = 10, ζ = 0.005, α = 0.8 (docs/theory.md §12.3):
-3.0 misses max|ρ| by 1.9e-4 at most, 2.0 by 2.5e-3; the former rule, one basis up to
-1.5 × 2 Ω_max for the whole chart, by 6.9e-4."""
-AUTO_MIN_MODES = 3
-"""... and at least this many per shaft (a low Ω range still needs the shape of the first
-system modes: at Ω = 1.6, α = 0.6, ζ = 0.01, p = q = 10, 1 + 2 modes miss max|ρ| by 7.9e-4,
-3 + 3 by 3e-6)."""
+with 3.0 and the floor below, max|ρ| is within 4e-5 of the full model; 2.0 missed by 2.5e-3
+near Ω = 3.1; the former rule, one basis up to 1.5 × 2 Ω_max for the whole chart, by 6.9e-4
+near Ω = 5.8."""
+AUTO_MIN_MODES = 4
+"""... and at least this many per shaft. Low speeds need more than the cut-off alone: at
+Ω = π/2 every pair of modes i, i + 2 of a uniform driveline sits on one difference-type line
+(ω_{i+2} − ω_i = π), and with 3 + 3 modes max|ρ| missed by 1.7e-3 at Ω = 1.56 (α = 0.8,
+ζ = 0.005, p = q = 10); with 4 + 4 by 1.8e-5 at most on Ω ∈ [0.05, 2]."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,7 +222,7 @@ def auto_modes(model, omega_max, margin=AUTO_MARGIN):
     ω_i/2, subharmonic ω_i, sum (ω_i + ω_j)/2). Each shaft keeps its fixed-interface modes up
     to ``margin`` × 2 Ω_max, at least :data:`AUTO_MIN_MODES` (or all it has), plus its
     static-correction shape, which carries the quasi-static response of the rest. Chosen at
-    each speed of a chart (:func:`speed_groups`), this keeps max|ρ| within 1.9e-4 of the full
+    each speed of a chart (:func:`speed_groups`), this keeps max|ρ| within 4e-5 of the full
     model on the damped fig2 range at p = q = 10 (ζ ≥ 0.005, α ≤ 0.8; docs/theory.md §12.3,
     tests/test_reduction.py, benchmarks/bench.py).
     """
