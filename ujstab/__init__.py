@@ -20,8 +20,55 @@ The names below are loaded on first use, so that ``import ujstab`` and ``ujstab 
 wait for numpy and the numerical modules.
 """
 
+# As the program (the console script), Ctrl-C and SIGTERM are taken over before anything else:
+# this module runs first, before ujstab/__main__.py, when the script imports it. The
+# interpreter's own _signal module is loaded already; importing signal.py first would take
+# milliseconds (it builds enums), in which a Ctrl-C would still show a traceback.
+import _signal  # noqa: I001
 import sys
-import types
+
+_SAY = {_signal.SIGINT: ("interrupted", 130), _signal.SIGTERM: ("terminated (SIGTERM)", 143)}
+
+
+def _before_main(signum, frame):
+    """A signal before ujstab/__main__.py's ``main`` runs: nothing has started, so say it and
+    end now (130 for Ctrl-C, 143 for SIGTERM)."""
+    what, code = _SAY[signum]
+    _write(what)
+    import os
+
+    os._exit(code)
+
+
+def _write(what):
+    try:
+        sys.stderr.write(f"ujstab: {what}\n")
+        sys.stderr.flush()
+    except (OSError, ValueError, AttributeError):  # no stderr left: the exit code says it
+        pass
+
+
+def _take_signals(program=None):
+    """Install :func:`_before_main` for both signals, only as the program itself: the console
+    script, or ``python -m ujstab`` (``program``: the path of ujstab/__main__.py, which calls
+    this again, as argv[0] names it only then). Another importer (a test runner, a notebook)
+    keeps its own signals, and signals that were ignored (nohup, &) stay so."""
+    script = getattr(sys, "argv", [""])[0] or ""
+    name = script.replace("\\", "/").rsplit("/", 1)[-1]
+    if name not in ("ujstab", "ujstab.exe", "ujstab-script.py") and (
+            program is None or script != program):
+        return
+    for signum in _SAY:
+        if _signal.getsignal(signum) != _signal.SIG_IGN:
+            _signal.signal(signum, _before_main)
+
+
+try:
+    _take_signals()
+except ValueError:  # pragma: no cover (imported outside the main thread: leave them)
+    pass
+
+import types  # noqa: E402
 
 # name → the submodule that defines it
 _PUBLIC = {

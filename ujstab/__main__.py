@@ -6,55 +6,23 @@ must still give one line and exit code 130, not a traceback. SIGTERM becomes
 :class:`Terminated`, so every clean-up (output sets, worker pools) runs as for Ctrl-C.
 
 Only the console script and ``python -m ujstab`` import this module (``import ujstab`` does
-not). Running as the program, it takes the signals over as it is imported: a signal between
-this import and the ``try`` of :func:`main` (the console script still has a line to run)
-ends the process with the same one line and exit code. Before this module runs, during the
+not). Running as the program, the package takes the signals over in the first statements of
+ujstab/__init__.py, which the script imports first: a signal between then and the ``try`` of
+:func:`main` ends the process with the same one line and exit code. Before that, during the
 interpreter's own start-up, Python's handler is in charge (docs/theory.md §14.3).
 """
 
-# The signals are taken over before anything else, with the interpreter's own _signal module
-# (loaded already): importing signal.py first would take milliseconds (it builds enums), in
-# which a Ctrl-C would still show a traceback.
-import _signal  # noqa: I001
+# The package (ujstab/__init__.py), which the console script imports first, took the signals
+# over already; ``python -m ujstab`` names this file in argv[0] only now, so it asks again.
 import sys
+
+from . import _before_main, _take_signals, _write
 
 EXIT_INTERRUPTED = 130  # 128 + SIGINT
 EXIT_TERMINATED = 143  # 128 + SIGTERM
-_SAY = {_signal.SIGINT: ("interrupted", EXIT_INTERRUPTED),
-        _signal.SIGTERM: ("terminated (SIGTERM)", EXIT_TERMINATED)}
-
-
-def _before_main(signum, frame):
-    """A signal before :func:`main` runs: nothing has started, so say it and end now."""
-    what, code = _SAY[signum]
-    _write(what)
-    import os
-
-    os._exit(code)
-
-
-def _write(what):
-    try:
-        sys.stderr.write(f"ujstab: {what}\n")
-        sys.stderr.flush()
-    except (OSError, ValueError, AttributeError):  # no stderr left: the exit code says it
-        pass
-
-
-def _take_signals():
-    # only as the program itself (bin/ujstab, python -m ujstab): another importer (a test
-    # runner, a documentation tool) keeps its own signals
-    script = getattr(sys, "argv", [""])[0] or ""
-    name = script.replace("\\", "/").rsplit("/", 1)[-1]
-    if name not in ("ujstab", "ujstab.exe", "ujstab-script.py") and script != __file__:
-        return
-    for signum in _SAY:
-        if _signal.getsignal(signum) != _signal.SIG_IGN:  # ignored (nohup, &): stay so
-            _signal.signal(signum, _before_main)
-
 
 try:
-    _take_signals()
+    _take_signals(__file__)
 except ValueError:  # pragma: no cover (imported outside the main thread: leave them)
     pass
 
