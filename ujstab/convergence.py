@@ -170,7 +170,9 @@ def convergence_chart(config, meshes, rows):
     handles = [Patch(facecolor=c, edgecolor="0.6", label=text) for c, text in zip(colours, labels)]
     handles.append(Patch(facecolor="none", edgecolor="0.15",
                          label=f"outline: unstable with {meshes[-1].elements} elements"))
-    ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.85)
+    # below the map, not on it: inside, it covered the map's top-left corner
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=3,
+              fontsize=7, frameon=False)
     ax.set_title(f"{config.name}: where the stability verdict changes with the mesh",
                  parse_math=False)
 
