@@ -32,6 +32,8 @@ import signal  # noqa: E402
 class Terminated(BaseException):
     """SIGTERM arrived: unwind like KeyboardInterrupt (outputs discarded, workers stopped)."""
 
+    signum = signal.SIGTERM
+
 
 terminated = False
 """True once SIGTERM came while :func:`main` runs (as :data:`interrupted` for Ctrl-C)."""
@@ -75,13 +77,10 @@ def _unraisable(hook, main_thread):
         time.sleep(1e-3)
         signal.pthread_kill(main_thread, signum)
 
-    def unraisable(info):
+    def unraisable(info):  # a signal's exception names its signal (Terminated: SIGTERM)
         kind = info.exc_type if isinstance(info.exc_type, type) else type(None)
-        if issubclass(kind, Terminated) or (issubclass(kind, KeyboardInterrupt)
-                                            and kind.__name__ == "Terminated"):
-            _thread.start_new_thread(resend, (signal.SIGTERM,))  # (also a command's own)
-        elif issubclass(kind, KeyboardInterrupt):
-            _thread.start_new_thread(resend, (signal.SIGINT,))
+        if issubclass(kind, (KeyboardInterrupt, Terminated)):
+            _thread.start_new_thread(resend, (getattr(kind, "signum", signal.SIGINT),))
         else:
             hook(info)
 

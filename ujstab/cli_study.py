@@ -49,6 +49,8 @@ class RunError(click.ClickException):
 class Terminated(KeyboardInterrupt):
     """SIGTERM arrived (raised from the signal handler, so every cleanup path runs)."""
 
+    signum = signal.SIGTERM  # (ujstab/__main__.py sends it again if Python swallowed it)
+
 
 def compute_options(fn):
     """--scheduler and --resume: shared by the commands that compute charts."""
