@@ -23,7 +23,7 @@ import numpy as np
 from ujstab import floquet, reduction
 from ujstab.config import load_config, with_grid, with_overrides
 from ujstab.model import Model
-from ujstab.sweep import run_sweep
+from ujstab.sweep import run_sweep, speed_multipliers
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG2 = ROOT / "configs" / "fig2.toml"
@@ -283,15 +283,6 @@ def main():
     converged(quick)
 
 
-def _row_rho(model, omegas, alpha):
-    """max|ρ| and steps of a row, each speed with its basis as a chart has it (theory §12.3)."""
-    rho, steps = np.zeros(len(omegas)), np.zeros(len(omegas))
-    for part, where in reduction.speed_groups(model, omegas):
-        phi, steps[where] = floquet.monodromies(part, omegas[where], alpha)
-        rho[where] = np.abs(floquet.sorted_multipliers(phi)[:, 0])
-    return rho, steps
-
-
 def converged(quick):
     """Section 6 (issue 12): configs/damped_converged.toml (p = q = 10, modes = "auto") at
     200 x 100 on 2 jobs. The full p = q = 10 model is computed on a subset (three rows, every
@@ -322,10 +313,10 @@ def converged(quick):
     cpu, steps, rho = {}, {}, {}
     for name, m in (("reduced", reduced_model), ("full", nodal)):
         start = time.process_time()
-        out = [_row_rho(m, omegas, a) for a in reduced.alpha[rows]]
+        out = [speed_multipliers(m, omegas, a) for a in reduced.alpha[rows]]
         cpu[name] = 1e3 * (time.process_time() - start) / (len(rows) * len(omegas))
         steps[name] = np.mean([s for _, s in out])
-        rho[name] = [r for r, _ in out]
+        rho[name] = [np.abs(r[:, 0]) for r, _ in out]
     points = nx * ny
     print(f"   rows α = {', '.join(f'{a:.3f}' for a in reduced.alpha[rows])} rad, every fifth Ω "
           f"({len(omegas)} per row), one process, CPU ms per point:")

@@ -672,9 +672,9 @@ def _state_brackets(model, alpha, solved):
     # Local maxima: not below either neighbour. Over each period's T step points cyclically
     # (its last point repeats the first and is dropped); over the inner points of each half
     # period (its ends dropped).
-    starts = np.repeat(np.cumsum(lengths * counts) - lengths * counts, counts) + np.concatenate(
-        [np.arange(b) * t for t, b in zip(lengths, counts)])  # each point's first state
-    ends = starts + np.repeat(lengths, counts) - 1
+    per = np.repeat(lengths, counts)  # states of each point, end to end
+    starts = np.cumsum(per) - per  # each point's first state
+    ends = starts + per - 1
     before, after = np.empty(size.shape, bool), np.empty(size.shape, bool)
     before[1:] = size[1:] >= size[:-1]
     after[:-1] = size[:-1] >= size[1:]

@@ -201,9 +201,13 @@ def check_grid(config):
     """Raise :class:`ujstab.floquet.SolverRangeError` before any computation if a grid point
     needs more steps than the solver allows (the smallest Ω of each row decides)."""
     omega_min = float(config.sweep.omega.values().min())
+    rates = {}  # per length ratio: over α every row has the same model
     for alpha, length_ratio in grid_rows(config):
-        ((model, _),) = reduction.speed_groups(config.model.model(length_ratio), [omega_min])
-        omega_max, damping = floquet.model_rates(model)
+        if length_ratio not in rates:
+            ((model, _),) = reduction.speed_groups(config.model.model(length_ratio),
+                                                   [omega_min])
+            rates[length_ratio] = model, *floquet.model_rates(model)
+        model, omega_max, damping = rates[length_ratio]
         if config.solver.about == "orbit":
             from . import exact
 
@@ -220,15 +224,23 @@ def compute_row(model_spec, solver, omegas, alpha, length_ratio):
     (:func:`ujstab.reduction.speed_groups`); the row's multipliers are then as many as the
     chart's largest basis has, and those beyond a speed's own basis are 0.
     """
-    model = model_spec.model(length_ratio)
+    rho, steps = speed_multipliers(model_spec.model(length_ratio), omegas, alpha,
+                                   solver.resolution, solver.method)
+    zones = [floquet.classify(r, solver.tolerance)[1] for r in rho]
+    return rho, np.array(zones, dtype="<U11"), steps
+
+
+def speed_multipliers(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION,
+                      method="magnus6"):
+    """Sorted multipliers (len(omegas), 2n) and Magnus steps of one row of ``model``, each
+    speed with its own basis under ``modes = "auto"`` (:func:`ujstab.reduction.speed_groups`;
+    multipliers beyond a speed's basis are 0)."""
     rho = np.zeros((len(omegas), 2 * model.n_free), dtype=complex)
     steps = np.zeros(len(omegas), dtype=int)
     for part, where in reduction.speed_groups(model, omegas):
-        phi, steps[where] = floquet.monodromies(part, omegas[where], alpha, solver.resolution,
-                                                solver.method)
+        phi, steps[where] = floquet.monodromies(part, omegas[where], alpha, resolution, method)
         rho[where, : phi.shape[-1]] = floquet.sorted_multipliers(phi)
-    zones = [floquet.classify(r, solver.tolerance)[1] for r in rho]
-    return rho, np.array(zones, dtype="<U11"), steps
+    return rho, steps
 
 
 def compute_response_row(model_spec, solver, omegas, alpha, length_ratio):
