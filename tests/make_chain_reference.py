@@ -45,9 +45,19 @@ FORCED_POINTS = [("Z", Z, 0.6), ("Z", Z, 2.2), ("B", B, 1.63), ("C", C, 0.9), ("
                  ("D", D, 2.2)]
 
 
-def forced():
+# Undamped and reversible (phases multiples of π/2), where two different extremes of one
+# signal are nearly equal over the half period (docs/theory.md §13.7): W crossed (ψ_2 = 0),
+# E unequal angles in the Z phase.
+W = dict(Z, phase=[0.0, 0.0])
+E = {"elements": [2, 1, 2], "gamma": [0.9, 0.7], "mu": [1.1, 1.4], "theta": [0.8, 1.2],
+     "nu": [0.0, 0.0, 0.0], "lam": [0.05, 0.1], "alpha": [0.55, 0.45],
+     "phase": [0.0, math.pi / 2], "zeta": 0.0}
+TWO_EXTREMES = [("W", W, 0.84055), ("E", E, 0.7701)]
+
+
+def _forced_points(points):
     out = []
-    for name, chain, omega in FORCED_POINTS:
+    for name, chain, omega in points:
         start = time.perf_counter()
         z0, peaks, back = ref.forced_response(chain, omega)
         shafts = len(chain["elements"])
@@ -57,9 +67,15 @@ def forced():
                     "initial_state": [float(v) for v in z0],
                     "twist": [float(v) for v in peaks[:shafts]],
                     "torque": [float(v) for v in peaks[shafts:]]})
+    return out
+
+
+def forced():
     path = Path(__file__).parent / "data" / "chain_forced_reference.json"
     path.write_text(json.dumps({"generated_by": "tests/make_chain_reference.py",
-                                "points": out}, indent=1) + "\n")
+                                "points": _forced_points(FORCED_POINTS),
+                                "two_extremes": _forced_points(TWO_EXTREMES)},
+                               indent=1) + "\n")
     print(f"wrote {path}")
 
 

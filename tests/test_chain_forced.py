@@ -22,6 +22,7 @@ from ujstab import model as mdl
 
 REFERENCE = Path(__file__).parent / "data" / "chain_forced_reference.json"
 STORED = json.loads(REFERENCE.read_text())["points"]
+TWO_EXTREMES = json.loads(REFERENCE.read_text())["two_extremes"]
 DAMPED_CHAIN = ch.Chain(elements=(2, 1, 1), gamma=(0.9, 0.7), mu=(1.1, 1.4), lam=(0.05, 0.1),
                         zeta=0.02, nu=(0.1, 0.05, 0.2), theta=(0.8, 1.2), alpha=(0.55, 0.45),
                         phase=(0.0, 1.2), axis="none")
@@ -77,6 +78,33 @@ def test_three_shaft_response_matches_the_independent_derivation(point):
     # the reference's peaks are the largest of 20001 samples (measured ≤ 1.2e-8 apart)
     assert relative(found.twist[0], point["twist"]) <= 1e-6
     assert relative(found.torque[0], point["torque"]) <= 1e-6
+
+
+@pytest.mark.parametrize("point", TWO_EXTREMES + [None],
+                         ids=[f"{p['name']}-{p['omega']}" for p in TWO_EXTREMES] + ["seed"])
+def test_reversible_chain_peaks_are_two_extremes_of_the_half_period(point):
+    # Undamped with phases multiples of π/2, x is odd about π/2 (docs/theory.md §11.2), so
+    # each extreme of a signal's magnitude recurs at π − τ. Searched over the mirrored whole
+    # period, the second candidate was the first one's mirror image, and where two different
+    # extremes differ by less than the steps' sampling error the lower one was refined:
+    # torque1 came out 1.4e-3 low (W, crossed), 1.9e-4 low (E) and twist1 4.4e-4 low (the
+    # seed model as a two-shaft chain, Ω = 1.72, α = 0.58). Searched over the half period,
+    # against the independent DOP853 references (rtol 1e-12, 20001 dense samples): measured
+    # 1.0e-7 (W), 2.6e-8 (E), 2.2e-8 (seed), within the claim of 2e-7 (docs/theory.md §11.3).
+    if point is None:
+        import reference as two_shaft
+
+        model = mdl.Model()
+        chain, alpha = ch.Chain.from_model(model), 0.58
+        _, peaks, _ = two_shaft.forced_response(model, 1.72, alpha, samples=20001)
+        omega, expected = 1.72, peaks  # twist1, twist2, torque1
+    else:
+        chain, alpha, omega = chain_of(point["chain"]), 0.0, point["omega"]
+        expected = np.array(point["twist"] + point["torque"])
+    assert chain.reversible(alpha)
+    found = chain_forced.forced_responses(chain, [omega], alpha)
+    ours = np.hstack([found.twist[0], found.torque[0]])
+    np.testing.assert_allclose(ours, expected, rtol=2e-7)
 
 
 def test_stored_reference_has_damped_and_undamped_points():

@@ -213,3 +213,33 @@ def test_adaptive_continuation_reaches_the_large_orbit_near_half_the_second_freq
     ref = rx.periodic_orbit(SEED, 1.2, 0.3, orbit.initial_state, residual=1e-9)
     assert ref.iterations == 1
     assert matched_distance(ref.multipliers, orbit.multipliers) <= 1e-7
+
+
+@pytest.mark.parametrize("omega", [1.5823, 1.582274247491639])
+def test_symmetric_orbit_peaks_are_two_extremes_of_the_half_period(omega):
+    # Undamped, the orbit is odd about π/2 (docs/theory.md §10.2) and its second half is the
+    # first one mirrored, so each extreme of |twist1| recurs at π − τ. Searched over the whole
+    # period, the second candidate was the first one's mirror image, and here, where two
+    # different extremes of θ_2p are nearly equal, twist1 came out 6.9e-4 and 9.2e-4 low.
+    # Against the peaks of 40001 dense samples of the orbit's start integrated over a period
+    # by the independent equations of tests/reference_exact.py (DOP853, rtol 1e-12): measured
+    # at most 3.1e-8 (torque1), within the claim of 1e-7 (docs/theory.md §11.3).
+    from scipy.integrate import solve_ivp
+
+    alpha = 0.58
+    orbit = exact.periodic_orbit(SEED, omega, alpha)
+    assert orbit.success
+    eq = rx.Equations(SEED, omega, alpha)
+    sol = solve_ivp(lambda t, z: eq(t, z[None])[0], (0.0, np.pi), orbit.initial_state,
+                    method="DOP853", rtol=rx.RTOL, atol=rx.ATOL, dense_output=True)
+    tau = np.linspace(0.0, np.pi, 40001)
+    x = sol.sol(tau)[: eq.n]
+    p = eq.par.p
+    theta = x[2 * p - 1]  # θ_2p (θ_0 = 0 is held)
+    output, _, _ = rx.joint(tau + theta, alpha)
+    before = x[2 * p - 3] if p > 1 else 0.0
+    torque = p * (before - 4.0 * x[2 * p - 2] + 3.0 * theta)
+    expected = [np.max(np.abs(theta)), np.max(np.abs(x[eq.n - 1] - output)),
+                np.max(np.abs(torque))]
+    ours = [orbit.peak_twist[0], orbit.peak_twist[1], orbit.torque1]
+    np.testing.assert_allclose(ours, expected, rtol=1e-7)

@@ -222,8 +222,10 @@ def _affine_steps(system, alpha, mesh, x):
 
 def _periodic_states(system, alpha, count, x):
     """The periodic solution at the points x (B,) sharing ``count`` steps: canonical Φ,
-    cond(I − Φ), solvable mask, the period's step points (T + 1,) and the canonical states
-    there (B, T + 1, 2n) (docs/theory.md §11.2, with the chain's mesh and reversibility)."""
+    cond(I − Φ), solvable mask, the mesh's step points (T + 1,) and the canonical states
+    there (B, T + 1, 2n) (docs/theory.md §11.2, with the chain's mesh and reversibility). The
+    mesh is half a period where the chain is reversible: there w(π − τ) = −R w(τ), so the
+    second half only mirrors the first and is not formed."""
     n = system.n_free
     d = 2 * n
     reversible = floquet._reversible(system, alpha)
@@ -252,13 +254,7 @@ def _periodic_states(system, alpha, count, x):
     w0 = np.zeros((len(x), d))
     w0[solvable] = np.einsum("bij,bj->bi", inverse[solvable], c[solvable])
     states = forced.prefix_states(levels, half, w0, mats.shape[1])
-    tau = mesh
-    if reversible:  # w(π − τ) = −R w(τ): x odd, p even about the half period
-        mirrored = states[:, -2::-1].copy()
-        mirrored[:, :, :n] *= -1.0
-        states = np.concatenate([states, mirrored], axis=1)
-        tau = np.concatenate([mesh, mdl.PERIOD - mesh[-2::-1]])
-    return phi, condition, solvable, tau, states
+    return phi, condition, solvable, mesh, states
 
 
 def _derivatives(system, alpha, omegas, tau, states):
@@ -324,7 +320,9 @@ def forced_responses(system, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTIO
         states = states[solvable]
         w0[index] = states[:, 0]
         signals = response_signals(system, alpha, tau, states[..., :n])
-        nodes, times = forced.peak_brackets(np.broadcast_to(tau, states.shape[:2]), signals)
+        # reversible: x is odd about π/2, every extreme is on the half period (§11.3)
+        nodes, times = forced.peak_brackets(np.broadcast_to(tau, states.shape[:2]), signals,
+                                            half=floquet._reversible(system, alpha))
         around = np.take_along_axis(states[:, None], nodes[..., None], axis=2)
         xs, dxs, ddxs = _derivatives(system, alpha, omegas[index], times, around)
         peaks[index] = forced.refined_peaks(

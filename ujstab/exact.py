@@ -419,16 +419,22 @@ def orbit_signals(model, alpha, tau, x):
     return np.stack([x[..., k], x[..., -1] - angle0, x @ torque_vector(model)], axis=-1)
 
 
-def _orbit_peaks(system, omega, alpha, tau, path):
+def _orbit_peaks(system, omega, alpha, tau, path, half=False):
     """Peaks of |twist1|, |twist2| and |torque1| over one period of an orbit (tau (T + 1,),
     path (T + 1, 2n) in deviation coordinates), located between steps by quintic Hermite
-    interpolation with x'' from the equations of motion (:func:`ujstab.forced.refined_peaks`)."""
+    interpolation with x'' from the equations of motion (:func:`ujstab.forced.refined_peaks`).
+    With ``half`` the path is a symmetric orbit's, whose second half mirrors the first (x odd
+    about π/2, docs/theory.md §10.2): the extremes are searched over the first half only, so
+    that the second candidate is not the first one's mirror image."""
     from . import forced
 
     n = system.n
     model = system.model
+    if half:
+        tau, path = tau[: (len(tau) + 1) // 2], path[: (len(tau) + 1) // 2]
     nodes, times = forced.peak_brackets(tau[None], orbit_signals(model, alpha, tau,
-                                                                   path[:, :n])[None])
+                                                                   path[:, :n])[None],
+                                        half=half)
     states = path[nodes[0]].reshape(-1, 2 * n)  # (3 brackets per candidate, 2n)
     batch = _Batch(system, np.full(len(states), omega), np.full(len(states), alpha))
     g, _ = _derivatives(batch, times.ravel(), states)
@@ -461,6 +467,7 @@ class _Shot(NamedTuple):
     tau: np.ndarray | None  # the orbit over one period: times (T,) and states (T, 2n)
     path: np.ndarray | None
     restarted: bool = False  # the given guess failed; this is the kinematic start's outcome
+    symmetric: bool = False  # the path's second half mirrors its first (undamped, §10.2)
 
 
 class _Newton:
@@ -559,7 +566,8 @@ def _result(system, omega, alpha, z0, shot, tolerance, steps):
         stable, zone = floquet.classify(rho, tolerance)
         stable = bool(stable)
         _, _, speed = _twists(model, alpha, shot.tau, shot.path)
-        twist1, twist2, torque1 = _orbit_peaks(system, omega, alpha, shot.tau, shot.path)
+        twist1, twist2, torque1 = _orbit_peaks(system, omega, alpha, shot.tau, shot.path,
+                                               half=shot.symmetric)
         peaks = (float(twist1), float(twist2))
         peak_speed = float(np.max(np.abs(speed)))
         message += f" in {steps_done} (residual {residual:.1e})"
@@ -601,7 +609,8 @@ def _shoot_rk8(system, start, omegas, alphas, residual_tolerance, max_iterations
         _newton_group(system, z0, omegas, alphas, group, int(count), symmetric, start, book,
                       residual_tolerance, max_iterations)
     found = [_Shot(z0[i], int(book.status[i]), float(book.residual[i]), int(book.iterations[i]),
-                   book.monodromy[i], book.path_tau[i], book.path[i]) for i in range(batch)]
+                   book.monodromy[i], book.path_tau[i], book.path[i], symmetric=symmetric)
+             for i in range(batch)]
     return found, steps
 
 

@@ -232,7 +232,7 @@ def _hermite_basis(t):
                      -4 * t3 + 7 * t4 - 3 * t5, 0.5 * (t3 - 2 * t4 + t5)])
 
 
-def peak_brackets(tau, signals, candidates=None):
+def peak_brackets(tau, signals, candidates=None, half=False):
     """The step points around the ``candidates`` (default :data:`PEAK_CANDIDATES`) largest
     local maxima of |signal| and their two neighbours, for each point and signal.
 
@@ -242,16 +242,31 @@ def peak_brackets(tau, signals, candidates=None):
     the indices of the step points k − 1, k, k + 1 (modulo the period) and their times
     unwrapped across the period's end. :func:`refined_peaks` keeps the largest refined value
     of each signal's candidates.
+
+    With ``half``, tau (B, T + 1) runs over half a period only, from 0 to π/2, of a signal
+    that is odd about τ = π/2 (a reversible response, docs/theory.md §11.2): every extreme
+    of its magnitude over the period is one of the half period's, so the maxima are searched
+    among its inner points (no wrap), and the second candidate is a second extreme rather
+    than the first one's mirror image at π − τ.
     """
     candidates = PEAK_CANDIDATES if candidates is None else int(candidates)
     count = tau.shape[1]
-    period = count - 1
-    size = np.abs(signals[:, :-1])  # (B, T, K); node T repeats node 0
-    local = (size >= np.roll(size, 1, axis=1)) & (size >= np.roll(size, -1, axis=1))
+    if half:
+        size = np.abs(signals)  # (B, T + 1, K)
+        local = np.zeros(size.shape, bool)
+        local[:, 1:-1] = (size[:, 1:-1] >= size[:, :-2]) & (size[:, 1:-1] >= size[:, 2:])
+    else:
+        size = np.abs(signals[:, :-1])  # (B, T, K); node T repeats node 0
+        local = (size >= np.roll(size, 1, axis=1)) & (size >= np.roll(size, -1, axis=1))
     score = np.where(local, size, -np.inf)
     best = np.argsort(-score, axis=1, kind="stable")[:, :candidates]  # (B, C, K)
     best = np.where(np.isfinite(np.take_along_axis(score, best, axis=1)), best, best[:, :1])
     k = best.reshape(len(best), -1)  # (B, C K): bracket c K + k
+    if half:  # inner points only: the neighbours are on the half period, nothing to unwrap
+        k = np.clip(k, 1, count - 2)  # (no inner maximum only for a non-finite signal)
+        nodes = np.stack([k - 1, k, k + 1], axis=-1)
+        return nodes, np.take_along_axis(tau[:, None, :], nodes, axis=2)
+    period = count - 1
     nodes = np.stack([(k - 1) % period, k, (k + 1) % period], axis=-1)
     times = np.take_along_axis(tau[:, None, :], nodes, axis=2)
     times[..., 0] -= np.where(k == 0, mdl.PERIOD, 0.0)
