@@ -243,3 +243,36 @@ def test_symmetric_orbit_peaks_are_two_extremes_of_the_half_period(omega):
                 np.max(np.abs(torque))]
     ours = [orbit.peak_twist[0], orbit.peak_twist[1], orbit.torque1]
     np.testing.assert_allclose(ours, expected, rtol=1e-7)
+
+
+def test_one_whole_step_reaches_an_orbit_where_the_linear_start_fails():
+    # Ω = 1.2, α = 0.8 on a chart with columns 0.1 apart: Newton from the linear response
+    # fails, and so do the adaptive substeps from the orbit at Ω = 1.1; one whole step from
+    # that orbit (sweep._step_columns, docs/theory.md §11.6) converges. The independent shooting,
+    # started there, must find itself at an orbit (one integration) with the same
+    # multipliers.
+    import importlib
+
+    from ujstab import forced
+    from ujstab.config import parse_config
+
+    sweep = importlib.import_module("ujstab.sweep")
+    solver = parse_config({"name": "c"}).solver
+    system = exact.exact_system(SEED)
+    omegas, alpha = np.array([1.1, 1.2]), 0.8
+    linear = forced.forced_responses(SEED, omegas, alpha)
+    starts = exact.kinematic_state(SEED, alpha) + linear.initial_state
+    found = [exact.periodic_orbits(SEED, omegas, [alpha, alpha], starts, system=system,
+                                   fallback=False)]
+    assert [o.success for o in found[0]] == [True, False]
+    (substeps,) = sweep._continue(exact, SEED, system, solver, None, np.array([alpha]),
+                                  [found[0][0]], 1.2)
+    assert substeps is None or not substeps.success
+    sweep._step_columns(exact, SEED, system, solver, omegas, np.array([alpha]), found,
+                        [range(1, 2)])
+    orbit = found[0][1]
+    assert orbit.success and orbit.omega == 1.2
+    assert orbit.rho_max > 1.05  # measured 1.0615: unstable about the orbit
+    ref = rx.periodic_orbit(SEED, 1.2, alpha, orbit.initial_state, residual=1e-9)
+    assert ref.iterations == 1
+    assert matched_distance(ref.multipliers, orbit.multipliers) <= MULTIPLIER_BOUND

@@ -292,9 +292,11 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
 
     Every point first shoots from the linear forced response at that point (docs/theory.md
     §11, accurate to O(α²) relative), all points of the rows in one batch; where that fails,
-    from the orbit of the previous converged Ω of its row (continuation along Ω, rows shot
-    together column by column). Per row returns (multipliers, zones, steps, converged,
-    response) as :func:`compute_response_row`, plus response["orbit"]: "converged",
+    from the orbit of the column before in one whole step (all such points in one batch),
+    and where that fails too, from the orbit of the previous converged Ω of its row in
+    adaptive substeps (continuation along Ω, rows shot together column by column). Per row
+    returns (multipliers, zones, steps, converged, response) as
+    :func:`compute_response_row`, plus response["orbit"]: "converged",
     "resonant" (Φ − I singular: a multiplier at +1, no isolated orbit) or "failed" (Newton
     found none). Points without an orbit have NaN multipliers, zone "" and no verdict. A
     converged orbit whose twist exceeds :data:`ujstab.forced.TWIST_BOUND` keeps its verdict;
@@ -330,6 +332,11 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
         first = [f if found[k][f].success else 0 for k, (f, _) in enumerate(spans)]
         _shoot_columns(exact, model, system, solver, omegas, alphas, guesses, found,
                        [range(f, stop) for f, (_, stop) in zip(first, spans)])
+        # Where the linear start failed, first one whole step along Ω from the orbit of the
+        # column before, for all rows and columns in one batch, again while that reaches new
+        # points (docs/theory.md §11.6).
+        _step_columns(exact, model, system, solver, omegas, alphas, found,
+                      [range(f + 1, stop) for f, (_, stop) in zip(first, spans)])
         # Continuation along Ω where the linear start failed: from the last converged orbit
         # of the row, in adaptive substeps with a secant predictor (docs/theory.md §11.6).
         # A row whose continuation from an orbit failed is not continued from that orbit
@@ -375,6 +382,33 @@ def _shoot_columns(exact, model, system, solver, omegas, alphas, guesses, found,
 _FIRST_SUBSTEP = 0.25  # first continuation substep, as a share of the gap to the failed Ω
 _SHORTEST_SUBSTEP = 1.0 / 64.0  # shortest substep tried, as a share of that gap
 _CONTINUATION_SOLVES = 6  # Newton solves per failed point at most (docs/theory.md §11.6)
+_CONTINUATION_ITERATIONS = 8  # Newton steps per continuation solve at most (the default is 12;
+# fig2 at 100 × 50: no converged continuation solve needed more than 7, docs/theory.md §11.6)
+
+
+def _step_columns(exact, model, system, solver, omegas, alphas, found, columns):
+    """Continuation in whole steps, batched: every point of row k at ``columns[k]`` without
+    an orbit whose column before has one is shot from that orbit (all such points in one
+    batch), and a point reached replaces the failure in ``found``; repeated while new points
+    are reached (each point is tried once). What a point gets depends only on its row's
+    columns before it, so a part of a row gets the same bits as the whole row."""
+    tried = set()
+    while True:
+        where = [(k, c) for k, cols in enumerate(columns) for c in cols
+                 if (k, c) not in tried and not found[k][c].success
+                 and found[k][c - 1].success]
+        if not where:
+            return
+        tried.update(where)
+        rows, cols = (np.array(v) for v in zip(*where))
+        guesses = np.array([found[k][c - 1].initial_state for k, c in where])
+        shot = exact.periodic_orbits(model, omegas[cols], alphas[rows], guesses,
+                                     solver.tolerance, resolution=solver.resolution,
+                                     system=system, fallback=False,
+                                     max_iterations=_CONTINUATION_ITERATIONS)
+        for (k, c), orbit in zip(where, shot):
+            if orbit.success:
+                found[k][c] = orbit
 
 
 def _continue(exact, model, system, solver, omegas, alphas, starts, target):
@@ -406,7 +440,7 @@ def _continue(exact, model, system, solver, omegas, alphas, starts, target):
         guess = states[rows] + slope * (omega - at[rows])[:, None]
         result = exact.periodic_orbits(model, omega, alphas[rows], guess, solver.tolerance,
                                        resolution=solver.resolution, system=system,
-                                       fallback=False)
+                                       fallback=False, max_iterations=_CONTINUATION_ITERATIONS)
         for i, w, orbit in zip(rows, omega, result):
             if w == target and (orbit.success or orbit.status == exact.SINGULAR):
                 found[i], active[i] = orbit, False
