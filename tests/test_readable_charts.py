@@ -12,7 +12,7 @@ from matplotlib.text import Annotation
 from ujstab.config import load_config, with_grid
 from ujstab.mesh import RESOLVED, frequency_errors
 from ujstab.report import chart, drawn_lines, row_lines, write_sweep_outputs, zones
-from ujstab.resonance import ResonanceLine
+from ujstab.resonance import ResonanceLine, resonance_lines
 from ujstab.sweep import run_sweep
 
 CONFIGS = Path(__file__).parents[1] / "configs"
@@ -87,6 +87,31 @@ def _one_row(omega, unstable, zone, peak):
                            twist1=None)
 
 
+def _read_label(label):
+    """(type letter, i, j, k) from a label: digits run together only where every number has
+    one digit, else a dot separates them (the rule of ResonanceLine.label)."""
+    kind, rest = label[0], label[1:]
+    if kind == "C":
+        cut = max(rest.rfind("+"), rest.rfind("−"))
+        numbers, k = rest[:cut], rest[cut + 1 :]
+        i, j = numbers.split(".") if "." in numbers else tuple(numbers)
+        return kind, int(i), int(j), int(k)
+    i, k = rest.split(".") if "." in rest else tuple(rest)
+    return kind, int(i), 0, int(k)
+
+
+def test_labels_of_two_digit_modes_read_back():
+    # Twelve modes (fig2_converged's chart has 21): "C1012−1" could be modes 10 and 12 or
+    # 1 and 012, "S111" mode 11 order 1 or mode 1 order 11.
+    lines = resonance_lines(np.arange(1.0, 13.0), orders=(1, 2, 11))
+    labels = [line.label for line in lines]
+    assert len(set(labels)) == len(labels)
+    for line, label in zip(lines, labels):
+        assert _read_label(label) == (line.type[0].upper() if line.j == 0 else "C", line.i,
+                                      line.j, line.k), label
+    assert {"H11", "S92", "C12+1", "C89−2"} <= set(labels)  # the seed's style where it reads
+
+
 def test_zone_labels_name_resolved_modes_only():
     # fig2_converged near Ω = 5.8, α ≈ 1.1: a harmonic zone over two grid points. H13,2 of the
     # reduced model's stiff mode 13 (18 % off) lies inside it, H8,1 (resolved) half a step out.
@@ -97,12 +122,12 @@ def test_zone_labels_name_resolved_modes_only():
     lines = [[ResonanceLine("harmonic", 8, 0, 1, 5.898), ResonanceLine("harmonic", 13, 0, 2, 5.796),
               ResonanceLine("sum", 3, 5, 1, 5.498)]]
     resolved = frozenset(range(1, 12))
-    assert [z.label for z in zones(result, lines)] == ["H132"]  # every mode counts as resolved
+    assert [z.label for z in zones(result, lines)] == ["H13.2"]  # every mode counts as resolved
     (found,) = zones(result, lines, resolved)
     assert (found.label, found.line) == ("H81", "H81")
     # Only the unresolved line near the zone: its line is reported, the label says "unknown".
     (found,) = zones(result, [lines[0][1:]], resolved)
-    assert (found.label, found.line) == ("H?", "H132")
+    assert (found.label, found.line) == ("H?", "H13.2")
 
 
 def test_coinciding_lines_name_the_lowest_order():

@@ -47,11 +47,16 @@ class ResonanceLine:
 
     @property
     def label(self):
-        """Short label: H11, S21 for single modes; C12+1, C12−1 for sum/difference types."""
+        """Short label: H11, S21 for single modes (mode, then order); C12+1, C12−1 for
+        sum/difference types (modes, sign, order). Where a number has two digits a dot
+        separates the numbers that would run together: H13.2 (mode 13, order 2), C10.12−1
+        (modes 10 and 12), not H132 and C1012−1."""
         if self.type in ("harmonic", "subharmonic"):
-            return f"{self.type[0].upper()}{self.i}{self.k}"
+            dot = "." if max(self.i, self.k) > 9 else ""
+            return f"{self.type[0].upper()}{self.i}{dot}{self.k}"
         sign = "+" if self.type == "sum" else "−"
-        return f"C{self.i}{self.j}{sign}{self.k}"
+        dot = "." if max(self.i, self.j) > 9 else ""
+        return f"C{self.i}{dot}{self.j}{sign}{self.k}"
 
 
 def resonance_lines(frequencies, types=RESONANCE_TYPES, orders=(1, 2)):
