@@ -575,6 +575,48 @@ def test_ctrl_c_at_any_delay_never_shows_a_traceback_of_ujstab(tmp_path, delays)
                 len(lines) == 1 and lines[0].startswith("ujstab: interrupted; ")), (delay, err)
 
 
+def _blocks_sigint(pid):
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    blocked = int(next(line.split()[1] for line in status.splitlines()
+                       if line.startswith("SigBlk:")), 16)
+    return bool(blocked >> (signal.SIGINT - 1) & 1)
+
+
+_BLOCKING_ENV = subprocess.run(["env", "--block-signal=INT", "true"],
+                               capture_output=True).returncode == 0
+
+
+@pytest.mark.skipif(not _BLOCKING_ENV, reason="env has no --block-signal (GNU coreutils ≥ 8.31)")
+def test_ctrl_c_during_the_interpreters_start_up_with_the_signals_blocked(tmp_path):
+    """Started by `env --block-signal=INT,TERM ujstab …` (README, "Ctrl-C while starting up"),
+    a Ctrl-C at any time, the interpreter's own start-up included, ends in 130 and one line:
+    it stays pending until ujstab/__init__.py has its handler in place and unblocks it. (The
+    same delays without the blocking gave Python's traceback or a kill in 8 of 40 tries.)
+    `point`, not `sweep`: a sweep's pool start unblocks the signals as a side effect
+    (multiprocessing's resource tracker blocks them around its spawn, then unblocks them)."""
+    script = Path(sys.executable).with_name("ujstab")
+    for delay in (0, 2, 5, 10, 15, 20, 30, 45, 70):
+        proc = subprocess.Popen(
+            ["env", "--block-signal=INT,TERM", str(script), "point", str(FIG2), "--omega", "1",
+             "--alpha", "0.3"], cwd=tmp_path,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        end = time.monotonic() + 10
+        while not _blocks_sigint(proc.pid) and time.monotonic() < end:
+            pass  # env blocks the signals within a millisecond or two of the spawn
+        time.sleep(delay / 1000)
+        proc.send_signal(signal.SIGINT)
+        code, out, err = finish(proc)
+        lines = [line for line in err.strip().splitlines()
+                 if not line.startswith("ujstab: warning:") and not PROGRESS.match(line)]
+        assert code == 130 and "Traceback" not in err, (delay, code, err)
+        assert lines == ["ujstab: interrupted"] or (
+            len(lines) == 1 and lines[0].startswith("ujstab: interrupted; ")), (delay, err)
+
+
 # The console script's main() with a command that first runs ``prelude`` (Python source),
 # then sleeps: a stand-in for a library doing something awkward when Ctrl-C comes.
 _PRELUDE_RUN = """

@@ -52,15 +52,21 @@ def _take_signals(program=None):
     """Install :func:`_before_main` for both signals, only as the program itself: the console
     script, or ``python -m ujstab`` (``program``: the path of ujstab/__main__.py, which calls
     this again, as argv[0] names it only then). Another importer (a test runner, a notebook)
-    keeps its own signals, and signals that were ignored (nohup, &) stay so."""
+    keeps its own signals, and signals that were ignored (nohup, &) stay so. Blocked ones are
+    unblocked once handled (see below)."""
     script = getattr(sys, "argv", [""])[0] or ""
     name = script.replace("\\", "/").rsplit("/", 1)[-1]
     if name not in ("ujstab", "ujstab.exe", "ujstab-script.py") and (
             program is None or script != program):
         return
-    for signum in _SAY:
-        if _signal.getsignal(signum) != _signal.SIG_IGN:
-            _signal.signal(signum, _before_main)
+    taken = [signum for signum in _SAY if _signal.getsignal(signum) != _signal.SIG_IGN]
+    for signum in taken:
+        _signal.signal(signum, _before_main)
+    # Started with them blocked (`env --block-signal=INT,TERM ujstab …`, which closes the
+    # interpreter's own start-up window, docs/theory.md §14.3): a signal that came meanwhile
+    # is pending and arrives here, to the handler; one that comes later arrives at once.
+    if taken and hasattr(_signal, "pthread_sigmask"):
+        _signal.pthread_sigmask(_signal.SIG_UNBLOCK, taken)
 
 
 try:
