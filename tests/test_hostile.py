@@ -513,16 +513,22 @@ def finish(proc, timeout=60):
 FIG2 = ROOT / "configs" / "fig2.toml"
 
 
-def _catches_sigterm(pid):
-    """Whether ``pid`` has a SIGTERM handler: ujstab/__main__.py installs one as the first thing
-    ujstab's code does (the interpreter itself leaves SIGTERM alone)."""
+def _has_signal(pid, mask, signum):
+    """Whether ``signum`` is in the process's signal ``mask`` of /proc/PID/status ("SigCgt",
+    caught: it has a handler; "SigBlk", blocked); False once the process is gone."""
     try:
         status = Path(f"/proc/{pid}/status").read_text()
     except OSError:
         return False
-    caught = int(next(line.split()[1] for line in status.splitlines()
-                      if line.startswith("SigCgt:")), 16)
-    return bool(caught >> (signal.SIGTERM - 1) & 1)
+    bits = int(next(line.split()[1] for line in status.splitlines()
+                    if line.startswith(f"{mask}:")), 16)
+    return bool(bits >> (signum - 1) & 1)
+
+
+def _catches_sigterm(pid):
+    """Whether ``pid`` has a SIGTERM handler: ujstab/__init__.py installs one as the first thing
+    ujstab's code does (the interpreter itself leaves SIGTERM alone)."""
+    return _has_signal(pid, "SigCgt", signal.SIGTERM)
 
 
 @pytest.mark.parametrize("delay", [0.0, 0.1])
@@ -575,16 +581,6 @@ def test_ctrl_c_at_any_delay_never_shows_a_traceback_of_ujstab(tmp_path, delays)
                 len(lines) == 1 and lines[0].startswith("ujstab: interrupted; ")), (delay, err)
 
 
-def _blocks_sigint(pid):
-    try:
-        status = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return False
-    blocked = int(next(line.split()[1] for line in status.splitlines()
-                       if line.startswith("SigBlk:")), 16)
-    return bool(blocked >> (signal.SIGINT - 1) & 1)
-
-
 _BLOCKING_ENV = subprocess.run(["env", "--block-signal=INT", "true"],
                                capture_output=True).returncode == 0
 
@@ -605,7 +601,7 @@ def test_ctrl_c_during_the_interpreters_start_up_with_the_signals_blocked(tmp_pa
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         end = time.monotonic() + 10
-        while not _blocks_sigint(proc.pid) and time.monotonic() < end:
+        while not _has_signal(proc.pid, "SigBlk", signal.SIGINT) and time.monotonic() < end:
             pass  # env blocks the signals within a millisecond or two of the spawn
         time.sleep(delay / 1000)
         proc.send_signal(signal.SIGINT)
