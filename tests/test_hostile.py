@@ -513,16 +513,22 @@ def finish(proc, timeout=60):
 FIG2 = ROOT / "configs" / "fig2.toml"
 
 
-def _catches_sigterm(pid):
-    """Whether ``pid`` has a SIGTERM handler: ujstab/__main__.py installs one as the first thing
-    ujstab's code does (the interpreter itself leaves SIGTERM alone)."""
+def _has_signal(pid, mask, signum):
+    """Whether ``signum`` is in the process's signal ``mask`` of /proc/PID/status ("SigCgt",
+    caught: it has a handler; "SigBlk", blocked); False once the process is gone."""
     try:
         status = Path(f"/proc/{pid}/status").read_text()
     except OSError:
         return False
-    caught = int(next(line.split()[1] for line in status.splitlines()
-                      if line.startswith("SigCgt:")), 16)
-    return bool(caught >> (signal.SIGTERM - 1) & 1)
+    bits = int(next(line.split()[1] for line in status.splitlines()
+                    if line.startswith(f"{mask}:")), 16)
+    return bool(bits >> (signum - 1) & 1)
+
+
+def _catches_sigterm(pid):
+    """Whether ``pid`` has a SIGTERM handler: ujstab/__init__.py installs one as the first thing
+    ujstab's code does (the interpreter itself leaves SIGTERM alone)."""
+    return _has_signal(pid, "SigCgt", signal.SIGTERM)
 
 
 @pytest.mark.parametrize("delay", [0.0, 0.1])
@@ -573,6 +579,38 @@ def test_ctrl_c_at_any_delay_never_shows_a_traceback_of_ujstab(tmp_path, delays)
             assert code in (-signal.SIGINT, 0, 130), (delay, code, err)
             assert code != 130 or lines == ["ujstab: interrupted"] or (
                 len(lines) == 1 and lines[0].startswith("ujstab: interrupted; ")), (delay, err)
+
+
+_BLOCKING_ENV = subprocess.run(["env", "--block-signal=INT", "true"],
+                               capture_output=True).returncode == 0
+
+
+@pytest.mark.skipif(not _BLOCKING_ENV, reason="env has no --block-signal (GNU coreutils ≥ 8.31)")
+def test_ctrl_c_during_the_interpreters_start_up_with_the_signals_blocked(tmp_path):
+    """Started by `env --block-signal=INT,TERM ujstab …` (README, "Ctrl-C while starting up"),
+    a Ctrl-C at any time, the interpreter's own start-up included, ends in 130 and one line:
+    it stays pending until ujstab/__init__.py has its handler in place and unblocks it. (The
+    same delays without the blocking gave Python's traceback or a kill in 8 of 40 tries.)
+    `point`, not `sweep`: a sweep's pool start unblocks the signals as a side effect
+    (multiprocessing's resource tracker blocks them around its spawn, then unblocks them)."""
+    script = Path(sys.executable).with_name("ujstab")
+    for delay in (0, 2, 5, 10, 15, 20, 30, 45, 70):
+        proc = subprocess.Popen(
+            ["env", "--block-signal=INT,TERM", str(script), "point", str(FIG2), "--omega", "1",
+             "--alpha", "0.3"], cwd=tmp_path,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        end = time.monotonic() + 10
+        while not _has_signal(proc.pid, "SigBlk", signal.SIGINT) and time.monotonic() < end:
+            pass  # env blocks the signals within a millisecond or two of the spawn
+        time.sleep(delay / 1000)
+        proc.send_signal(signal.SIGINT)
+        code, out, err = finish(proc)
+        lines = [line for line in err.strip().splitlines()
+                 if not line.startswith("ujstab: warning:") and not PROGRESS.match(line)]
+        assert code == 130 and "Traceback" not in err, (delay, code, err)
+        assert lines == ["ujstab: interrupted"] or (
+            len(lines) == 1 and lines[0].startswith("ujstab: interrupted; ")), (delay, err)
 
 
 # The console script's main() with a command that first runs ``prelude`` (Python source),
