@@ -389,26 +389,26 @@ _CONTINUATION_ITERATIONS = 8  # Newton steps per continuation solve at most (the
 def _step_columns(exact, model, system, solver, omegas, alphas, found, columns):
     """Continuation in whole steps, batched: every point of row k at ``columns[k]`` without
     an orbit whose column before has one is shot from that orbit (all such points in one
-    batch), and a point reached replaces the failure in ``found``; repeated while new points
-    are reached (each point is tried once). What a point gets depends only on its row's
+    batch), and a point reached replaces the failure in ``found``; then the next column of
+    each point reached, while new points are reached. Each point is tried once, as its
+    column before gains an orbit once at most. What a point gets depends only on its row's
     columns before it, so a part of a row gets the same bits as the whole row."""
-    tried = set()
-    while True:
-        where = [(k, c) for k, cols in enumerate(columns) for c in cols
-                 if (k, c) not in tried and not found[k][c].success
-                 and found[k][c - 1].success]
-        if not where:
-            return
-        tried.update(where)
+    where = [(k, c) for k, cols in enumerate(columns) for c in cols
+             if not found[k][c].success and found[k][c - 1].success]
+    while where:
         rows, cols = (np.array(v) for v in zip(*where))
         guesses = np.array([found[k][c - 1].initial_state for k, c in where])
         shot = exact.periodic_orbits(model, omegas[cols], alphas[rows], guesses,
                                      solver.tolerance, resolution=solver.resolution,
                                      system=system, fallback=False,
                                      max_iterations=_CONTINUATION_ITERATIONS)
+        reached = []
         for (k, c), orbit in zip(where, shot):
             if orbit.success:
                 found[k][c] = orbit
+                reached.append((k, c))
+        where = [(k, c + 1) for k, c in reached
+                 if c + 1 in columns[k] and not found[k][c + 1].success]
 
 
 def _continue(exact, model, system, solver, omegas, alphas, starts, target):
