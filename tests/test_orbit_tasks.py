@@ -13,9 +13,11 @@ from ujstab.config import parse_config, with_overrides
 # --- A point's orbit does not depend on the points shot with it (issue 13) -------------------
 
 def _orbit_sweep_module():
-    import sys
+    import importlib
 
-    return sys.modules["ujstab.sweep"]  # `ujstab.sweep` is the API function
+    # the module, not the API function `ujstab.sweep`; imported here, so that the file also
+    # runs alone (sys.modules had it only after another file's test had imported it)
+    return importlib.import_module("ujstab.sweep")
 
 
 def test_an_orbit_is_the_same_bits_alone_and_in_any_batch():
@@ -40,6 +42,34 @@ def test_an_orbit_is_the_same_bits_alone_and_in_any_batch():
             assert other.multipliers.tobytes() == alone.multipliers.tobytes()
             assert repr((other.residual, other.peak_twist, other.torque1)) == \
                 repr((alone.residual, alone.peak_twist, alone.torque1))
+
+
+def test_points_of_different_step_counts_march_together_as_alone():
+    # exact._integrate marches the points of a batch in decreasing step count, each on its own
+    # mesh; a point's end state, monodromy and recorded path are the bits of the point
+    # integrated alone, whatever the order of the batch and the step counts of the others
+    from ujstab import exact, floquet
+    from ujstab.model import Model
+
+    model = Model()
+    system = exact.exact_system(model)
+    omegas = np.array([2.4, 0.7, 1.3, 2.55])
+    alphas = np.array([0.3, 0.8, 0.5, 0.8])
+    steps = np.array([12, 40, 12, 20])  # two equal, one shorter and one longer
+    meshes = [floquet.step_mesh(a, int(s), np.pi / 2) for a, s in zip(alphas, steps)]
+    mesh = np.full((4, steps.max() + 1), np.nan)
+    for i, m in enumerate(meshes):
+        mesh[i, : len(m)] = m
+    states = np.random.default_rng(5).normal(scale=0.02, size=(4, 2 * system.n))
+    end, big, path = exact._integrate(system, states, omegas, alphas, mesh,
+                                      variational=True, record=True, steps=steps)
+    for i in range(4):
+        alone = exact._integrate(system, states[i : i + 1], omegas[i : i + 1],
+                                 alphas[i : i + 1], meshes[i][None], variational=True,
+                                 record=True)
+        assert end[i].tobytes() == alone[0][0].tobytes()
+        assert big[i].tobytes() == alone[1][0].tobytes()
+        assert path[i, : steps[i] + 1].tobytes() == alone[2][0].tobytes()
 
 
 def _task_bytes(output):

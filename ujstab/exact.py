@@ -175,6 +175,21 @@ class _Batch:
         # Constant parts of ∂f/∂[u, w] at the extended rows, (B, n + 1, 2n).
         self.base = (self.inv_omega2[:, None, None] * system.elastic
                      + self.inv_omega[:, None, None] * system.viscous)
+        self._heads = {}
+
+    def head(self, size):
+        """The constants of the first ``size`` points (views; itself for the whole batch)."""
+        if size == len(self.alpha):
+            return self
+        if size not in self._heads:
+            part = object.__new__(_Batch)
+            part.system = self.system
+            for name in ("alpha", "cos_alpha", "sin2_alpha", "inv_omega", "inv_omega2",
+                         "base"):
+                setattr(part, name, getattr(self, name)[:size])
+            part._heads = {}
+            self._heads[size] = part
+        return self._heads[size]
 
 
 def _speed_ratio(theta, cos_alpha, sin2_alpha):
@@ -321,14 +336,30 @@ def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION, damping_r
     return (quantum * np.ceil(raw / quantum)).astype(int)
 
 
-def _integrate(system, state, omega, alpha, mesh, variational=False, record=False):
+def _integrate(system, state, omega, alpha, mesh, variational=False, record=False,
+               steps=None):
     """March z (and Z with Z' = (∂g/∂z) Z, Z(0) = I) over ``mesh`` with the RK8 tableau.
 
     state : (B, 2n) deviation states at mesh[:, 0]; mesh : (B, S + 1) times τ.
-    Returns ``(z_end, Z_end or None, path or None)``; path has shape (B, S + 1, 2n).
+    steps : (B,) steps of each point's own mesh, mesh[b, :steps[b] + 1] (default S for all;
+        the entries after a point's own end are never read). Points of different step
+        counts march together, so the numpy calls of a step are shared by all the points
+        that still have one to go (docs/theory.md §11.6).
+    Returns ``(z_end, Z_end or None, path or None)``; path has shape (B, S + 1, 2n), a
+    point's entries after its own end unset.
     """
-    batch = _Batch(system, omega, alpha)
     size, d = state.shape
+    total = mesh.shape[1] - 1
+    steps = np.full(size, total) if steps is None else np.asarray(steps)
+    # The points march in decreasing step count, so those with a step to go are a leading
+    # slice of the batch (views, no copies); the order is undone at the end.
+    order = np.argsort(-steps, kind="stable")
+    ordered = np.all(order == np.arange(size))
+    if not ordered:
+        state, omega, alpha = state[order], np.asarray(omega)[order], np.asarray(alpha)[order]
+        mesh, steps = mesh[order], steps[order]
+    going = np.searchsorted(-steps, -np.arange(total), side="left")  # points with step i to go
+    batch = _Batch(system, omega, alpha)
     width = 1 + d if variational else 1  # columns [z, Z] marched together
     y = np.zeros((size, d, width))
     y[:, :, 0] = state
@@ -339,23 +370,32 @@ def _integrate(system, state, omega, alpha, mesh, variational=False, record=Fals
     # product per point (as in _each), so its bits do not depend on the batch
     slopes = np.empty((size, stages, d, width))
     flat = slopes.reshape(size, stages, d * width)  # a view: the products below read it
-    path = np.empty((size, mesh.shape[1], d)) if record else None
+    path = np.empty((size, total + 1, d)) if record else None
     if record:
         path[:, 0] = state
-    for i in range(mesh.shape[1] - 1):
-        t0 = mesh[:, i]
-        h = mesh[:, i + 1] - t0
+    marching = -1
+    for i in range(total):
+        if going[i] != marching:
+            marching = int(going[i])
+            part = batch.head(marching)
+            y_part, slopes_part, flat_part = y[:marching], slopes[:marching], flat[:marching]
+        t0 = mesh[:marching, i]
+        h = mesh[:marching, i + 1] - t0
         for j in range(stages):
-            yj = y if j == 0 else y + h[:, None, None] * np.matmul(
-                _RK_A[j, :j], flat[:, :j]).reshape(y.shape)
-            g, dz = _derivatives(batch, t0 + _RK_C[j] * h, yj[:, :, 0],
+            yj = y_part if j == 0 else y_part + h[:, None, None] * np.matmul(
+                _RK_A[j, :j], flat_part[:, :j]).reshape(y_part.shape)
+            g, dz = _derivatives(part, t0 + _RK_C[j] * h, yj[:, :, 0],
                                  yj[:, :, 1:] if variational else None)
-            slopes[:, j, :, 0] = g
+            slopes_part[:, j, :, 0] = g
             if variational:
-                slopes[:, j, :, 1:] = dz
-        y = y + h[:, None, None] * np.matmul(_RK_B, flat).reshape(y.shape)
+                slopes_part[:, j, :, 1:] = dz
+        y_part += h[:, None, None] * np.matmul(_RK_B, flat_part).reshape(y_part.shape)
         if record:
-            path[:, i + 1] = y[:, :, 0]
+            path[:marching, i + 1] = y_part[:, :, 0]
+    if not ordered:
+        back = np.argsort(order)
+        y = y[back]
+        path = path[back] if record else None
     return y[:, :, 0], (y[:, :, 1:] if variational else None), path
 
 
@@ -604,32 +644,38 @@ def _shoot_rk8(system, start, omegas, alphas, residual_tolerance, max_iterations
         z0[:, :n] = 0.0  # symmetric orbits have x(0) = 0
         start = z0.copy()
     book = _Newton(batch, d)
-    for count in np.unique(steps):
-        group = np.flatnonzero(steps == count)
-        _newton_group(system, z0, omegas, alphas, group, int(count), symmetric, start, book,
-                      residual_tolerance, max_iterations)
+    _newton_group(system, z0, omegas, alphas, steps, symmetric, start, book,
+                  residual_tolerance, max_iterations)
     found = [_Shot(z0[i], int(book.status[i]), float(book.residual[i]), int(book.iterations[i]),
                    book.monodromy[i], book.path_tau[i], book.path[i], symmetric=symmetric)
              for i in range(batch)]
     return found, steps
 
 
-def _newton_group(system, z0, omegas, alphas, group, steps, symmetric, start, book,
+def _newton_group(system, z0, omegas, alphas, steps, symmetric, start, book,
                   residual_tolerance, max_iterations):
-    """Newton iterations for the points ``group`` sharing one step count (updates z0, book)."""
+    """Newton iterations for all points, whatever their step counts ``steps`` (per period):
+    they march together, in decreasing step count (updates z0, book)."""
     n = system.n
     d = 2 * n
     stop = mdl.PERIOD / 2 if symmetric else mdl.PERIOD
-    mesh_all = floquet.step_mesh(alphas[group], steps // 2 if symmetric else steps, stop)
+    own = steps // 2 if symmetric else steps  # steps of each point's mesh
+    group = np.argsort(-own, kind="stable")
+    mesh_all = np.full((len(group), int(own.max()) + 1), np.nan)
+    for count in np.unique(own):
+        where = np.flatnonzero(own[group] == count)
+        mesh_all[where, : count + 1] = floquet.step_mesh(alphas[group[where]], int(count), stop)
     active = np.arange(len(group))
     eye = np.eye(d)
     r = floquet.reversal(n)  # the same R = diag(I, −I) for the variational equation
     for iteration in range(max_iterations + 1):
         idx = group[active]
         mesh = mesh_all[active]
+        counts = own[idx]
+        mesh = mesh[:, : counts[0] + 1]
         with np.errstate(all="ignore"):
             z_end, big, path = _integrate(system, z0[idx], omegas[idx], alphas[idx], mesh,
-                                          variational=True, record=True)
+                                          variational=True, record=True, steps=counts)
         book.iterations[idx] += 1
         finite = np.all(np.isfinite(z_end), axis=1) & np.all(np.isfinite(big), axis=(1, 2))
         if symmetric:
@@ -659,7 +705,9 @@ def _newton_group(system, z0, omegas, alphas, group, steps, symmetric, start, bo
             i = idx[a]
             book.status[i] = CONVERGED
             book.monodromy[i] = monodromy[a]
-            book.path_tau[i], book.path[i] = _full_period_path(mesh[a], path[a], symmetric, n)
+            end = counts[a] + 1
+            book.path_tau[i], book.path[i] = _full_period_path(mesh[a, :end], path[a, :end],
+                                                               symmetric, n)
         book.status[idx[~finite]] = BLEW_UP
         growing = finite & (residual > _NEWTON_GROWTH * book.first_residual[idx])
         book.status[idx[growing]] = DIVERGED

@@ -338,27 +338,11 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
         _step_columns(exact, model, system, solver, omegas, alphas, found,
                       [range(f + 1, stop) for f, (_, stop) in zip(first, spans)])
         # Continuation along Ω where the linear start failed: from the last converged orbit
-        # of the row, in adaptive substeps with a secant predictor (docs/theory.md §11.6).
-        # A row whose continuation from an orbit failed is not continued from that orbit
-        # again (a farther Ω fails alike: natural continuation does not pass a fold).
-        given_up = [-1] * ny
-        for col in range(1, nx):
-            retry, last = [], []
-            for k in range(ny):
-                if not first[k] < col < spans[k][1]:
-                    continue
-                done = [c for c in range(first[k], col) if found[k][c].success]
-                if not found[k][col].success and done and done[-1] != given_up[k]:
-                    retry.append(k)
-                    last.append(done[-1])
-            if retry:
-                again = _continue(exact, model, system, solver, omegas, alphas[retry],
-                                  [found[k][c] for k, c in zip(retry, last)], omegas[col])
-                for k, c, orbit in zip(retry, last, again):
-                    if orbit is not None:
-                        found[k][col] = orbit
-                    if orbit is None or not orbit.success:
-                        given_up[k] = c
+        # of the row, in adaptive substeps with a secant predictor (docs/theory.md §11.6),
+        # all rows at once, each at its own column.
+        _run_substeps(exact, model, system, solver, alphas,
+                      [_row_substeps(found[k], omegas, first[k], spans[k][1])
+                       for k in range(ny)])
         for k, i in enumerate(index):
             out[i] = _orbit_row(found[k][slice(*spans[k])], d)
     return out
@@ -411,47 +395,93 @@ def _step_columns(exact, model, system, solver, omegas, alphas, found, columns):
                  if c + 1 in columns[k] and not found[k][c + 1].success]
 
 
+def _row_substeps(row, omegas, first, stop):
+    """A row's continuation along Ω (docs/theory.md §11.6), as a generator of Newton solves
+    (see :func:`_substeps`): every column of [first + 1, stop) without an orbit, from the
+    last converged orbit of the row before it, into ``row`` (a list of OrbitResults). A
+    row whose continuation from an orbit failed is not continued from that orbit again (a
+    farther Ω fails alike: natural continuation does not pass a fold)."""
+    given_up = -1
+    for col in range(first + 1, stop):
+        if row[col].success:
+            continue
+        done = [c for c in range(first, col) if row[c].success]
+        if not done or done[-1] == given_up:
+            continue
+        orbit = yield from _substeps(row[done[-1]], omegas[col])
+        if orbit is not None:
+            row[col] = orbit
+        if orbit is None or not orbit.success:
+            given_up = done[-1]
+
+
+def _substeps(start, target):
+    """The orbit at Ω = ``target`` continued from the converged orbit ``start`` (at a
+    smaller Ω) in adaptive substeps, as a generator: it yields each Newton solve's (Ω, guess)
+    and is sent its OrbitResult; returns the OrbitResult at ``target``, or None where the
+    target was not reached. The first substep is :data:`_FIRST_SUBSTEP` of the gap, one whose
+    Newton fails is halved (down to :data:`_SHORTEST_SUBSTEP` of the gap), one that
+    succeeds lets the next grow by half, each Newton starts from the secant through the
+    last two orbits, and at most :data:`_CONTINUATION_SOLVES` solves are spent."""
+    from .exact import SINGULAR
+
+    state, at = start.initial_state, np.float64(start.omega)  # the orbit at Ω = at
+    previous, previous_at = state, at
+    gap = target - at
+    step = _FIRST_SUBSTEP * gap
+    for _ in range(_CONTINUATION_SOLVES):
+        omega = target if at + step >= target - 1e-9 * gap else at + step
+        slope = (state - previous) / (at - previous_at) if at > previous_at \
+            else np.zeros_like(state)
+        orbit = yield omega, state + slope * (omega - at)
+        if omega == target and (orbit.success or orbit.status == SINGULAR):
+            return orbit
+        if orbit.success:
+            previous, previous_at = state, at
+            state, at = orbit.initial_state, omega
+            step = min(1.5 * step, target - omega)
+        else:
+            step *= 0.5
+            if step < _SHORTEST_SUBSTEP * gap:
+                return None
+    return None
+
+
+def _run_substeps(exact, model, system, solver, alphas, rows):
+    """Drive the generators ``rows`` (one per joint angle ``alphas``, of :func:`_substeps`
+    or :func:`_row_substeps`) together: each round shoots the next solve of every row that
+    has one, all in one batch (a point's orbit is the same bits in any batch, so each row
+    goes its own way, whatever the rows continued with it do). Returns what each generator
+    returned."""
+    results = [None] * len(rows)
+    asked = {}
+    for k, row in enumerate(rows):
+        try:
+            asked[k] = next(row)
+        except StopIteration as stop:
+            results[k] = stop.value
+    while asked:
+        which = list(asked)
+        shot = exact.periodic_orbits(model, np.array([asked[k][0] for k in which]),
+                                     alphas[which], np.array([asked[k][1] for k in which]),
+                                     solver.tolerance, resolution=solver.resolution,
+                                     system=system, fallback=False,
+                                     max_iterations=_CONTINUATION_ITERATIONS)
+        for k, orbit in zip(which, shot):
+            try:
+                asked[k] = rows[k].send(orbit)
+            except StopIteration as stop:
+                del asked[k]
+                results[k] = stop.value
+    return results
+
+
 def _continue(exact, model, system, solver, omegas, alphas, starts, target):
     """Orbits at Ω = ``target`` for the rows ``alphas``, continued from the converged orbits
-    ``starts`` (at smaller Ω) in adaptive substeps (docs/theory.md §11.6): the first is
-    :data:`_FIRST_SUBSTEP` of the gap, a substep whose Newton fails is halved (down to
-    :data:`_SHORTEST_SUBSTEP` of the gap), one that succeeds lets the next grow by half, and
-    each Newton starts from the secant through the last two orbits of the row. Returns an
-    OrbitResult at ``target`` per row, or None where the target was not reached. Each row
-    goes its own way: its result does not depend on the other rows continued with it."""
-    begin = np.array([s.omega for s in starts])
-    states = np.array([s.initial_state for s in starts])
-    at = begin.copy()  # the Ω of `states`
-    previous, previous_at = states.copy(), at.copy()
-    gap = target - begin
-    step = _FIRST_SUBSTEP * gap
-    found = [None] * len(starts)
-    active = np.ones(len(starts), dtype=bool)
-    for _ in range(_CONTINUATION_SOLVES):
-        rows = np.flatnonzero(active)
-        if len(rows) == 0:
-            break
-        omega = np.where(at[rows] + step[rows] >= target - 1e-9 * gap[rows], target,
-                         at[rows] + step[rows])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            slope = np.where((at[rows] > previous_at[rows])[:, None],
-                             (states[rows] - previous[rows])
-                             / (at[rows] - previous_at[rows])[:, None], 0.0)
-        guess = states[rows] + slope * (omega - at[rows])[:, None]
-        result = exact.periodic_orbits(model, omega, alphas[rows], guess, solver.tolerance,
-                                       resolution=solver.resolution, system=system,
-                                       fallback=False, max_iterations=_CONTINUATION_ITERATIONS)
-        for i, w, orbit in zip(rows, omega, result):
-            if w == target and (orbit.success or orbit.status == exact.SINGULAR):
-                found[i], active[i] = orbit, False
-            elif orbit.success:
-                previous[i], previous_at[i] = states[i], at[i]
-                states[i], at[i] = orbit.initial_state, w
-                step[i] = min(1.5 * step[i], target - w)
-            else:
-                step[i] *= 0.5
-                active[i] = step[i] >= _SHORTEST_SUBSTEP * gap[i]
-    return found
+    ``starts`` (at smaller Ω) in adaptive substeps (:func:`_substeps`, all rows together):
+    an OrbitResult at ``target`` per row, or None where the target was not reached."""
+    return _run_substeps(exact, model, system, solver, np.asarray(alphas),
+                         [_substeps(start, target) for start in starts])
 
 
 def _orbit_row(found, d):
