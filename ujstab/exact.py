@@ -98,6 +98,8 @@ class ExactSystem:
         ``inverse_constants`` (g01, a, d); ``inverse_terms`` is (I0, I1, I2), (3, n, n).
     omega_max : highest natural frequency at α = 0 (sets the step count).
     damping_rate : largest damping rate c_max at α = 0 (floquet.model_rates; sets it too).
+    inverse_terms_m : [I_j; mᵀ I_j] (3, n + 1, n), so that the same weights give M⁻¹ and
+        mᵀ M⁻¹ together (:func:`_inverse_mass`).
     reversible : ζ = 0, so the equations are time-reversible.
     """
 
@@ -117,6 +119,7 @@ class ExactSystem:
     omega_max: float
     reversible: bool
     damping_rate: float = 0.0
+    inverse_terms_m: np.ndarray = field(default=None, repr=False)  # [I_j; mᵀ I_j], (3, n + 1, n)
 
 
 def exact_system(model):
@@ -150,7 +153,8 @@ def exact_system(model):
                        stiffness[rows, phi0], damping[rows, phi0], mass[rows, phi0],
                        m, m00, inverse_terms, (float(g01), float(a), float(g11)),
                        float(natural_frequencies(model)[-1]), not model.damped,
-                       floquet.model_rates(model)[1])
+                       floquet.model_rates(model)[1],
+                       np.concatenate([inverse_terms, (m @ inverse_terms)[:, None]], axis=1))
 
 
 def _system_for(model, system):
@@ -163,18 +167,58 @@ def _system_for(model, system):
 
 
 class _Batch:
-    """Per-point constants of a batch of operating points, computed once per integration."""
+    """Per-point constants of a batch of operating points, computed once per integration,
+    and the work buffers of :func:`_slopes` (docs/theory.md §11.6: the right-hand side is
+    a few calls of numpy on the whole batch, so its constant pieces are folded in here)."""
+
+    _ARRAYS = ("alpha", "cos_alpha", "sin2_alpha", "four_sin2", "two_sin2", "one_minus_cos",
+               "neg_forces", "terms", "inputs", "coef", "weights")
 
     def __init__(self, system, omega, alpha):
+        n, k = system.n, system.k
         self.system = system
         self.alpha = np.asarray(alpha, dtype=float)
+        size = len(self.alpha)
         self.cos_alpha = np.cos(self.alpha)
         self.sin2_alpha = np.sin(self.alpha) ** 2
-        self.inv_omega = 1.0 / np.asarray(omega, dtype=float)
-        self.inv_omega2 = self.inv_omega**2
-        # Constant parts of ∂f/∂[u, w] at the extended rows, (B, n + 1, 2n).
-        self.base = (self.inv_omega2[:, None, None] * system.elastic
-                     + self.inv_omega[:, None, None] * system.viscous)
+        self.four_sin2, self.two_sin2 = 4.0 * self.sin2_alpha, 2.0 * self.sin2_alpha
+        self.one_minus_cos = 1.0 - self.cos_alpha
+        io = 1.0 / np.asarray(omega, dtype=float)
+        io2 = io**2
+        ones = np.ones(size)
+        # f at the extended rows = inputs @ forces, inputs = [u, w, Φ_0 − τ, Φ_0' − 1, a, 1]
+        # (the 1/Ω, 1/Ω² of :class:`ExactSystem`'s ``force`` folded into its rows)
+        rows = np.r_[0:n, n + 1 : 2 * n + 1, n, 2 * n + 1, 2 * n + 2, 2 * n + 3]
+        scale = np.column_stack([np.repeat(io2[:, None], n, 1), np.repeat(io[:, None], n, 1),
+                                 io2, io, ones, io])
+        self.neg_forces = scale[:, :, None] * -system.force[rows]
+        # ∂r/∂[u, w] (n, 2n) = Σ_i coef_i · terms_i, with coef = [1, η, η' c, η'' c², η²,
+        # η η' c, η η'' c², η' x''_k, η' (f_Φ0 + m·x'' + 2 η m_00 x''_k)] (:func:`_slopes`)
+        base = io2[:, None, None] * system.elastic + io[:, None, None] * system.viscous
+        stiff = io2[:, None] * system.column_stiffness  # the column of θ_2p in Ω²Kf, ΩCf, Mf
+        damp = io[:, None] * system.column_damping
+        mass = np.broadcast_to(system.column_mass, (size, n + 1))
+        terms = np.zeros((size, 9, n, 2 * n))
+        terms[:, 0] = -base[:, :n]
+        terms[:, 1, k] = -base[:, n]
+        # ∂f/∂θ_2p = η stiff + η' c damp + η'' c² mass, ∂f/∂θ_2p' = η damp + 2 η' c mass,
+        # and r = −Jᵀ f takes the free rows and η times the row of Φ_0 into row k
+        for i, (col_k, col_nk) in enumerate([(stiff, damp), (damp, 2.0 * mass),
+                                              (mass, 0.0 * mass)]):
+            terms[:, 1 + i, :, k] -= col_k[:, :n]
+            terms[:, 1 + i, :, n + k] -= col_nk[:, :n]
+            terms[:, 4 + i, k, k] -= col_k[:, n]
+            terms[:, 4 + i, k, n + k] -= col_nk[:, n]
+        terms[:, 7, :, k] = -system.mass_coupling  # −M⁻¹ (∂M/∂θ_2p) x'' and η(Θ) in Jᵀ
+        terms[:, 8, k, k] = -1.0
+        self.terms = terms.reshape(size, 9, 2 * n * n)
+        # buffers: the inputs (last one 1), the coefficients (first one 1), r
+        self.inputs = np.empty((size, 2 * n + 4))
+        self.inputs[:, -1] = 1.0
+        self.coef = np.empty((size, 9))
+        self.coef[:, 0] = 1.0
+        self.weights = np.empty((size, 3))  # M⁻¹ = [1, 1/Δ, β/Δ] @ inverse_terms
+        self.weights[:, 0] = 1.0
         self._heads = {}
 
     def head(self, size):
@@ -184,36 +228,28 @@ class _Batch:
         if size not in self._heads:
             part = object.__new__(_Batch)
             part.system = self.system
-            for name in ("alpha", "cos_alpha", "sin2_alpha", "inv_omega", "inv_omega2",
-                         "base"):
+            for name in self._ARRAYS:
                 setattr(part, name, getattr(self, name)[:size])
             part._heads = {}
             self._heads[size] = part
         return self._heads[size]
 
 
-def _speed_ratio(theta, cos_alpha, sin2_alpha):
-    """η(Θ), η'(Θ), η''(Θ) of docs/theory.md §4 (closed form) for arrays of equal shape."""
-    d = 1.0 - sin2_alpha * np.sin(theta) ** 2
-    d1 = -sin2_alpha * np.sin(2.0 * theta)
-    d2 = -2.0 * sin2_alpha * np.cos(2.0 * theta)
-    eta = cos_alpha / d
-    return eta, -eta * d1 / d, eta * (2.0 * d1**2 / d**2 - d2 / d)
-
-
-def _output_angle(theta, cos_alpha):
-    """F(Θ) of docs/theory.md §4 (continuous branch), as :func:`ujstab.model.output_angle`."""
-    sin, cos = np.sin(theta), np.cos(theta)
-    return theta + np.arctan((cos_alpha - 1.0) * sin * cos / (cos**2 + cos_alpha * sin**2))
-
-
-def _inverse_mass(system, eta):
-    """(Jᵀ Mf J)⁻¹ at each η, shape (B, n, n), in closed form (see :class:`ExactSystem`)."""
+def _inverse_mass(system, eta, weights=None, terms=None):
+    """(Jᵀ Mf J)⁻¹ at each η, shape (B, n, n), in closed form (see :class:`ExactSystem`):
+    I0 + I1/Δ + I2 β/Δ with β = g01 + 1/η, Δ = a·d − β², as [1, 1/Δ, β/Δ] @ (I0, I1, I2),
+    one small product per point; ``weights`` (B, 3) is a buffer whose first column is 1.
+    ``terms`` (3, r, n) other than (I0, I1, I2) gives the same sum of them instead (rows
+    of other matrices linear in the I's, e.g. [I; mᵀ I] for [M⁻¹; mᵀ M⁻¹])."""
     g01, a, d = system.inverse_constants
+    terms = system.inverse_terms if terms is None else terms
+    if weights is None:
+        weights = np.ones((len(eta), 3))
     beta = g01 + 1.0 / eta
-    inv_delta = 1.0 / (a * d - beta * beta)
-    i0, i1, i2 = system.inverse_terms
-    return i0 + inv_delta[:, None, None] * i1 + (beta * inv_delta)[:, None, None] * i2
+    np.divide(1.0, a * d - beta * beta, out=weights[:, 1])
+    np.multiply(beta, weights[:, 1], out=weights[:, 2])
+    return np.matmul(weights[:, None, :], terms.reshape(3, -1)).reshape(
+        (-1,) + terms.shape[1:])
 
 
 def _each(rows, matrix):
@@ -226,53 +262,77 @@ def _each(rows, matrix):
     return np.matmul(rows[:, None, :], matrix)[:, 0]
 
 
-def _derivatives(batch, tau, state, variations=None):
-    """g(τ, z) of docs/theory.md §9 and, with ``variations`` Z (B, 2n, m), also (∂g/∂z) Z.
+def _slopes(batch, tau, y, out):
+    """[g | (∂g/∂z) Z] of docs/theory.md §9 for y = [z | Z], shape (B, 2n, 1 + m), into
+    ``out`` (the same shape; m = 0: g alone).
 
     With Θ = τ + θ_2p, c = 1 + θ_2p', J = ∂Y/∂x = J0 + η e_Φ0 e_kᵀ, the equations are
     M x'' = r with M = Jᵀ Mf J, r = −Jᵀ (Mf a + Cf Y' + Kf Y), a = η'(Θ) c² at Φ_0.
     K·1 = 0 lets Y be replaced by its deviation from τ·1, and Cf Y' = Cf (Y' − 1) + drag.
+    Every operation acts on each point alone (elementwise, or one small product per point),
+    so a point's bits do not depend on its batch (docs/theory.md §11.6).
     """
     s = batch.system
     n, k = s.n, s.k
-    u, w = state[:, :n], state[:, n:]
-    theta = tau + u[:, k]
-    c = 1.0 + w[:, k]
-    eta, eta1, eta2 = _speed_ratio(theta, batch.cos_alpha, batch.sin2_alpha)
-    angle0 = _output_angle(theta, batch.cos_alpha) - tau  # Φ_0 − τ
-    speed0 = eta * c - 1.0  # Φ_0' − 1
-    accel0 = eta1 * c * c  # a at Φ_0
-    io, io2 = batch.inv_omega, batch.inv_omega2
+    variational = y.shape[2] > 1
+    u_k = y[:, k, 0]
+    c = 1.0 + y[:, n + k, 0]
+    theta = tau + u_k
+    sin, cos = np.sin(theta), np.cos(theta)
+    # η(Θ) = cos α / D, D = 1 − sin²α sin²Θ (§4), and its derivatives
+    sin_sin = sin * sin
+    d = 1.0 - batch.sin2_alpha * sin_sin
+    sin_cos = sin * cos
+    e = batch.two_sin2 * sin_cos  # −D'
+    eta = batch.cos_alpha / d
+    ratio = e / d
+    eta1 = eta * ratio
+    # η'' = η (2 (D'/D)² − D''/D), D'' = −2 sin²α cos 2Θ = 4 sin²α sin²Θ − 2 sin²α
+    eta2 = eta * (2.0 * ratio * ratio - (batch.four_sin2 * sin_sin - batch.two_sin2) / d)
+    cc = c * c
+    inputs = batch.inputs
+    inputs[:, : 2 * n] = y[:, :, 0]
+    # Φ_0 − τ = F(Θ) − τ (§4, continuous branch)
+    inputs[:, 2 * n] = u_k + np.arctan(-batch.one_minus_cos * sin_cos
+                                       / (1.0 - batch.one_minus_cos * sin_sin))
+    inputs[:, 2 * n + 1] = eta * c - 1.0  # Φ_0' − 1
+    np.multiply(eta1, cc, out=inputs[:, 2 * n + 2])  # a at Φ_0
+    force = _each(inputs, batch.neg_forces)  # −f at the extended rows (free, then Φ_0)
+    rhs = force[:, :n]
+    rhs[:, k] += eta * force[:, n]  # r = −Jᵀ f
+    # [M⁻¹; mᵀ M⁻¹] (n + 1, n), so that one product gives x'' and m·x''
+    mass_inv = _inverse_mass(s, eta, batch.weights, s.inverse_terms_m)
+    accel_m = np.matmul(mass_inv, rhs[:, :, None])[:, :, 0]
+    accel = accel_m[:, :n]
+    out[:, :n] = y[:, n:]
+    out[:, n:, 0] = accel
+    if not variational:
+        return out
 
-    inputs = np.concatenate([u * io2[:, None], (angle0 * io2)[:, None], w * io[:, None],
-                             (speed0 * io)[:, None], accel0[:, None], io[:, None]], axis=1)
-    force = _each(inputs, s.force)  # f at the extended rows (free rows, then Φ_0)
-    rhs = -force[:, :n]
-    rhs[:, k] -= eta * force[:, n]  # r = −Jᵀ f
-    mass_inv = _inverse_mass(s, eta)
-    accel = (mass_inv @ rhs[:, :, None])[:, :, 0]
-    g = np.concatenate([w, accel], axis=1)
-    if variations is None:
-        return g, None
+    # ∂r/∂[u, w] = −Jᵀ ∂f/∂[u, w] − η' f_Φ0 e_k e_kᵀ (from η(Θ) in Jᵀ), with ∂f/∂[u, w] its
+    # constant part plus the columns of θ_2p and θ_2p'; and ∂(M⁻¹ r)/∂θ_2p also has
+    # −M⁻¹ (∂M/∂θ_2p) x'', ∂M/∂θ_2p = η' (m e_kᵀ + e_k mᵀ + 2 η m_00 e_k e_kᵀ)
+    coef = batch.coef
+    coef[:, 1] = eta
+    np.multiply(eta1, c, out=coef[:, 2])
+    np.multiply(eta2, cc, out=coef[:, 3])
+    np.multiply(coef[:, 1:4], eta[:, None], out=coef[:, 4:7])
+    accel_k = accel[:, k]
+    np.multiply(eta1, accel_k, out=coef[:, 7])
+    np.multiply(eta1, accel_m[:, n] - force[:, n] + (2.0 * s.mass_00) * eta * accel_k,
+                out=coef[:, 8])
+    jacobian = np.matmul(coef[:, None, :], batch.terms).reshape(-1, n, 2 * n)
+    out[:, n:, 1:] = (mass_inv[:, :n] @ jacobian) @ y[:, :, 1:]
+    return out
 
-    # ∂f/∂[u, w] at the extended rows: constant parts plus the columns of θ_2p and θ_2p'.
-    d_force = batch.base.copy()
-    d_force[:, :, k] += ((eta * io2)[:, None] * s.column_stiffness
-                         + (eta1 * c * io)[:, None] * s.column_damping
-                         + (eta2 * c * c)[:, None] * s.column_mass)
-    d_force[:, :, n + k] += ((eta * io)[:, None] * s.column_damping
-                             + (2.0 * eta1 * c)[:, None] * s.column_mass)
-    d_rhs = -d_force[:, :n]
-    d_rhs[:, k] -= eta[:, None] * d_force[:, n]
-    d_rhs[:, k, k] -= eta1 * force[:, n]  # from η(Θ) in Jᵀ
-    # ∂(M⁻¹ r)/∂θ_2p also has −M⁻¹ (∂M/∂θ_2p) x'',
-    # ∂M/∂θ_2p = η' (m e_kᵀ + e_k mᵀ + 2 η m_00 e_k e_kᵀ).
-    d_mass_accel = (eta1 * accel[:, k])[:, None] * s.mass_coupling
-    d_mass_accel[:, k] += eta1 * (_each(accel, s.mass_coupling[:, None])[:, 0]
-                                  + 2.0 * eta * s.mass_00 * accel[:, k])
-    d_rhs[:, :, k] -= d_mass_accel
-    d_accel = mass_inv @ d_rhs
-    return g, np.concatenate([variations[:, n:], d_accel @ variations], axis=1)
+
+def _derivatives(batch, tau, state, variations=None):
+    """g(τ, z) of docs/theory.md §9 and, with ``variations`` Z (B, 2n, m), also (∂g/∂z) Z
+    (:func:`_slopes`)."""
+    y = state[:, :, None] if variations is None else \
+        np.concatenate([state[:, :, None], variations], axis=2)
+    out = _slopes(batch, tau, y, np.empty_like(y))
+    return out[:, :, 0], (None if variations is None else out[:, :, 1:])
 
 
 def right_hand_side(system, tau, state, omega, alpha, jacobian=False):
@@ -381,15 +441,13 @@ def _integrate(system, state, omega, alpha, mesh, variational=False, record=Fals
             y_part, slopes_part, flat_part = y[:marching], slopes[:marching], flat[:marching]
         t0 = mesh[:marching, i]
         h = mesh[:marching, i + 1] - t0
+        times = t0[:, None] + h[:, None] * _RK_C
+        weights = h[:, None, None] * _RK_A  # the stages' weights h·a_jl of each point
         for j in range(stages):
-            yj = y_part if j == 0 else y_part + h[:, None, None] * np.matmul(
-                _RK_A[j, :j], flat_part[:, :j]).reshape(y_part.shape)
-            g, dz = _derivatives(part, t0 + _RK_C[j] * h, yj[:, :, 0],
-                                 yj[:, :, 1:] if variational else None)
-            slopes_part[:, j, :, 0] = g
-            if variational:
-                slopes_part[:, j, :, 1:] = dz
-        y_part += h[:, None, None] * np.matmul(_RK_B, flat_part).reshape(y_part.shape)
+            yj = y_part if j == 0 else y_part + np.matmul(
+                weights[:, j : j + 1, :j], flat_part[:, :j]).reshape(y_part.shape)
+            _slopes(part, times[:, j], yj, slopes_part[:, j])
+        y_part += np.matmul((h[:, None] * _RK_B)[:, None], flat_part).reshape(y_part.shape)
         if record:
             path[:marching, i + 1] = y_part[:, :, 0]
     if not ordered:
