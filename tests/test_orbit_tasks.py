@@ -72,6 +72,37 @@ def test_points_of_different_step_counts_march_together_as_alone():
         assert path[i, : steps[i] + 1].tobytes() == alone[2][0].tobytes()
 
 
+def test_a_continuation_halves_one_failed_substep_and_ends_at_the_next_failure():
+    # sweep._substeps (docs/theory.md §11.6) with made-up Newton outcomes: a failed substep is
+    # halved once; the second failure ends the continuation without a result (fig2 at
+    # 200 × 100: every point the substeps reached had no failed substep, while the points
+    # that failed spent most of their solves after the second failure)
+    from types import SimpleNamespace
+
+    sweep = _orbit_sweep_module()
+    start = SimpleNamespace(omega=1.0, initial_state=np.zeros(4), success=True)
+
+    def run(outcomes):
+        solves = sweep._substeps(start, np.float64(2.0))
+        asked = [next(solves)[0]]
+        for ok in outcomes:
+            orbit = SimpleNamespace(success=ok, status=0 if ok else 2,
+                                    initial_state=np.full(4, asked[-1]))
+            try:
+                asked.append(solves.send(orbit)[0])
+            except StopIteration as stop:
+                return asked, stop.value
+        return asked, None
+
+    # 1/4 of the gap, then 3/8 more (fails), half of that, then up to the target
+    asked, reached = run([True, False, True, True, True])
+    assert asked == [1.25, 1.625, 1.4375, 1.71875, 2.0]
+    assert reached is not None and reached.success
+    for outcomes in ([True, False, False], [False, True, False], [False, False]):
+        asked, reached = run(outcomes + [True] * 3)
+        assert reached is None and len(asked) == len(outcomes), outcomes
+
+
 def _task_bytes(output):
     """Every array of a task's rows, as bytes."""
     out = []

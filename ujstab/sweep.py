@@ -366,6 +366,8 @@ def _shoot_columns(exact, model, system, solver, omegas, alphas, guesses, found,
 _FIRST_SUBSTEP = 0.25  # first continuation substep, as a share of the gap to the failed Ω
 _SHORTEST_SUBSTEP = 1.0 / 64.0  # shortest substep tried, as a share of that gap
 _CONTINUATION_SOLVES = 6  # Newton solves per failed point at most (docs/theory.md §11.6)
+_CONTINUATION_HALVINGS = 1  # failed substeps halved per failed point at most: the next failure
+# ends it (fig2 at 200 × 100: every point reached had no failed substep, docs/theory.md §11.6)
 _CONTINUATION_ITERATIONS = 8  # Newton steps per continuation solve at most (the default is 12;
 # fig2 at 100 × 50: no converged continuation solve needed more than 7, docs/theory.md §11.6)
 
@@ -420,15 +422,17 @@ def _substeps(start, target):
     smaller Ω) in adaptive substeps, as a generator: it yields each Newton solve's (Ω, guess)
     and is sent its OrbitResult; returns the OrbitResult at ``target``, or None where the
     target was not reached. The first substep is :data:`_FIRST_SUBSTEP` of the gap, one whose
-    Newton fails is halved (down to :data:`_SHORTEST_SUBSTEP` of the gap), one that
-    succeeds lets the next grow by half, each Newton starts from the secant through the
-    last two orbits, and at most :data:`_CONTINUATION_SOLVES` solves are spent."""
+    Newton fails is halved (down to :data:`_SHORTEST_SUBSTEP` of the gap, and
+    :data:`_CONTINUATION_HALVINGS` times at most: the next failure ends the continuation),
+    one that succeeds lets the next grow by half, each Newton starts from the secant through
+    the last two orbits, and at most :data:`_CONTINUATION_SOLVES` solves are spent."""
     from .exact import SINGULAR
 
     state, at = start.initial_state, np.float64(start.omega)  # the orbit at Ω = at
     previous, previous_at = state, at
     gap = target - at
     step = _FIRST_SUBSTEP * gap
+    failures = 0
     for _ in range(_CONTINUATION_SOLVES):
         omega = target if at + step >= target - 1e-9 * gap else at + step
         slope = (state - previous) / (at - previous_at) if at > previous_at \
@@ -441,8 +445,9 @@ def _substeps(start, target):
             state, at = orbit.initial_state, omega
             step = min(1.5 * step, target - omega)
         else:
+            failures += 1
             step *= 0.5
-            if step < _SHORTEST_SUBSTEP * gap:
+            if failures > _CONTINUATION_HALVINGS or step < _SHORTEST_SUBSTEP * gap:
                 return None
     return None
 
