@@ -174,7 +174,7 @@ class _Batch:
     _ARRAYS = ("alpha", "cos_alpha", "sin2_alpha", "four_sin2", "two_sin2", "one_minus_cos",
                "neg_forces", "terms", "inputs", "coef", "weights")
 
-    def __init__(self, system, omega, alpha):
+    def __init__(self, system, omega, alpha, variational=True):
         n, k = system.n, system.k
         self.system = system
         self.alpha = np.asarray(alpha, dtype=float)
@@ -194,6 +194,14 @@ class _Batch:
         self.neg_forces = scale[:, :, None] * -system.force[rows]
         # ∂r/∂[u, w] (n, 2n) = Σ_i coef_i · terms_i, with coef = [1, η, η' c, η'' c², η²,
         # η η' c, η η'' c², η' x''_k, η' (f_Φ0 + m·x'' + 2 η m_00 x''_k)] (:func:`_slopes`)
+        self.inputs = np.empty((size, 2 * n + 4))  # buffers: the inputs (last one 1), …
+        self.inputs[:, -1] = 1.0
+        self.weights = np.empty((size, 3))  # … M⁻¹ = [1, 1/Δ, β/Δ] @ inverse_terms, …
+        self.weights[:, 0] = 1.0
+        self._heads = {}
+        if not variational:  # g alone (no terms, no coefficients)
+            self.terms = self.coef = None
+            return
         base = io2[:, None, None] * system.elastic + io[:, None, None] * system.viscous
         stiff = io2[:, None] * system.column_stiffness  # the column of θ_2p in Ω²Kf, ΩCf, Mf
         damp = io[:, None] * system.column_damping
@@ -212,14 +220,8 @@ class _Batch:
         terms[:, 7, :, k] = -system.mass_coupling  # −M⁻¹ (∂M/∂θ_2p) x'' and η(Θ) in Jᵀ
         terms[:, 8, k, k] = -1.0
         self.terms = terms.reshape(size, 9, 2 * n * n)
-        # buffers: the inputs (last one 1), the coefficients (first one 1), r
-        self.inputs = np.empty((size, 2 * n + 4))
-        self.inputs[:, -1] = 1.0
-        self.coef = np.empty((size, 9))
+        self.coef = np.empty((size, 9))  # … and the coefficients (first one 1)
         self.coef[:, 0] = 1.0
-        self.weights = np.empty((size, 3))  # M⁻¹ = [1, 1/Δ, β/Δ] @ inverse_terms
-        self.weights[:, 0] = 1.0
-        self._heads = {}
 
     def head(self, size):
         """The constants of the first ``size`` points (views; itself for the whole batch)."""
@@ -229,7 +231,8 @@ class _Batch:
             part = object.__new__(_Batch)
             part.system = self.system
             for name in self._ARRAYS:
-                setattr(part, name, getattr(self, name)[:size])
+                value = getattr(self, name)
+                setattr(part, name, None if value is None else value[:size])
             part._heads = {}
             self._heads[size] = part
         return self._heads[size]
@@ -419,7 +422,7 @@ def _integrate(system, state, omega, alpha, mesh, variational=False, record=Fals
         state, omega, alpha = state[order], np.asarray(omega)[order], np.asarray(alpha)[order]
         mesh, steps = mesh[order], steps[order]
     going = np.searchsorted(-steps, -np.arange(total), side="left")  # points with step i to go
-    batch = _Batch(system, omega, alpha)
+    batch = _Batch(system, omega, alpha, variational)
     width = 1 + d if variational else 1  # columns [z, Z] marched together
     y = np.zeros((size, d, width))
     y[:, :, 0] = state
@@ -518,30 +521,33 @@ def orbit_signals(model, alpha, tau, x):
 
 
 def _orbit_peaks(system, omega, alpha, tau, path, half=False):
-    """Peaks of |twist1|, |twist2| and |torque1| over one period of an orbit (tau (T + 1,),
-    path (T + 1, 2n) in deviation coordinates), located between steps by quintic Hermite
-    interpolation with x'' from the equations of motion (:func:`ujstab.forced.refined_peaks`).
-    With ``half`` the path is a symmetric orbit's, whose second half mirrors the first (x odd
-    about π/2, docs/theory.md §10.2): the extremes are searched over the first half only, so
-    that the second candidate is not the first one's mirror image."""
+    """Peaks of |twist1|, |twist2| and |torque1| over one period of orbits (omega, alpha (B,),
+    tau (B, T + 1), path (B, T + 1, 2n) in deviation coordinates), located between steps by
+    quintic Hermite interpolation with x'' from the equations of motion
+    (:func:`ujstab.forced.refined_peaks`); (B, 3). Each orbit's peaks are its own bits,
+    whatever orbits share the call. With ``half`` the paths are symmetric orbits', whose
+    second half mirrors the first (x odd about π/2, docs/theory.md §10.2): the extremes are
+    searched over the first half only, so that the second candidate is not the first one's
+    mirror image."""
     from . import forced
 
     n = system.n
     model = system.model
+    omega, alpha = np.asarray(omega, dtype=float), np.asarray(alpha, dtype=float)
     if half:
-        tau, path = tau[: (len(tau) + 1) // 2], path[: (len(tau) + 1) // 2]
-    nodes, times = forced.peak_brackets(tau[None], orbit_signals(model, alpha, tau,
-                                                                   path[:, :n])[None],
+        tau, path = tau[:, : (tau.shape[1] + 1) // 2], path[:, : (tau.shape[1] + 1) // 2]
+    nodes, times = forced.peak_brackets(tau, orbit_signals(model, alpha, tau, path[..., :n]),
                                         half=half)
-    states = path[nodes[0]].reshape(-1, 2 * n)  # (3 brackets per candidate, 2n)
-    batch = _Batch(system, np.full(len(states), omega), np.full(len(states), alpha))
+    size = len(alpha)
+    states = path[np.arange(size)[:, None, None], nodes].reshape(-1, 2 * n)
+    each = nodes[0].size  # bracket points per orbit
+    batch = _Batch(system, np.repeat(omega, each), np.repeat(alpha, each), variational=False)
     g, _ = _derivatives(batch, times.ravel(), states)
     shape = nodes.shape + (n,)
-    peaks = forced.refined_peaks(
+    return forced.refined_peaks(
         lambda t, x, a: orbit_signals(model, a[:, None], t, x), times,
         states[:, :n].reshape(shape), states[:, n:].reshape(shape), g[:, n:].reshape(shape),
-        np.array([alpha]))
-    return peaks[0]
+        alpha)
 
 
 def _twists(model, alpha, tau, path):
@@ -634,8 +640,20 @@ def periodic_orbits(model, omegas, alphas, guesses=None, tolerance=floquet.DEFAU
         for i, shot in zip(retry, again):
             found[i] = shot._replace(iterations=shot.iterations + found[i].iterations,
                                      restarted=True)
+    # the peaks of the converged orbits, those of equal path lengths in one call
+    peaks = [None] * len(found)
+    lengths = {}
+    for i, shot in enumerate(found):
+        if shot.status == CONVERGED:
+            lengths.setdefault((len(shot.tau), shot.symmetric), []).append(i)
+    for (_, symmetric), where in lengths.items():
+        values = _orbit_peaks(system, omegas[where], alphas[where],
+                              np.array([found[i].tau for i in where]),
+                              np.array([found[i].path for i in where]), half=symmetric)
+        for i, value in zip(where, values):
+            peaks[i] = value
     return [_result(system, omegas[i], alphas[i], shot.start + offset, shot, tolerance,
-                    int(steps[i])) for i, shot in enumerate(found)]
+                    int(steps[i]), peaks[i]) for i, shot in enumerate(found)]
 
 
 def periodic_orbit(model, omega, alpha, guess=None, **options):
@@ -648,7 +666,9 @@ def periodic_orbit(model, omega, alpha, guess=None, **options):
     return periodic_orbits(model, [omega], [alpha], guesses, **options)[0]
 
 
-def _result(system, omega, alpha, z0, shot, tolerance, steps):
+def _result(system, omega, alpha, z0, shot, tolerance, steps, peaks=None):
+    """The OrbitResult of a shot; ``peaks`` (twist1, twist2, torque1) where it converged
+    (:func:`_orbit_peaks`)."""
     model = system.model
     status, residual, iterations, monodromy = shot.status, shot.residual, shot.iterations, \
         shot.monodromy
@@ -664,8 +684,7 @@ def _result(system, omega, alpha, z0, shot, tolerance, steps):
         stable, zone = floquet.classify(rho, tolerance)
         stable = bool(stable)
         _, _, speed = _twists(model, alpha, shot.tau, shot.path)
-        twist1, twist2, torque1 = _orbit_peaks(system, omega, alpha, shot.tau, shot.path,
-                                               half=shot.symmetric)
+        twist1, twist2, torque1 = peaks
         peaks = (float(twist1), float(twist2))
         peak_speed = float(np.max(np.abs(speed)))
         message += f" in {steps_done} (residual {residual:.1e})"
