@@ -186,8 +186,8 @@ class _Batch:
         io = 1.0 / np.asarray(omega, dtype=float)
         io2 = io**2
         ones = np.ones(size)
-        # f at the extended rows = inputs @ forces, inputs = [u, w, Φ_0 − τ, Φ_0' − 1, a, 1]
-        # (the 1/Ω, 1/Ω² of :class:`ExactSystem`'s ``force`` folded into its rows)
+        # −f at the extended rows = inputs @ neg_forces, inputs = [u, w, Φ_0 − τ, Φ_0' − 1, a,
+        # 1] (the 1/Ω, 1/Ω² of :class:`ExactSystem`'s ``force`` folded into its rows)
         rows = np.r_[0:n, n + 1 : 2 * n + 1, n, 2 * n + 1, 2 * n + 2, 2 * n + 3]
         scale = np.column_stack([np.repeat(io2[:, None], n, 1), np.repeat(io[:, None], n, 1),
                                  io2, io, ones, io])
@@ -217,7 +217,9 @@ class _Batch:
             terms[:, 1 + i, :, n + k] -= col_nk[:, :n]
             terms[:, 4 + i, k, k] -= col_k[:, n]
             terms[:, 4 + i, k, n + k] -= col_nk[:, n]
-        terms[:, 7, :, k] = -system.mass_coupling  # −M⁻¹ (∂M/∂θ_2p) x'' and η(Θ) in Jᵀ
+        # −(∂M/∂θ_2p) x'' in column k: η' x''_k m, and η' (m·x'' + 2 η m_00 x''_k) in row k,
+        # where η(Θ) in Jᵀ adds η' f_Φ0
+        terms[:, 7, :, k] = -system.mass_coupling
         terms[:, 8, k, k] = -1.0
         self.terms = terms.reshape(size, 9, 2 * n * n)
         self.coef = np.empty((size, 9))  # … and the coefficients (first one 1)

@@ -58,6 +58,8 @@ _ORBIT_LEAD_ROWS = 20
 # (α ≤ 0.9; 1 at α = 0). A share 0.3 (α − 0.35)² of the points (by steps) fails from its
 # linear start and is continued along Ω, for about 16 point-steps and 3.2 (25 / rows)^0.6
 # batch steps of its own step count (the failing rows of a column share their batch).
+# Fitted on the code before 25 Dec 2026 (one Newton loop per step count, the substeps column
+# by column) and not refitted: the tasks now take 0.16–0.49 of it (docs/theory.md §11.6).
 _KINEMATIC_ROW_SECONDS = 0.028
 _KINEMATIC_POINT_SECONDS = 1.7e-4
 _CHAIN_ORBIT_POINT_SECONDS = 5.0
@@ -294,7 +296,8 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
     §11, accurate to O(α²) relative), all points of the rows in one batch; where that fails,
     from the orbit of the column before in one whole step (all such points in one batch),
     and where that fails too, from the orbit of the previous converged Ω of its row in
-    adaptive substeps (continuation along Ω, rows shot together column by column). Per row
+    adaptive substeps (continuation along Ω, the rows shot together, each at its own
+    column). Per row
     returns (multipliers, zones, steps, converged, response) as
     :func:`compute_response_row`, plus response["orbit"]: "converged",
     "resonant" (Φ − I singular: a multiplier at +1, no isolated orbit) or "failed" (Newton
