@@ -50,6 +50,8 @@ MAX_STEPS = 50000
 """Largest step count accepted for one point; beyond it :class:`SolverRangeError` is raised."""
 _MAX_MESH_ENTRIES = MAX_STEPS * 64  # steps × d² of one slab of a mesh: bounds its memory
 _MAX_BATCH = 20000 * 64  # matrix entries (matrices × d²) per vectorized chunk (10 MB)
+_CACHE_ENTRIES = 256 * 484  # matrix entries per block of the engine's stages (1 MB: in the cache)
+_PIECE_NODES = 768  # nodes per call of the model's pieces (their n × n temporaries stay in the cache)
 _POLYNOMIAL_MIN_POINTS = 8  # below this many points per mesh, commutators per point are cheaper
 
 
@@ -242,6 +244,19 @@ def expm_batch(x):
     """
     norm = np.max(np.sum(np.abs(x), axis=-2))
     squarings = max(0, int(np.ceil(np.log2(norm)))) if norm > 1.0 else 0
+    d = x.shape[-1]
+    flat = x.reshape(-1, d, d)
+    if len(flat) * d * d <= _CACHE_ENTRIES:
+        return _scaled_expm(x, squarings)
+    # in blocks that fit in the cache (each matrix: the same arithmetic, so the same bits)
+    out = np.empty_like(flat)
+    for at in _step_blocks(1, len(flat), d):
+        out[at] = _scaled_expm(flat[at], squarings)
+    return out.reshape(x.shape)
+
+
+def _scaled_expm(x, squarings):
+    """exp(x) by the Taylor polynomial of :func:`expm_batch` on x / 2^squarings, squared back."""
     x = x / 2.0**squarings
     eye = np.eye(x.shape[-1])
     x2 = x @ x
@@ -335,25 +350,54 @@ def slab_steps(states):
 
 def _slab_propagators(model, alpha, tau, x):
     """Product of the step propagators over the mesh points ``tau`` for every x = 1/Ω (or
-    1/Ω²): shape (len(x), d, d)."""
+    1/Ω²): shape (len(x), d, d).
+
+    Every stage works through the steps in blocks whose matrices fit in the cache
+    (:func:`_step_blocks`): the work is a few small products and many elementwise passes per
+    step, and passes over whole meshes (tens of MB) ran at memory speed, about half the speed
+    of the same passes on blocks (docs/theory.md §12.4). Each matrix gets the same arithmetic
+    either way, so the blocks change no bit.
+    """
     d = 2 * model.n_free
     mesh_steps = len(tau) - 1
     h = np.diff(tau)
     nodes = (tau[:-1, None] + _GAUSS3[None] * h[:, None]).ravel()
-    pieces = mdl.canonical_pieces(model, alpha, nodes).reshape(3, mesh_steps, 3, d, d)
+    pieces = np.empty((3, 3 * mesh_steps, d, d))
+    for lo in range(0, 3 * mesh_steps, _PIECE_NODES):
+        at = slice(lo, lo + _PIECE_NODES)
+        mdl.canonical_pieces(model, alpha, nodes[at], out=pieces[:, at])
+    pieces = pieces.reshape(3, mesh_steps, 3, d, d)
     a = _MatrixPolynomial(pieces if model.damped else pieces[[0, 2]])
     out = np.empty((len(x), d, d))
     chunk = max(1, _MAX_BATCH // (mesh_steps * d * d))
     if len(x) < _POLYNOMIAL_MIN_POINTS:  # too few points to amortize the coefficients
-        for lo in range(0, len(x), chunk):
-            generators = magnus6_generators(a.evaluate(x[lo : lo + chunk]), h)
-            out[lo : lo + chunk] = chain_product(expm_batch(generators))
+        def generators_at(at, part):
+            return magnus6_generators(_MatrixPolynomial(a.coef[:, at]).evaluate(part), h[at])
     else:
-        nodes = [_MatrixPolynomial(a.coef[:, :, i]) for i in range(3)]
-        generator = _magnus6(*nodes, h[:, None, None], _MatrixPolynomial.commutator)
-        for lo in range(0, len(x), chunk):
-            out[lo : lo + chunk] = chain_product(expm_batch(generator.evaluate(x[lo : lo + chunk])))
+        generator = None
+        for at in _step_blocks(len(a.coef) ** 2, mesh_steps, d):
+            step = [_MatrixPolynomial(a.coef[:, at, i]) for i in range(3)]
+            block = _magnus6(*step, h[at, None, None], _MatrixPolynomial.commutator).coef
+            if generator is None:
+                generator = np.empty((len(block), mesh_steps, d, d))
+            generator[:, at] = block
+
+        def generators_at(at, part):
+            return _MatrixPolynomial(generator[:, at]).evaluate(part)
+    for lo in range(0, len(x), chunk):
+        part = x[lo : lo + chunk]
+        generators = np.empty((len(part), mesh_steps, d, d))
+        for at in _step_blocks(len(part), mesh_steps, d):
+            generators[:, at] = generators_at(at, part)
+        out[lo : lo + chunk] = chain_product(expm_batch(generators))
     return out
+
+
+def _step_blocks(matrices_per_step, steps, d):
+    """Slices of ``steps`` steps, each small enough that a block's matrices
+    (``matrices_per_step`` of size d × d per step) fill about :data:`_CACHE_ENTRIES`."""
+    size = max(1, _CACHE_ENTRIES // (matrices_per_step * d * d))
+    return [slice(lo, lo + size) for lo in range(0, steps, size)]
 
 
 def _reversible(model, alpha):
