@@ -275,7 +275,7 @@ class _Clock:
         self.costs = costs
         self.kinds = [None] * len(costs) if kinds is None else list(kinds)
         self.by_kind = {}  # kind → [predicted, measured] of its tasks back
-        self.slots = max(1, backend.slots() if hasattr(backend, "slots") else 1)
+        self.slots = max(1, backend.slots())
         self.clock = clock
         self.running = {}  # task → when it started
         self.back_ = set()
