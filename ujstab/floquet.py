@@ -51,7 +51,7 @@ MAX_STEPS = 50000
 _MAX_MESH_ENTRIES = MAX_STEPS * 64  # steps × d² of one slab of a mesh: bounds its memory
 _MAX_BATCH = 20000 * 64  # matrix entries (matrices × d²) per vectorized chunk (10 MB)
 _CACHE_ENTRIES = 256 * 484  # matrix entries per block of the engine's stages (1 MB: in the cache)
-_PIECE_NODES = 768  # nodes per call of the model's pieces (their n × n temporaries stay in the cache)
+_PIECE_NODES = 768  # nodes per call of the model pieces (their n × n temporaries stay in cache)
 _POLYNOMIAL_MIN_POINTS = 8  # below this many points per mesh, commutators per point are cheaper
 
 
