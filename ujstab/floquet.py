@@ -244,10 +244,10 @@ def expm_batch(x):
     """
     norm = np.max(np.sum(np.abs(x), axis=-2))
     squarings = max(0, int(np.ceil(np.log2(norm)))) if norm > 1.0 else 0
+    if x.size <= _CACHE_ENTRIES:
+        return _scaled_expm(x, squarings)
     d = x.shape[-1]
     flat = x.reshape(-1, d, d)
-    if len(flat) * d * d <= _CACHE_ENTRIES:
-        return _scaled_expm(x, squarings)
     # in blocks that fit in the cache (each matrix: the same arithmetic, so the same bits)
     out = np.empty_like(flat)
     for at in _step_blocks(1, len(flat), d):

@@ -407,17 +407,16 @@ def _row_substeps(row, omegas, first, stop):
     row whose continuation from an orbit failed is not continued from that orbit again (a
     farther Ω fails alike: natural continuation does not pass a fold)."""
     given_up = -1
+    last = first if row[first].success else None  # the last column before col with an orbit
     for col in range(first + 1, stop):
+        if not row[col].success and last is not None and last != given_up:
+            orbit = yield from _substeps(row[last], omegas[col])
+            if orbit is not None:
+                row[col] = orbit
+            if orbit is None or not orbit.success:
+                given_up = last
         if row[col].success:
-            continue
-        done = [c for c in range(first, col) if row[c].success]
-        if not done or done[-1] == given_up:
-            continue
-        orbit = yield from _substeps(row[done[-1]], omegas[col])
-        if orbit is not None:
-            row[col] = orbit
-        if orbit is None or not orbit.success:
-            given_up = done[-1]
+            last = col
 
 
 def _substeps(start, target):
