@@ -351,7 +351,6 @@ def test_forced_response_of_a_chain_sets_the_joint_angles_as_analyze_point_does(
 
 
 @pytest.mark.parametrize("call, argument", [
-    (lambda: ujstab.forced_response(ujstab.Model(modes=(1, 1)), 1.0, 0.3), "model"),
     (lambda: ujstab.forced_response(ujstab.Model(), [1.0, math.nan], 0.3), "omega"),
     (lambda: ujstab.forced_response(ujstab.Model(), [], 0.3), "omega"),
     (lambda: ujstab.forced_response(ujstab.Model(), 1.0, 2.0), "alpha"),

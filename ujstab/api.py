@@ -639,15 +639,14 @@ def forced_response(model: Model | _cfg.Config, omega: float | Sequence[float] |
     :class:`ujstab.chain_forced.ChainForcedResponse`, which also has ``twist`` (B, S) and
     ``torque`` (B, J): every shaft's twist and the torque at every joint. ``alpha`` (if
     given) sets the angle of every joint, or of the joint a config's [sweep] varies; without
-    it the joints keep their own angles. Not for reduced two-shaft models (yet).
+    it the joints keep their own angles. A reduced two-shaft model (``modes``) is analysed
+    with the basis its [model] chooses; under ``modes = "auto"`` each speed with its own
+    (docs/theory.md §12), as charts do.
     """
-    from . import forced
+    from . import forced, reduction
 
     spec = _model_spec(model)
     chain = getattr(spec, "joints", None) is not None
-    if not chain and spec.modes is not None:
-        raise ArgumentError("model", "the forced response is computed for nodal two-shaft "
-                            "models and for chains (not for reduced two-shaft models)")
     solver = solver_settings(model, resolution=resolution)
     speeds = rpm if rpm is not None else omega
     many = isinstance(speeds, (Sequence, np.ndarray)) and not isinstance(speeds, str)
@@ -666,10 +665,14 @@ def forced_response(model: Model | _cfg.Config, omega: float | Sequence[float] |
     points = [_point(spec, None if rpm is not None else v, alpha,
                      v if rpm is not None else None, alpha_deg) for v in values]
     omegas, alpha = np.array([w for w, _ in points]), points[0][1]
+    if spec.modes is not None:  # a reduced model: "auto" chooses each speed's modes
+        spec = replace(spec, omega_range=(omegas.min(), omegas.max()))
     try:  # (the step limit of ujstab.floquet.MAX_STEPS, as for analyze_point)
-        return forced.forced_responses(_built(spec), omegas, alpha, solver.resolution)
+        parts = [(forced.forced_responses(part, omegas[where], alpha, solver.resolution), where)
+                 for part, where in reduction.speed_groups(_built(spec), omegas)]
     except floquet.SolverRangeError as exc:
         raise ArgumentError("omega", str(exc)) from None
+    return parts[0][0] if len(parts) == 1 else forced.joined(parts, len(omegas))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -453,12 +453,9 @@ def _point_response(model, omega, alpha, conf, orbit, physical):
     torque1 [rad, rad, k1·rad], torque1_Nm for a physical model, and response. About the
     exact orbit the response is the orbit itself ("" and no numbers where none was found)."""
     from . import exact, forced
-    from .model import Model
 
     if getattr(conf.model, "joints", None) is not None:
         return _chain_point_response(model, omega, alpha, conf, orbit, physical)
-    if type(model) is not Model:  # reduced two-shaft models: no forced response yet
-        return {}
     if orbit is not None:
         word = ("resonant" if max(orbit.peak_twist) > forced.TWIST_BOUND else "finite") \
             if orbit.success else ("resonant" if orbit.status == exact.SINGULAR else "")
@@ -510,9 +507,6 @@ def _chain_point_response(chain, omega, alpha, conf, orbit, physical):
 
 
 def _response_line(response):
-    if not response:
-        return "forced response: computed about the kinematic motion only (not for reduced " \
-            "two-shaft models)"
     if response["response"] != "finite":
         return "forced response: resonant (none, or a twist beyond the bound; no numbers)"
     if "torque" in response:  # a chain (docs/theory.md §13.7)

@@ -73,26 +73,45 @@ starts and states are solved together (about 40 MB: a whole row of the seed's mo
 # ---------------------------------------------------------------------------------------------
 # The residual forcing
 
+def coordinate_frame(model):
+    """How the free coordinates x of ``model`` give the full coordinates y of docs/theory.md
+    §3: y = Y0 x + η0(τ) x_k t. Returns (Y0 (N, n), t (N,), k).
+
+    For the nodal model Y0 = G0 (G of §5 with its φ_0 entry zero), t = e_φ0 and k = 2p − 1
+    (θ_2p among the free coordinates). For a reduced model (§12) Y0 = P0, t is shaft 2's
+    rigid shape and k = 0 (ξ_0 is θ_2p). The forcing, the twists and the torque are read
+    through it, so both kinds of model share one forced-response code.
+    """
+    if hasattr(model, "joint"):  # a reduced model (ujstab.reduction.ReducedModel)
+        return model.shapes, model.joint, 0
+    full = mdl.full_matrices(model)
+    joint = np.zeros(full.mass.shape[0])
+    joint[full.phi0] = 1.0
+    return mdl.constraint_matrices(model, [0.0])[0], joint, full.theta_end - 1
+
+
 def residual_forcing(model, alpha, tau, full=None):
     """N(τ) of docs/theory.md §11, split by power of 1/Ω: ``(N0, N1)``, N = N0 + N1/Ω.
 
-    model : :class:`ujstab.model.Model`; alpha : joint angle [rad]; tau : times, shape (T,).
-    Returns two arrays of shape (T, n) in the free coordinates of docs/theory.md §5. N0 is the
-    inertia of the non-uniform output speed, N1 the drag of mass-proportional damping.
+    model : :class:`ujstab.model.Model` or a reduced model (§12); alpha : joint angle [rad];
+    tau : times, shape (T,); full : the nodal model's :class:`ujstab.model.FullMatrices`.
+    Returns two arrays of shape (T, n) in the model's free coordinates (those of
+    docs/theory.md §5, or the reduced ones). N0 is the inertia of the non-uniform output
+    speed, N1 the drag of mass-proportional damping.
     """
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
-    full = mdl.full_matrices(model) if full is None else full
+    full = mdl.full_matrices(getattr(model, "full", model)) if full is None else full
     eta, eta1, _ = mdl.speed_ratio(tau, alpha)
     shaft2 = np.zeros(full.mass.shape[0])
     shaft2[full.shaft2] = 1.0
-    # Gᵀ(η) v = G₀ᵀ v + η v[φ_0] e_θ2p (η is G's only τ-dependent entry), and each bracket
-    # is a constant vector times a scalar of τ: no (T, n, N) arrays.
-    base = mdl.constraint_matrices(model, [0.0])[0].T  # G₀ᵀ, (n, N)
-    k = full.theta_end - 1  # θ_2p among the free coordinates
+    # Yᵀ(η) v = Y0ᵀ v + η (t·v) e_k (coordinate_frame: η is the basis's only τ-dependent
+    # part), and each bracket is a constant vector times a scalar of τ: no (T, n, N) arrays.
+    shapes, joint, k = coordinate_frame(model)
+    base = shapes.T  # (n, N)
 
-    def projected(vector, scale):  # −Gᵀ(η) (scale ⊗ vector), (T, n)
+    def projected(vector, scale):  # −Yᵀ(η) (scale ⊗ vector), (T, n)
         out = -np.outer(scale, base @ vector)
-        out[:, k] -= eta * scale * vector[full.phi0]
+        out[:, k] -= eta * scale * (joint @ vector)
         return out
 
     mass2, drag1, drag2 = (full.mass @ shaft2, full.damping @ (1.0 - shaft2),
@@ -176,14 +195,32 @@ class ForcedResponse:
         return np.where(self.resonant, "resonant", "finite")
 
 
+def signal_rows(model):
+    """L (3, N): θ_2p − θ_0, φ_2q − φ_0 and T1/k1 as rows acting on the full coordinates y of
+    docs/theory.md §3 (θ_0 = 0 is held; T1 the strain of shaft 1's last element at the
+    joint). [rad, rad, k1·rad]"""
+    p, _ = model.elements
+    full = mdl.full_matrices(getattr(model, "full", model))
+    rows = np.zeros((3, full.mass.shape[0]))
+    rows[0, full.theta_end] = 1.0
+    rows[1, -1], rows[1, full.phi0] = 1.0, -1.0
+    for node, weight in ((2 * p - 2, 1.0), (2 * p - 1, -4.0), (2 * p, 3.0)):
+        rows[2, node] = p * weight
+    return rows
+
+
+def signal_functionals(model):
+    """(F, g, k): the signals of :func:`signal_rows` along x are x·F + η0 g x_k, with
+    F (n, 3) = Y0ᵀ Lᵀ and g (3,) = L t in the frame of :func:`coordinate_frame`. Nodal:
+    g = (0, −1, 0) (φ_0 = η0 θ_2p); reduced: g = 0 (t moves φ_0 and φ_2q alike)."""
+    shapes, joint, k = coordinate_frame(model)
+    rows = signal_rows(model)
+    return shapes.T @ rows.T, rows @ joint, k
+
+
 def torque_vector(model):
     """c with T1/k1 = c·x: the strain of shaft 1's last element at the joint, (n,). [-]"""
-    p, _ = model.elements
-    c = np.zeros(model.n_free)
-    for node, weight in ((2 * p - 2, 1.0), (2 * p - 1, -4.0), (2 * p, 3.0)):
-        if node >= 1:  # θ_0 = 0 is held; free index of θ_j is j − 1
-            c[node - 1] = p * weight
-    return c
+    return signal_functionals(model)[0][:, 2]
 
 
 def response_signals(model, alpha, tau, x):
@@ -191,26 +228,22 @@ def response_signals(model, alpha, tau, x):
 
     alpha broadcasts against the leading axes (shape (...,) or scalar). [rad, rad, k1·rad]
     """
-    p, _ = model.elements
-    n = model.n_free
+    functionals, moving, k = signal_functionals(model)
     eta = mdl.speed_ratio_only(tau, np.asarray(alpha, dtype=float)[..., None])
-    functionals = np.zeros((n, 3))  # θ_2p, φ_2q and T1/k1 as rows of x; then φ_2q − η θ_2p
-    functionals[2 * p - 1, 0] = functionals[n - 1, 1] = 1.0
-    functionals[:, 2] = torque_vector(model)
     out = x @ functionals
-    out[..., 1] -= eta * out[..., 0]
+    for j in np.flatnonzero(moving):
+        out[..., j] += eta * moving[j] * x[..., k]
     return out
 
 
 def _bracket_projections(model, candidates):
     """Two functionals per bracket that give its own signal: for x (…, n), q = x @ P has
-    signal k of :func:`response_signals` as q0 − η q1, bracket c·3 + k (θ_2p and 0; φ_2q
-    and θ_2p; T1/k1 (:func:`torque_vector`) and 0). P is (3C, n, 2)."""
-    p, _ = model.elements
-    n = model.n_free
-    rows = np.zeros((3, n, 2))
-    rows[0, 2 * p - 1, 0] = rows[1, n - 1, 0] = rows[1, 2 * p - 1, 1] = 1.0
-    rows[2, :, 0] = torque_vector(model)
+    signal j of :func:`response_signals` as q0 − η q1, bracket c·3 + j (the rows of
+    :func:`signal_functionals`: F_j, and −g_j on x_k). P is (3C, n, 2)."""
+    functionals, moving, k = signal_functionals(model)
+    rows = np.zeros((3, len(functionals), 2))
+    rows[:, :, 0] = functionals.T
+    rows[:, k, 1] = np.where(moving, -moving, 0.0)
     return np.tile(rows, (candidates, 1, 1))
 
 
@@ -358,8 +391,14 @@ def _slab_steps(model, alpha, meshes, batched):
     if big:
         index = (slice(None) if len(big) == len(meshes) else
                  np.concatenate([np.arange(bounds[g], bounds[g + 1]) for g in big]))
-        # one polynomial of the augmented generators' top rows [Ω_k | v_k], (k', S, d, d + 1)
-        generator = _generator_polynomial(pieces[:, index], h[index]).coef
+        # one polynomial of the augmented generators' top rows [Ω_k | v_k], (k', S, d, d + 1),
+        # formed in blocks of steps that fit in the cache (the same bits)
+        chosen, lengths = pieces[:, index], h[index]
+        for at in floquet._step_blocks(len(pieces) ** 2, len(lengths), pieces.shape[-2]):
+            block = _generator_polynomial(chosen[:, at], lengths[at]).coef
+            if generator is None:
+                generator = np.empty((len(block), len(lengths)) + block.shape[2:])
+            generator[:, at] = block
         first = dict(zip(big, np.cumsum([0] + [bounds[g + 1] - bounds[g] for g in big])))
 
     def steps_of(g):
@@ -401,17 +440,20 @@ def _affine_steps(x, pieces, h, generator=None):
     """
     steps, d = pieces.shape[1], pieces.shape[-2]
     chunk = max(1, floquet._MAX_BATCH // (steps * d * d))
-    out = []
+    out = np.empty((len(x), steps, d, d + 1))
     for lo in range(0, len(x), chunk):
         part = x[lo : lo + chunk]
-        if generator is None:
-            nodes = floquet._MatrixPolynomial(pieces).evaluate(part)
-            gen = floquet._magnus6(*[nodes[..., i, :, :] for i in range(3)], h[:, None, None],
-                                   _augmented_commutator)
-        else:
-            gen = generator.evaluate(part)
-        out.append(expm_augmented(gen))
-    return out[0] if len(out) == 1 else np.concatenate(out)
+        gen = np.empty((len(part), steps, d, d + 1))
+        # in blocks of steps that fit in the cache, as the stability engine (the same bits)
+        for at in floquet._step_blocks(len(part), steps, d):
+            if generator is None:
+                nodes = floquet._MatrixPolynomial(pieces[:, at]).evaluate(part)
+                gen[:, at] = floquet._magnus6(*[nodes[..., i, :, :] for i in range(3)],
+                                              h[at, None, None], _augmented_commutator)
+            else:
+                gen[:, at] = floquet._MatrixPolynomial(generator.coef[:, at]).evaluate(part)
+        out[lo : lo + chunk] = expm_augmented(gen)
+    return out
 
 
 def expm_affine(x, v):
@@ -440,6 +482,20 @@ def expm_augmented(generator):
     d = generator.shape[-2]
     norm = np.max(np.sum(np.abs(generator[..., :d]), axis=-2))
     squarings = max(0, int(np.ceil(np.log2(norm)))) if norm > 1.0 else 0
+    if generator.size <= floquet._CACHE_ENTRIES:
+        return _scaled_augmented(generator, squarings)
+    # in blocks that fit in the cache, as expm_batch (each matrix: the same arithmetic)
+    flat = generator.reshape(-1, d, d + 1)
+    out = np.empty_like(flat)
+    for at in floquet._step_blocks(1, len(flat), d):
+        out[at] = _scaled_augmented(flat[at], squarings)
+    return out.reshape(generator.shape)
+
+
+def _scaled_augmented(generator, squarings):
+    """:func:`expm_augmented` of [x | v] (..., d, d + 1) scaled by 2^-squarings, squared
+    back."""
+    d = generator.shape[-2]
     p1 = generator / 2.0**squarings if squarings else generator  # [x | v]
     p2 = p1[..., :d] @ p1  # [x² | x v]
     p3 = p2[..., :d] @ p1  # [x³ | x² v]
@@ -667,22 +723,22 @@ def _state_brackets(model, alpha, solved):
     Returns (nodes, times, around): the bracketing step points (P, C K, 3) (indices into each
     point's own mesh), their times unwrapped across the period's end (P, C K, 3) and the
     states there (P, C K, 3, 2n)."""
-    p, _ = model.elements
     n = model.n_free
     cyclic = model.damped
     lengths = np.array([len(tau) for tau, _ in solved])
     counts = np.array([len(states) for _, states in solved])
     flat = np.concatenate([states.reshape(-1, 2 * n) for _, states in solved])
-    # θ_2p − θ_0, φ_2q − φ_0 = φ_2q − η θ_2p and T1/k1 (:func:`torque_vector`), per state
-    # (η once per mesh).
+    # θ_2p − θ_0, φ_2q − φ_0 and T1/k1 (:func:`signal_functionals`), per state (η once per
+    # mesh); each a sum over the coordinates it uses (one for a nodal model's twists).
     eta = np.concatenate([np.tile(mdl.speed_ratio_only(tau, alpha), len(states))
                           for tau, states in solved])
-    theta = flat[:, 2 * p - 1]
-    weights = torque_vector(model)
+    functionals, moving, k = signal_functionals(model)
     size = np.empty((len(flat), 3))
-    size[:, 0] = theta
-    size[:, 1] = flat[:, n - 1] - eta * theta
-    size[:, 2] = sum(weights[i] * flat[:, i] for i in np.flatnonzero(weights))
+    for j in range(3):
+        size[:, j] = sum(functionals[i, j] * flat[:, i]
+                         for i in np.flatnonzero(functionals[:, j]))
+        if moving[j]:
+            size[:, j] += eta * moving[j] * flat[:, k]
     np.abs(size, out=size)
     # Local maxima: not below either neighbour. Over each period's T step points cyclically
     # (its last point repeats the first and is dropped); over the inner points of each half
@@ -752,32 +808,16 @@ def _bracket_derivatives(model, omegas, pieces, nodes, around):
     return x, dx, _matvec(minv, rhs)
 
 
-def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION):
-    """The periodic forced response at every Ω of ``omegas`` for one joint angle α [rad].
-
-    Uses the stability engine's step counts and meshes (``resolution`` as there). Returns a
-    :class:`ForcedResponse`; its monodromies agree with :func:`ujstab.floquet.monodromies`
-    to round-off (the top-left block of the same augmented products).
-    """
-    omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
+def _periodic_responses(model, omegas, alpha, steps):
+    """The periodic solutions of :func:`forced_responses` at ``omegas`` (B,) with the step
+    counts ``steps`` (B,): canonical Φ (B, 2n, 2n), cond(I − Φ) (B,), the canonical start
+    w0 (B, 2n; NaN where not solvable) and the three peaks (B, 3; NaN there)."""
     size = len(omegas)
     n = model.n_free
     d = 2 * n
-    # The stability engine's step rule, damping term included (docs/theory.md §14.1).
-    omega_max, damping_rate = floquet.model_rates(model)
-    steps = floquet.step_count(omegas, alpha, omega_max, resolution, damping_rate, d).copy()
     canonical = np.empty((size, d, d))
     condition = np.empty(size)
     w0 = np.full((size, d), np.nan)
-    first_counts = steps.copy()
-    for count in np.unique(first_counts):
-        where = np.flatnonzero(first_counts == count)
-        if floquet._damping_dominated(omegas[where].min(), alpha, omega_max, damping_rate):
-            # heavy damping: the engine's step-doubling self-check settles the count first
-            # (the check looks only at the group's lowest Ω, so only that point is propagated)
-            low = omegas[where][[np.argmin(omegas[where])]]
-            probe = floquet._canonical_monodromies(model, low, alpha, int(count))
-            steps[where], _ = floquet._self_checked(model, low, alpha, int(count), probe, d)
     x = _speed_variable(model, omegas)
     reversible = not model.damped
     stop = mdl.PERIOD / 2 if reversible else mdl.PERIOD
@@ -855,6 +895,42 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
         peaks[index] = refined_peaks(
             _projected_signals, np.concatenate(times), x @ rows, dx @ rows, ddx @ rows,
             np.full(len(index), float(alpha)), kinds=3)
+    return canonical, condition, w0, peaks
+
+
+def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION):
+    """The periodic forced response at every Ω of ``omegas`` for one joint angle α [rad].
+
+    ``model`` is a :class:`ujstab.model.Model` or a reduced model (docs/theory.md §12: the
+    response is read through its basis, :func:`coordinate_frame`). Uses the stability
+    engine's step counts and meshes (``resolution`` as there). Returns a
+    :class:`ForcedResponse`; its monodromies are :func:`ujstab.floquet.monodromies`' (the
+    top-left block of the same augmented products, the same bits).
+    """
+    omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
+    size = len(omegas)
+    n = model.n_free
+    d = 2 * n
+    # The stability engine's step rule, damping term included (docs/theory.md §14.1).
+    omega_max, damping_rate = floquet.model_rates(model)
+    steps = floquet.step_count(omegas, alpha, omega_max, resolution, damping_rate, d).copy()
+    canonical, condition, w0, peaks = _periodic_responses(model, omegas, alpha, steps)
+    first_counts = steps.copy()
+    for count in np.unique(first_counts):
+        where = np.flatnonzero(first_counts == count)
+        if not floquet._damping_dominated(omegas[where].min(), alpha, omega_max, damping_rate):
+            continue
+        # heavy damping: the engine's step-doubling self-check on the mesh's lowest Ω, from
+        # the monodromy just propagated (the engine's own bits); a mesh whose count it
+        # doubles is propagated again, alone, as the engine does
+        low = where[[np.argmin(omegas[where])]]
+        settled, _ = floquet._self_checked(model, omegas[low], alpha, int(count),
+                                           canonical[low], d)
+        if settled != count:
+            steps[where] = settled
+            again = _periodic_responses(model, omegas[where], alpha, steps[where])
+            for whole, part in zip((canonical, condition, w0, peaks), again):
+                whole[where] = part
     s = mdl.canonical_transform(model, alpha, 0.0)
     monodromy = np.linalg.solve(s, canonical @ s)
     z0 = np.full((size, d), np.nan)
@@ -867,6 +943,31 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
     peaks[resonant] = np.nan
     return ForcedResponse(omegas, float(alpha), peaks[:, 0], peaks[:, 1], peaks[:, 2],
                           resonant, condition, z0, monodromy, steps)
+
+
+def joined(parts, size):
+    """One :class:`ForcedResponse` of ``size`` points from ``parts``, a list of
+    (ForcedResponse, indices) that cover them: the responses of the speed groups of a
+    reduced model under ``modes = "auto"`` (:func:`ujstab.reduction.speed_groups`), each with
+    its own basis. ``initial_state`` and ``monodromy`` are those of the largest basis's size,
+    NaN beyond a point's own basis (whose coordinates they are)."""
+    d = max(found.monodromy.shape[-1] for found, _ in parts)
+    omega, twist1, twist2, torque1, condition = (np.empty(size) for _ in range(5))
+    resonant = np.empty(size, bool)
+    steps = np.empty(size, int)
+    initial_state = np.full((size, d), np.nan)
+    monodromy = np.full((size, d, d), np.nan)
+    for found, where in parts:
+        k = found.monodromy.shape[-1]
+        for whole, part in ((omega, found.omega), (twist1, found.twist1),
+                            (twist2, found.twist2), (torque1, found.torque1),
+                            (condition, found.condition), (resonant, found.resonant),
+                            (steps, found.steps)):
+            whole[where] = part
+        initial_state[where, :k] = found.initial_state
+        monodromy[where, :k, :k] = found.monodromy
+    return ForcedResponse(omega, parts[0][0].alpha, twist1, twist2, torque1, resonant,
+                          condition, initial_state, monodromy, steps)
 
 
 def forced_response(model, omega, alpha, resolution=floquet.DEFAULT_RESOLUTION):

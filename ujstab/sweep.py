@@ -254,32 +254,36 @@ def compute_response_row(model_spec, solver, omegas, alpha, length_ratio):
     Returns (multipliers, zones, steps, converged, response) with response a dict of
     (nx,) arrays: twist1, twist2, torque1 (NaN where resonant) and response ("finite" /
     "resonant"); for a chain (docs/theory.md §13.7, nodal or reduced) also "twist" (nx, S)
-    and "torque" (nx, J), every shaft's twist and every joint's torque. None for reduced
-    two-shaft models, whose charts have no response columns.
+    and "torque" (nx, J), every shaft's twist and every joint's torque. A reduced two-shaft
+    model (docs/theory.md §12) gives each speed the basis chosen for it, as
+    :func:`compute_row` does, and the same multipliers.
     """
     from . import forced  # only kinematic sweeps need it
-    from .model import Model
 
     model = model_spec.model(length_ratio)
     chain = getattr(model_spec, "joints", None) is not None
-    if type(model) is not Model and not chain:  # reduced two-shaft models: no response yet
-        return compute_row(model_spec, solver, omegas, alpha, length_ratio) + (
-            np.ones(len(omegas), bool), None)
     if chain:
         from . import chain_forced
 
-        found = chain_forced.forced_responses(model, omegas, alpha, solver.resolution)
+        found = [(chain_forced.forced_responses(model, omegas, alpha, solver.resolution),
+                  model, np.arange(len(omegas)))]
     else:
-        found = forced.forced_responses(model, omegas, alpha, solver.resolution)
-    phi, steps = found.monodromy, found.steps
-    if solver.method != "magnus6":
-        phi, steps = floquet.monodromies(model, omegas, alpha, solver.resolution, solver.method)
-    rho = floquet.sorted_multipliers(phi)
+        found = [(forced.forced_responses(part, omegas[where], alpha, solver.resolution),
+                  part, where) for part, where in reduction.speed_groups(model, omegas)]
+    rho = np.zeros((len(omegas), 2 * model.n_free), dtype=complex)
+    steps = np.zeros(len(omegas), dtype=int)
+    for response, part, where in found:
+        phi, steps[where] = response.monodromy, response.steps
+        if solver.method != "magnus6":
+            phi, steps[where] = floquet.monodromies(part, omegas[where], alpha,
+                                                    solver.resolution, solver.method)
+        rho[where, : phi.shape[-1]] = floquet.sorted_multipliers(phi)
     zones = [floquet.classify(r, solver.tolerance)[1] for r in rho]
-    response = {"twist1": found.twist1, "twist2": found.twist2, "torque1": found.torque1,
-                "response": found.response.astype("<U8")}
+    whole = found[0][0] if chain else forced.joined([(r, w) for r, _, w in found], len(omegas))
+    response = {"twist1": whole.twist1, "twist2": whole.twist2, "torque1": whole.torque1,
+                "response": whole.response.astype("<U8")}
     if chain:
-        response.update(twist=found.twist, torque=found.torque)
+        response.update(twist=whole.twist, torque=whole.torque)
     return (rho, np.array(zones, dtype="<U11"), steps, np.ones(len(omegas), bool), response)
 
 
