@@ -40,7 +40,8 @@ bench-cluster: $(STAMP)   ## joblib vs Dask LocalCluster throughput of "Running 
 
 FIGURES := fig2 fig3a fig3b fig4a fig4b damped truck_two_joint truck_two_joint_phasing \
            truck_two_joint_phasing_torque \
-           fig2_torque truck_driveshaft_torque fig2_converged damped_converged
+           fig2_torque truck_driveshaft_torque fig2_converged damped_converged \
+           damped_converged_torque
 
 figures: $(STAMP)         ## reproduce the seed's Tables I-II and Figs. 2-4 into outputs/ (~30 min, mostly the converged charts)
 	$(BIN)/ujstab frequencies --out outputs

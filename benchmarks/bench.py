@@ -171,6 +171,11 @@ def forced_cost(quick):
                     ("truck 400 rpm", truck)):
         base, forced, rows = response_overhead(c, rows=4 if quick else 16)
         print(f"{name:>18} {rows:>5} {base:>9.2f} {forced:>16.2f} {forced / base:>6.2f}")
+    # a reduced model (modes = "auto", p = q = 10): each speed's basis, 22 to 48 states
+    reduced = with_grid(load_config(ROOT / "configs" / "damped_converged.toml"), 200, 100)
+    base, forced, rows = response_overhead(reduced, rows=1 if quick else 3, repeats=2)
+    print(f"{'damped conv. 200 Ω':>18} {rows:>5} {base:>9.2f} {forced:>16.2f} "
+          f"{forced / base:>6.2f}")
     print()
 
 
