@@ -189,30 +189,43 @@ if __name__ == "__main__":  # print K of ALPHA_LAW and the slopes
               f"{gaps[-1] / LAW_ALPHAS[-1] ** 4:.4f}")
 
 
-def test_adaptive_continuation_reaches_the_large_orbit_near_half_the_second_frequency():
-    # Ω = 1.2 ≈ ω2/2 at α = 0.3: Newton from the linear response fails, and four equal
-    # substeps from the orbit at Ω = 1.1 did too. The adaptive substeps of the orbit charts
-    # (sweep._continue, docs/theory.md §11.6) follow the row's branch up the resonance to an
-    # orbit whose shaft-2 twist is about 1.5 rad. The independent shooting, started there,
-    # must find itself at an orbit (one integration) with the same multipliers.
+def _alpha_steps(omega, alphas):
+    """The rows of a small orbit chart of the seed's model (Ω = omega ± 0.1, joint angles
+    ``alphas`` [rad]) as its tasks leave them, and what the continuation along α of
+    docs/theory.md §11.6 reaches from them: (rows, [(column, row, output)])."""
     import importlib
 
-    from ujstab import forced
-    from ujstab.config import parse_config
+    from ujstab.config import parse_config, with_overrides
 
     sweep = importlib.import_module("ujstab.sweep")
-    system = exact.exact_system(SEED)
-    linear = forced.forced_response(SEED, 1.1, 0.3)
-    start = exact.periodic_orbit(SEED, 1.1, 0.3, exact.kinematic_state(SEED, 0.3)
-                                 + linear.initial_state[0], system=system, fallback=False)
-    assert start.success and start.peak_twist[1] < 0.1
-    (orbit,) = sweep._continue(exact, SEED, system, parse_config({"name": "c"}).solver, None,
-                               np.array([0.3]), [start], 1.2)
-    assert orbit is not None and orbit.success and orbit.omega == 1.2
-    assert 1.3 < orbit.peak_twist[1] < 1.7  # measured 1.489
-    ref = rx.periodic_orbit(SEED, 1.2, 0.3, orbit.initial_state, residual=1e-9)
+    conf = with_overrides(parse_config({"name": "c", "sweep": {
+        "omega": [omega - 0.1, omega + 0.1, 3], "alpha": alphas}}), about="orbit")
+    plan = sweep.plan_sweep(conf)
+    rows = sweep.whole_rows(plan, [sweep.compute_task(*plan.args(i))
+                                   for i in range(len(plan.chunks))])
+    (task,) = sweep.alpha_step_tasks(plan, rows, 1)
+    return rows, sweep.compute_alpha_steps(*task)
+
+
+@pytest.mark.parametrize("alpha, twist2", [(0.3, (0.95, 1.05)), (0.9, (0.5, 0.65))])
+def test_the_continuation_along_alpha_reaches_orbits_that_the_rows_do_not(alpha, twist2):
+    # Ω = 1.2 ≈ ω2/2: Newton from the linear response fails at α = 0.3 and 0.9, and so does
+    # the whole step from the orbit at Ω = 1.1 (the rows' own routes). One step along α
+    # from the orbit at the row below (α = 0.2, with the secant through α = 0.1; α = 0.8,
+    # where α = 0.7 has none) converges: at α = 0.3 to an orbit whose shaft-2 twist is
+    # 1.00 rad (the substeps along Ω of the earlier code, from Ω = 1.1, reached another
+    # orbit there, of 1.49 rad: the two coexist), at 0.9 to one of 0.57 rad. The
+    # independent shooting, started there, must find itself at an orbit (one integration)
+    # with the same multipliers.
+    rows, reached = _alpha_steps(1.2, [alpha - 0.2, alpha, 3])
+    assert rows[2][4]["orbit"][1] == "failed"
+    ((column, row, point),) = reached
+    assert (column, row) == (1, 2) and point[4]["orbit"][0] == "converged"
+    orbit = exact.periodic_orbit(SEED, 1.2, alpha, point[4]["state"][0], fallback=False)
+    assert orbit.success and twist2[0] < orbit.peak_twist[1] < twist2[1]  # 1.0019, 0.5743
+    ref = rx.periodic_orbit(SEED, 1.2, alpha, point[4]["state"][0], residual=1e-9)
     assert ref.iterations == 1
-    assert matched_distance(ref.multipliers, orbit.multipliers) <= 1e-7
+    assert matched_distance(ref.multipliers, point[0][0]) <= MULTIPLIER_BOUND
 
 
 @pytest.mark.parametrize("omega", [1.5823, 1.582274247491639])
@@ -247,10 +260,10 @@ def test_symmetric_orbit_peaks_are_two_extremes_of_the_half_period(omega):
 
 def test_one_whole_step_reaches_an_orbit_where_the_linear_start_fails():
     # Ω = 1.2, α = 0.8 on a chart with columns 0.1 apart: Newton from the linear response
-    # fails, and so do the adaptive substeps from the orbit at Ω = 1.1; one whole step from
-    # that orbit (sweep._step_columns, docs/theory.md §11.6) converges. The independent shooting,
-    # started there, must find itself at an orbit (one integration) with the same
-    # multipliers.
+    # fails (as did the adaptive substeps along Ω of the earlier code); one whole step from
+    # the orbit at Ω = 1.1 (sweep._step_columns, docs/theory.md §11.6) converges. The
+    # independent shooting, started there, must find itself at an orbit (one integration)
+    # with the same multipliers.
     import importlib
 
     from ujstab import forced
@@ -265,9 +278,6 @@ def test_one_whole_step_reaches_an_orbit_where_the_linear_start_fails():
     found = [exact.periodic_orbits(SEED, omegas, [alpha, alpha], starts, system=system,
                                    fallback=False)]
     assert [o.success for o in found[0]] == [True, False]
-    (substeps,) = sweep._continue(exact, SEED, system, solver, None, np.array([alpha]),
-                                  [found[0][0]], 1.2)
-    assert substeps is None or not substeps.success
     sweep._step_columns(exact, SEED, system, solver, omegas, np.array([alpha]), found,
                         [range(1, 2)])
     orbit = found[0][1]

@@ -26,6 +26,15 @@ def both():
     return run_sweep(conf, jobs=1), run_sweep(with_overrides(conf, about="orbit"), jobs=1)
 
 
+@pytest.fixture(scope="module")
+def failing():
+    # Ω = 1.2 ≈ ω2/2 at α = 0.6 and 0.7: neither the linear start nor a whole step from
+    # Ω = 1.1 converges, and the chart has no row below α = 0.6 to continue along α from
+    return run_sweep(with_overrides(parse_config(
+        {"name": "c", "sweep": {"omega": [1.1, 1.3, 3], "alpha": [0.6, 0.7, 2]}}),
+        about="orbit"), jobs=1)
+
+
 def test_analyses_agree_at_small_angles_and_disagree_at_large(both):
     kinematic, orbit = both
     codes, disagree = compare_classes(kinematic, orbit)
@@ -34,12 +43,14 @@ def test_analyses_agree_at_small_angles_and_disagree_at_large(both):
     assert np.any(np.isin(codes[large], (2, 3))), "no disagreement at α ≥ 0.7"
     # Measured on this grid: 23 of the 250 points with an orbit disagree (share 0.092; 13
     # unstable only per §5, 10 only about the orbit). Bounds: the measured counts ± 30% (a
-    # shift of the exact tongues by one Ω step moves a few points). 5 points have no orbit
-    # (Ω = 1.2 at α ≥ 0.6, Ω = 2.3 at α = 0.9; 8 before the adaptive continuation of
-    # docs/theory.md §11.6, which also reaches (1.2, 0.3), (0.6, 0.6) and (0.6, 0.7)).
+    # shift of the exact tongues by one Ω step moves a few points). Every point has an
+    # orbit: the rows leave 7 without one (Ω = 1.2 at α = 0.3 and 0.5–0.9 but 0.8,
+    # (0.6, 0.6) and (2.3, 0.9)), which the continuation along α of docs/theory.md §11.6
+    # reaches from the rows below (the code before it, with substeps along Ω instead, left
+    # 5 without an orbit: (0.6, 0.6), Ω = 1.2 at α = 0.6, 0.7 and 0.9, and (2.3, 0.9)).
     assert 0.065 <= disagree <= 0.12, disagree
     assert 9 <= np.sum(codes == 2) <= 17 and 7 <= np.sum(codes == 3) <= 13
-    assert 3 <= np.sum(orbit.failed) <= 7
+    assert not orbit.failed.any()
     # α = 0: both are the same constant-coefficient system (docs/theory.md §6)
     np.testing.assert_allclose(orbit.rho_max[0], kinematic.rho_max[0], atol=1e-9, rtol=0)
     # α ≤ 0.2: max|ρ| within 1e-4 wherever an orbit exists (measured 3.9e-5; the gap grows
@@ -48,14 +59,17 @@ def test_analyses_agree_at_small_angles_and_disagree_at_large(both):
     assert np.max(np.abs(orbit.rho_max - kinematic.rho_max)[judged]) <= 1e-4
 
 
-def test_failed_orbits_have_no_verdict(both):
-    _, orbit = both
+def test_failed_orbits_have_no_verdict(failing):
+    orbit = failing
     failed = orbit.failed
-    assert failed.any(), "this grid crosses Ω = 1.2 ≈ ω2/2, where none is found at α ≥ 0.6"
+    assert failed[:, 1].all() and not failed[:, [0, 2]].any(), "Ω = 1.2 has no orbit"
     assert np.all(np.isnan(orbit.rho_max[failed]))
     assert not orbit.stable[failed].any() and not orbit.unstable[failed].any()
-    assert np.all(orbit.zone[failed] == "")
-    codes, _ = compare_classes(*both)
+    assert np.all(orbit.zone[failed] == "") and np.all(orbit.orbit[failed] == "failed")
+    kinematic = run_sweep(parse_config({"name": "c", "sweep": {"omega": [1.1, 1.3, 3],
+                                                                "alpha": [0.6, 0.7, 2]}}),
+                          jobs=1)
+    codes, _ = compare_classes(kinematic, orbit)
     assert np.all(codes[failed] == COMPARE_CLASSES.index("no periodic orbit"))
 
 
@@ -146,11 +160,13 @@ def test_failed_orbit_json_is_strict_json_with_nulls():
     assert verify["orbit"]["success"] is False and verify["agree"] is None
 
 
-def test_orbit_chart_shows_failed_points_and_says_what_it_is(both):
+def test_orbit_chart_shows_failed_points_and_says_what_it_is(failing):
     from ujstab.report import chart, row_lines
 
-    _, orbit = both
-    conf = with_overrides(parse_config({"name": "c", "sweep": GRID}), about="orbit")
+    orbit = failing
+    conf = with_overrides(parse_config({"name": "c", "sweep": {"omega": [1.1, 1.3, 3],
+                                                               "alpha": [0.6, 0.7, 2]}}),
+                          about="orbit")
     fig = chart(conf, orbit, row_lines(conf, orbit))
     texts = [t.get_text() for legend in fig.legends for t in legend.get_texts()]
     assert any("no periodic orbit found" in t for t in texts)

@@ -72,37 +72,6 @@ def test_points_of_different_step_counts_march_together_as_alone():
         assert path[i, : steps[i] + 1].tobytes() == alone[2][0].tobytes()
 
 
-def test_a_continuation_halves_one_failed_substep_and_ends_at_the_next_failure():
-    # sweep._substeps (docs/theory.md §11.6) with made-up Newton outcomes: a failed substep is
-    # halved once; the second failure ends the continuation without a result (fig2 at
-    # 200 × 100: every point the substeps reached had no failed substep, while the points
-    # that failed spent most of their solves after the second failure)
-    from types import SimpleNamespace
-
-    sweep = _orbit_sweep_module()
-    start = SimpleNamespace(omega=1.0, initial_state=np.zeros(4), success=True)
-
-    def run(outcomes):
-        solves = sweep._substeps(start, np.float64(2.0))
-        asked = [next(solves)[0]]
-        for ok in outcomes:
-            orbit = SimpleNamespace(success=ok, status=0 if ok else 2,
-                                    initial_state=np.full(4, asked[-1]))
-            try:
-                asked.append(solves.send(orbit)[0])
-            except StopIteration as stop:
-                return asked, stop.value
-        return asked, None
-
-    # 1/4 of the gap, then 3/8 more (fails), half of that, then up to the target
-    asked, reached = run([True, False, True, True, True])
-    assert asked == [1.25, 1.625, 1.4375, 1.71875, 2.0]
-    assert reached is not None and reached.success
-    for outcomes in ([True, False, False], [False, True, False], [False, False]):
-        asked, reached = run(outcomes + [True] * 3)
-        assert reached is None and len(asked) == len(outcomes), outcomes
-
-
 def _task_bytes(output):
     """Every array of a task's rows, as bytes."""
     out = []
@@ -113,10 +82,9 @@ def _task_bytes(output):
 
 
 def test_orbit_rows_are_the_same_bits_in_any_task_split():
-    # Ω = 1.2 ≈ ω2/2: the linear start fails at both rows and the continuation from Ω = 1.1
-    # runs for the two rows together, in adaptive substeps that differ between the rows
-    # (measured: both converge, α = 0.3 only with substeps halved; four equal substeps
-    # reached α = 0.35 only)
+    # Ω = 1.2 ≈ ω2/2: the linear start fails at both rows, and so does the whole step from
+    # Ω = 1.1, shot for the two rows together (the continuation along α comes after the
+    # tasks)
     from ujstab import exact, forced
 
     sweep = _orbit_sweep_module()
@@ -127,7 +95,7 @@ def test_orbit_rows_are_the_same_bits_in_any_task_split():
     together = sweep.compute_task(conf.model, conf.solver, omegas, rows)
     apart = [out for row in rows
              for out in sweep.compute_task(conf.model, conf.solver, omegas, [row])]
-    assert [list(r[4]["orbit"]) for r in together] == [["converged"] * 3, ["converged"] * 3]
+    assert [list(r[4]["orbit"]) for r in together] == [["converged", "failed", "converged"]] * 2
     assert _task_bytes(together) == _task_bytes(apart)
     # The linear start at (1.2, 0.3) does fail, so a part of the row from Ω = 1.2 on must
     # shoot Ω = 1.1 too, to continue from it as the whole row does
@@ -231,3 +199,33 @@ def test_orbit_sweep_csv_is_the_same_bytes_for_any_task_split_and_jobs(tmp_path,
     # four equal substeps failed at 2 of them)
     assert files["plan, 2 jobs"].count(b"failed") == 0
     assert len(set(files.values())) == 1, "the grid CSV depends on the task split"
+
+
+def test_the_continuation_along_alpha_is_the_same_bytes_for_any_task_split(tmp_path,
+                                                                          monkeypatch):
+    # test_orbit_sweep.py's grid: its rows leave 7 points in 3 columns without an orbit
+    # (Ω = 1.2 at α = 0.3, 0.5, 0.6, 0.7, 0.9; (0.6, 0.6) and (2.3, 0.9)), which the
+    # continuation along α reaches after the rows are back. With 2 jobs: the plan's 4
+    # tasks, and the pass's columns dealt over 2 tasks; with 1 job: a task per row, and all
+    # columns in one pass task.
+    from ujstab.report import write_grid_csv
+
+    sweep = _orbit_sweep_module()
+    conf = with_overrides(parse_config({"name": "s", "sweep": {"omega": [0.5, 3.0, 26],
+                                                               "alpha": [0.0, 0.9, 10]}}),
+                          about="orbit")
+    plan = sweep.plan_sweep(conf)
+    rows = sweep.whole_rows(plan, [sweep.compute_task(*plan.args(i))
+                                   for i in range(len(plan.chunks))])
+    assert sum(int(np.sum(r[4]["orbit"] == "failed")) for r in rows) == 7
+    two = sweep.alpha_step_tasks(plan, rows, 2)
+    assert len(two) == 2 and sorted(c for t in two for c, *_ in t[-1]) == [1, 7, 18]
+    files = []
+    for tasks, jobs in ((sweep._ORBIT_TASKS, 2), (10, 1)):
+        monkeypatch.setattr(sweep, "_ORBIT_TASKS", tasks)
+        result = sweep.run_sweep(conf, jobs=jobs)
+        assert not result.failed.any()
+        path = tmp_path / f"{jobs}.csv"
+        write_grid_csv(result, path)
+        files.append(path.read_bytes())
+    assert files[0] == files[1], "the grid CSV depends on the task split"

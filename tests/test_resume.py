@@ -150,11 +150,17 @@ def test_entries_round_trip_and_bad_ones_are_rejected(tmp_path):
     assert decode(data, task_key(plan, 1), 2, 6) is None  # another task's entry
     assert decode(data, key, 3, 6) is None  # wrong shape
     assert decode(b"", key, 2, 6) is None
-    # an orbit task's rows also carry the orbit flags; a chain's rows carry no response
-    orbit = [(*row[:4], {**row[4], "orbit": np.array(["converged"] * 6, "<U9")})
-             for row in output]
+    # an orbit task's rows also carry the orbit flags and the orbits' initial states (the
+    # start of the continuation along α); an entry without the states (older code) is not
+    # used. A chain's rows carry no response
+    states = np.random.default_rng(3).normal(size=(2, 6, 4))
+    orbit = [(*row[:4], {**row[4], "orbit": np.array(["converged"] * 6, "<U9"),
+                         "state": states[k]}) for k, row in enumerate(output)]
     back = decode(encode(key, orbit), key, 2, 6)
     assert [list(r[4]["orbit"]) for r in back] == [["converged"] * 6] * 2
+    assert all(r[4]["state"].tobytes() == s.tobytes() for r, s in zip(back, states))
+    stateless = [(*row[:4], {k: v for k, v in row[4].items() if k != "state"}) for row in orbit]
+    assert decode(encode(key, stateless), key, 2, 6) is None
     bare = [(*row[:4], None) for row in output]
     assert [r[4] for r in decode(encode(key, bare), key, 2, 6)] == [None, None]
     # rows of unequal length (parts of a row in an orbit task): each comes back whole

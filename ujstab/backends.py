@@ -339,7 +339,14 @@ def run_plans(plans, backend, progress=None, cache=None, started=None):
     started : optional ``started(tasks_from_cache, tasks_total, points_from_cache)``, called
         before computing (a progress display counts only the other points as work done now).
     """
-    from .sweep import assemble, timed_task
+    from .sweep import (
+        alpha_step_tasks,
+        assemble,
+        compute_alpha_steps,
+        timed_task,
+        whole_rows,
+        with_alpha_steps,
+    )
 
     start = time.perf_counter()
     outputs = [[None] * len(plan.chunks) for plan in plans]
@@ -376,5 +383,14 @@ def run_plans(plans, backend, progress=None, cache=None, started=None):
             if hasattr(progress, "part"):
                 progress.part(p, done_by_plan[p], totals[p])
             progress(done, total)
+    rows = [whole_rows(plan, out) for plan, out in zip(plans, outputs)]
+    # orbit charts: the points still without an orbit continued along α from the whole
+    # chart's rows (docs/theory.md §11.6), their columns dealt over the backend's slots
+    passes = [(p, args) for p, plan in enumerate(plans)
+              for args in alpha_step_tasks(plan, rows[p], backend.slots())]
+    reached = [[] for _ in plans]
+    for k, found in backend.run(compute_alpha_steps, [args for _, args in passes]):
+        reached[passes[k][0]].append(found)
+    rows = [with_alpha_steps(r, found) if found else r for r, found in zip(rows, reached)]
     seconds = time.perf_counter() - start
-    return [assemble(plan, out, seconds) for plan, out in zip(plans, outputs)]
+    return [assemble(plan, r, seconds) for plan, r in zip(plans, rows)]

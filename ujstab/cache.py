@@ -31,6 +31,8 @@ _DIGEST = hashlib.sha256().digest_size
 _ARRAYS = ("rho", "zone", "steps", "converged")
 _RESPONSE = ("twist1", "twist2", "torque1", "response")  # the forced response (theory §11)
 _ORBIT = "orbit"  # about = "orbit" only
+_STATE = "state"  # a two-shaft orbit's initial states, (rows, nx, 2n): the start of the
+# continuation along α (docs/theory.md §11.6)
 _CHAIN = ("twist", "torque")  # a chain's every shaft and joint (theory §13.7), (rows, nx, k)
 _RUN_FILE = "run.json"
 
@@ -66,7 +68,7 @@ def encode(key, output):
               for k, name in enumerate(_ARRAYS)}
     responses = [row[4] for row in output]
     if any(r is not None for r in responses):
-        names = _RESPONSE + ((_ORBIT,) if _ORBIT in responses[0] else ()) \
+        names = _RESPONSE + tuple(n for n in (_ORBIT, _STATE) if n in responses[0]) \
             + (_CHAIN if _CHAIN[0] in responses[0] else ())
         arrays.update({name: np.concatenate([r[name] for r in responses]) for name in names})
     buffer = io.BytesIO()
@@ -94,7 +96,7 @@ def decode(data, key, rows, columns):
         with np.load(io.BytesIO(payload), allow_pickle=False) as npz:
             names = set(npz.files)
             if names not in ({"key", *_ARRAYS}, {"key", *_ARRAYS, *_RESPONSE},
-                             {"key", *_ARRAYS, *_RESPONSE, _ORBIT},
+                             {"key", *_ARRAYS, *_RESPONSE, _ORBIT, _STATE},
                              {"key", *_ARRAYS, *_RESPONSE, *_CHAIN},
                              {"key", *_ARRAYS, *_RESPONSE, _ORBIT, *_CHAIN}) \
                     or str(npz["key"]) != key:
@@ -115,9 +117,9 @@ def decode(data, key, rows, columns):
     if _RESPONSE[0] in arrays and not _valid_response(arrays, shape):
         return None
     if any(n in arrays and not (arrays[n].ndim == 2 and arrays[n].shape[:1] == shape
-                                and arrays[n].dtype == np.float64) for n in _CHAIN):
+                                and arrays[n].dtype == np.float64) for n in _CHAIN + (_STATE,)):
         return None
-    names = [n for n in _RESPONSE + (_ORBIT,) + _CHAIN if n in arrays]
+    names = [n for n in _RESPONSE + (_ORBIT, _STATE) + _CHAIN if n in arrays]
     ends = np.cumsum([0] + widths)
     return [(rho[a:b], zone[a:b], steps[a:b], converged[a:b],
              {n: arrays[n][a:b] for n in names} if names else None)

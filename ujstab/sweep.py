@@ -294,16 +294,16 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
 
     Every point first shoots from the linear forced response at that point (docs/theory.md
     §11, accurate to O(α²) relative), all points of the rows in one batch; where that fails,
-    from the orbit of the column before in one whole step (all such points in one batch),
-    and where that fails too, from the orbit of the previous converged Ω of its row in
-    adaptive substeps (continuation along Ω, the rows shot together, each at its own
-    column). Per row
+    from the orbit of the column before in one whole step (all such points in one batch).
+    What is still without an orbit is continued along α once the whole chart's rows are
+    back (:func:`alpha_step_tasks`). Per row
     returns (multipliers, zones, steps, converged, response) as
     :func:`compute_response_row`, plus response["orbit"]: "converged",
     "resonant" (Φ − I singular: a multiplier at +1, no isolated orbit) or "failed" (Newton
     found none). Points without an orbit have NaN multipliers, zone "" and no verdict. A
     converged orbit whose twist exceeds :data:`ujstab.forced.TWIST_BOUND` keeps its verdict;
-    its response is "resonant" (no numbers).
+    its response is "resonant" (no numbers); response["state"] (nx, 2n) is the orbit's
+    initial state (NaN where there is none), the start of that continuation.
 
     A row entry (alpha, length_ratio, first, stop) is the part of the row from column
     ``first`` to ``stop`` (:func:`row_span`), the same bits as in the whole row: where its
@@ -340,12 +340,6 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
         # points (docs/theory.md §11.6).
         _step_columns(exact, model, system, solver, omegas, alphas, found,
                       [range(f + 1, stop) for f, (_, stop) in zip(first, spans)])
-        # Continuation along Ω where the linear start failed: from the last converged orbit
-        # of the row, in adaptive substeps with a secant predictor (docs/theory.md §11.6),
-        # all rows at once, each at its own column.
-        _run_substeps(exact, model, system, solver, alphas,
-                      [_row_substeps(found[k], omegas, first[k], spans[k][1])
-                       for k in range(ny)])
         for k, i in enumerate(index):
             out[i] = _orbit_row(found[k][slice(*spans[k])], d)
     return out
@@ -366,13 +360,9 @@ def _shoot_columns(exact, model, system, solver, omegas, alphas, guesses, found,
         found[k][c] = orbit
 
 
-_FIRST_SUBSTEP = 0.25  # first continuation substep, as a share of the gap to the failed Ω
-_SHORTEST_SUBSTEP = 1.0 / 64.0  # shortest substep tried, as a share of that gap
-_CONTINUATION_SOLVES = 6  # Newton solves per failed point at most (docs/theory.md §11.6)
-_CONTINUATION_HALVINGS = 1  # failed substeps halved per failed point at most: the next failure
-# ends it (fig2 at 200 × 100: every point reached had no failed substep, docs/theory.md §11.6)
 _CONTINUATION_ITERATIONS = 8  # Newton steps per continuation solve at most (the default is 12;
-# fig2 at 100 × 50: no converged continuation solve needed more than 7, docs/theory.md §11.6)
+# fig2 at 100 × 50: no converged solve of the continuation along Ω in substeps, since
+# replaced by the one along α, needed more than 7, docs/theory.md §11.6)
 
 
 def _step_columns(exact, model, system, solver, omegas, alphas, found, columns):
@@ -400,95 +390,108 @@ def _step_columns(exact, model, system, solver, omegas, alphas, found, columns):
                  if c + 1 in columns[k] and not found[k][c + 1].success]
 
 
-def _row_substeps(row, omegas, first, stop):
-    """A row's continuation along Ω (docs/theory.md §11.6), as a generator of Newton solves
-    (see :func:`_substeps`): every column of [first + 1, stop) without an orbit, from the
-    last converged orbit of the row before it, into ``row`` (a list of OrbitResults). A
-    row whose continuation from an orbit failed is not continued from that orbit again (a
-    farther Ω fails alike: natural continuation does not pass a fold)."""
-    given_up = -1
-    last = first if row[first].success else None  # the last column before col with an orbit
-    for col in range(first + 1, stop):
-        if not row[col].success and last is not None and last != given_up:
-            orbit = yield from _substeps(row[last], omegas[col])
-            if orbit is not None:
-                row[col] = orbit
-            if orbit is None or not orbit.success:
-                given_up = last
-        if row[col].success:
-            last = col
+def alpha_step_tasks(plan, rows, slots=2):
+    """The continuation along α of an orbit chart (docs/theory.md §11.6), as arguments of
+    :func:`compute_alpha_steps`: every column with a point still without an orbit
+    (``orbit = failed``) goes with its states and statuses (``rows``: the chart's whole rows,
+    in the plan's order), the columns dealt into at most ``slots`` tasks of about equal
+    predicted work. Each column is continued alone, so neither the split of the rows into
+    tasks nor this split changes a bit. None for charts that have no such pass: about the
+    kinematic motion, chains, and sweeps of l2/l1 (whose rows are different models)."""
+    if plan.kind != "orbit" or plan.config.sweep.y_name != "alpha":
+        return []
+    status = np.stack([row[4]["orbit"] for row in rows])
+    columns = np.nonzero((status == "failed").any(axis=0))[0]
+    if not len(columns):
+        return []
+    order = np.argsort([alpha for alpha, _ in plan.rows], kind="stable")  # lowest α first
+    states = np.stack([row[4]["state"] for row in rows])[order]
+    steps = plan._steps(plan.rows[0][1])(max(alpha for alpha, _ in plan.rows))
+    # predicted work: a column's rounds cost its step count each, whatever their points
+    # share of the batch (numpy's per-call overhead), and it has about one round per point
+    work = steps[columns] * (1 + (status[:, columns] == "failed").sum(axis=0))
+    tasks = [[] for _ in range(min(slots, len(columns)))]
+    load = np.zeros(len(tasks))
+    for i in np.argsort(-work, kind="stable"):  # the costliest column first, to the least load
+        k = int(np.argmin(load))
+        tasks[k].append((int(columns[i]), states[:, columns[i]], status[order, columns[i]],
+                         order))
+        load[k] += work[i]
+    alphas = np.array([alpha for alpha, _ in plan.rows])[order]
+    return [(plan.config.model, plan.config.solver, plan.omegas, alphas, plan.rows[0][1],
+             sorted(task, key=lambda t: t[0])) for task in tasks]
 
 
-def _substeps(start, target):
-    """The orbit at Ω = ``target`` continued from the converged orbit ``start`` (at a
-    smaller Ω) in adaptive substeps, as a generator: it yields each Newton solve's (Ω, guess)
-    and is sent its OrbitResult; returns the OrbitResult at ``target``, or None where the
-    target was not reached. The first substep is :data:`_FIRST_SUBSTEP` of the gap, one whose
-    Newton fails is halved (down to :data:`_SHORTEST_SUBSTEP` of the gap, and
-    :data:`_CONTINUATION_HALVINGS` times at most: the next failure ends the continuation),
-    one that succeeds lets the next grow by half, each Newton starts from the secant through
-    the last two orbits, and at most :data:`_CONTINUATION_SOLVES` solves are spent."""
-    from .exact import SINGULAR
+def compute_alpha_steps(model_spec, solver, omegas, alphas, length_ratio, columns):
+    """Continuation along α at fixed Ω (docs/theory.md §11.6): every point of a column
+    without an orbit (``orbit = failed``) whose point below it (the next smaller α) has one
+    is shot from that orbit in one whole step, with the secant through the two orbits below
+    it where both exist (in deviation from the kinematic motion); all such points of all
+    ``columns`` in one batch, then the next point up of each point reached, while new points
+    are reached. Each point is tried once, and what it gets depends only on its column.
 
-    state, at = start.initial_state, np.float64(start.omega)  # the orbit at Ω = at
-    previous, previous_at = state, at
-    gap = target - at
-    step = _FIRST_SUBSTEP * gap
-    failures = 0
-    for _ in range(_CONTINUATION_SOLVES):
-        omega = target if at + step >= target - 1e-9 * gap else at + step
-        slope = (state - previous) / (at - previous_at) if at > previous_at \
-            else np.zeros_like(state)
-        orbit = yield omega, state + slope * (omega - at)
-        if omega == target and (orbit.success or orbit.status == SINGULAR):
-            return orbit
-        if orbit.success:
-            previous, previous_at = state, at
-            state, at = orbit.initial_state, omega
-            step = min(1.5 * step, target - omega)
-        else:
-            failures += 1
-            step *= 0.5
-            if failures > _CONTINUATION_HALVINGS or step < _SHORTEST_SUBSTEP * gap:
-                return None
-    return None
+    alphas : (ny,) the rows' joint angles in increasing order. [rad]
+    columns : (column, states (ny, 2n), statuses (ny,), rows (ny,)) per column, in the order
+        of ``alphas``, with ``rows`` the index of each in the chart.
+    Returns (column, chart row, output) per point reached, the output the arrays of one
+    point as :func:`_orbit_row` gives them.
+    """
+    from . import exact
 
-
-def _run_substeps(exact, model, system, solver, alphas, rows):
-    """Drive the generators ``rows`` (one per joint angle ``alphas``, of :func:`_substeps`
-    or :func:`_row_substeps`) together: each round shoots the next solve of every row that
-    has one, all in one batch (a point's orbit is the same bits in any batch, so each row
-    goes its own way, whatever the rows continued with it do). Returns what each generator
-    returned."""
-    results = [None] * len(rows)
-    asked = {}
-    for k, row in enumerate(rows):
-        try:
-            asked[k] = next(row)
-        except StopIteration as stop:
-            results[k] = stop.value
-    while asked:
-        which = list(asked)
-        shot = exact.periodic_orbits(model, np.array([asked[k][0] for k in which]),
-                                     alphas[which], np.array([asked[k][1] for k in which]),
-                                     solver.tolerance, resolution=solver.resolution,
-                                     system=system, fallback=False,
-                                     max_iterations=_CONTINUATION_ITERATIONS)
-        for k, orbit in zip(which, shot):
-            try:
-                asked[k] = rows[k].send(orbit)
-            except StopIteration as stop:
-                del asked[k]
-                results[k] = stop.value
-    return results
+    model = model_spec.model(length_ratio)
+    system = exact.exact_system(model)
+    d = 2 * model.n_free
+    states = {c: s.copy() for c, s, _, _ in columns}
+    rows = {c: r for c, _, _, r in columns}
+    failed = {c: f == "failed" for c, _, f, _ in columns}
+    where = [(c, j) for c, _, _, _ in columns for j in range(1, len(alphas))
+             if failed[c][j] and np.all(np.isfinite(states[c][j - 1]))]
+    reached = []
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        while where:
+            cols, js = (np.array(v) for v in zip(*where))
+            guesses = np.array([_alpha_guess(model, alphas, states[c], j) for c, j in where])
+            shot = exact.periodic_orbits(model, omegas[cols], alphas[js], guesses,
+                                         solver.tolerance, resolution=solver.resolution,
+                                         system=system, fallback=False,
+                                         max_iterations=_CONTINUATION_ITERATIONS)
+            new = []
+            for (c, j), orbit in zip(where, shot):
+                if orbit.success:
+                    states[c][j] = orbit.initial_state
+                    reached.append((c, int(rows[c][j]), _orbit_row([orbit], d)))
+                    new.append((c, j + 1))
+            where = [(c, j) for c, j in new if j < len(alphas) and failed[c][j]]
+    return reached
 
 
-def _continue(exact, model, system, solver, omegas, alphas, starts, target):
-    """Orbits at Ω = ``target`` for the rows ``alphas``, continued from the converged orbits
-    ``starts`` (at smaller Ω) in adaptive substeps (:func:`_substeps`, all rows together):
-    an OrbitResult at ``target`` per row, or None where the target was not reached."""
-    return _run_substeps(exact, model, system, solver, np.asarray(alphas),
-                         [_substeps(start, target) for start in starts])
+def _alpha_guess(model, alphas, states, j):
+    """The start at row ``j`` of a column from the orbits ``states`` of the rows below it:
+    the one just below, moved along the secant through the one below that where it has an
+    orbit, in deviation from the kinematic motion (which depends on α)."""
+    from .exact import kinematic_state
+
+    deviation = states[j - 1] - kinematic_state(model, alphas[j - 1])
+    if j >= 2 and np.all(np.isfinite(states[j - 2])):
+        slope = (deviation - states[j - 2] + kinematic_state(model, alphas[j - 2])) \
+            / (alphas[j - 1] - alphas[j - 2])
+        deviation = deviation + slope * (alphas[j] - alphas[j - 1])
+    return kinematic_state(model, alphas[j]) + deviation
+
+
+def with_alpha_steps(rows, reached):
+    """The chart's whole ``rows`` with the points ``reached`` by :func:`compute_alpha_steps`
+    (lists of (column, row, output)) written in, as new arrays."""
+    rows = [(*(a.copy() for a in row[:4]), {k: v.copy() for k, v in row[4].items()})
+            for row in rows]
+    for found in reached:
+        for c, j, point in found:
+            for k in range(4):
+                rows[j][k][c] = point[k][0]
+            for key, value in point[4].items():
+                rows[j][4][key][c] = value[0]
+    return rows
 
 
 def _orbit_row(found, d):
@@ -499,6 +502,8 @@ def _orbit_row(found, d):
     rho, zone, converged, twist, torque, response = _orbit_verdicts(
         found, d, 2, 1, lambda o: (o.peak_twist, (o.torque1,)),
         lambda o: o.status == exact.SINGULAR)
+    response["state"] = np.array([f.initial_state if f.success else np.full(d, np.nan)
+                                  for f in found]).reshape(len(found), d)
     return rho, zone, steps, converged, response
 
 
@@ -760,7 +765,7 @@ def torque_unit_of(physical):
     return physical.shafts[0].shaft.stiffness  # a chain: shaft 1 sets the units
 
 
-def _whole_rows(plan, outputs):
+def whole_rows(plan, outputs):
     """The outputs of the rows of ``plan`` in order, the parts of a split row (adjacent in
     task order, :func:`plan_sweep`) joined along Ω."""
     nx = len(plan.omegas)
@@ -784,11 +789,11 @@ def _joined(parts):
     return tuple(np.concatenate([p[k] for p in parts]) for k in range(4)) + (response,)
 
 
-def assemble(plan, outputs, seconds):
-    """The :class:`SweepResult` of ``plan`` from the outputs of its tasks (in task order)."""
+def assemble(plan, computed, seconds):
+    """The :class:`SweepResult` of ``plan`` from its whole rows (:func:`whole_rows`, in the
+    plan's order)."""
     config, omegas, rows = plan.config, plan.omegas, plan.rows
     sweep = config.sweep
-    computed = _whole_rows(plan, outputs)
 
     rho = np.stack([c[0] for c in computed])
     physical = config.model if config.model.table == "physical" else None
