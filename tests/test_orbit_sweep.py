@@ -94,8 +94,9 @@ def test_orbit_sweep_marks_failures_in_the_grid_csv(tmp_path):
     with open(tmp_path / "a" / "o_grid.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert list(rows[0])[6:] == ["orbit", "twist1", "twist2", "torque1", "response"]
-    # Ω = 1.2 ≈ ω2/2 (H21), where the linear response is resonant: continuation from Ω = 1.1
-    # reaches large orbits (twist2 ≈ 0.9 rad at α = 0.25, beyond 1 rad at 0.35: no number).
+    # Ω = 1.2 ≈ ω2/2 (H21), where the linear response is resonant: continuation reaches large
+    # orbits (twist2 ≈ 0.9 rad at α = 0.25, one whole step from Ω = 1.1; beyond 1 rad at 0.35,
+    # continued along α from 0.25: no number).
     failed = [r for r in rows if r["orbit"] in ("failed", "resonant")]
     assert all(r["rho_max"] == r["stable"] == r["zone"] == r["twist1"] == "" for r in failed)
     assert all(r["rho_max"] != "" for r in rows if r["orbit"] == "converged")

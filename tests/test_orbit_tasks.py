@@ -195,8 +195,8 @@ def test_orbit_sweep_csv_is_the_same_bytes_for_any_task_split_and_jobs(tmp_path,
         path = tmp_path / f"{len(files)}.csv"
         write_grid_csv(sweep.run_sweep(conf, jobs=jobs), path)
         files[name] = path.read_bytes()
-    # the continuation ran at Ω = 1.2 (measured: with adaptive substeps no row fails there;
-    # four equal substeps failed at 2 of them)
+    # the continuation along α ran at Ω = 1.2 (measured: the rows leave it without an orbit
+    # at α = 0.3, 0.325 and 0.35, and the continuation reaches all three from α = 0.275)
     assert files["plan, 2 jobs"].count(b"failed") == 0
     assert len(set(files.values())) == 1, "the grid CSV depends on the task split"
 

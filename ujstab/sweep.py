@@ -59,7 +59,9 @@ _ORBIT_LEAD_ROWS = 20
 # linear start and is continued along Ω, for about 16 point-steps and 3.2 (25 / rows)^0.6
 # batch steps of its own step count (the failing rows of a column share their batch).
 # Fitted on the code before 25 Dec 2026 (one Newton loop per step count, the substeps column
-# by column) and not refitted: the tasks now take 0.16–0.49 of it (docs/theory.md §11.6).
+# by column) and not refitted: the tasks took 0.16–0.49 of it, and the substeps along Ω it
+# counts are gone since (the continuation along α after the rows, docs/theory.md §11.6, is
+# not in any task's cost).
 _KINEMATIC_ROW_SECONDS = 0.028
 _KINEMATIC_POINT_SECONDS = 1.7e-4
 _CHAIN_ORBIT_POINT_SECONDS = 5.0
