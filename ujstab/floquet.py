@@ -37,11 +37,14 @@ ZONES = ("harmonic", "subharmonic", "combination")
 _GAUSS3 = np.array([0.5 - np.sqrt(15) / 10, 0.5, 0.5 + np.sqrt(15) / 10])
 
 # Step-count rule, calibrated by benchmarks/calibrate_steps.py for |Δ max|ρ|| ≤ 1e-8:
-# steps over one period = base + per_radian · (π ω_max / Ω) + joint · (1/cos α − 1)
+# steps over one period = base + per_radian · (π ω_max / Ω) · (1 + phase_joint · sin²α)
+#                         + joint · (1/cos α − 1)
 #                         + damped · (π c_max / Ω)^(3/4) · (1 + joint_damped · sin α),
-# where c_max is the largest damping rate of the model (docs/theory.md §14).
+# where c_max is the largest damping rate of the model (docs/theory.md §14). The factor
+# (1 + phase_joint · sin²α) covers reduced models at large α (docs/theory.md §6.4, §14.2).
 _STEPS_BASE = 12
 _STEPS_PER_RADIAN = 1.6
+_STEPS_PHASE_JOINT = 1.1
 _STEPS_JOINT = 40.0
 _STEPS_DAMPED = 1.5
 _STEPS_DAMPED_JOINT = 2.0
@@ -119,7 +122,9 @@ def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION, damping_r
     with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
         phase = np.pi * omega_max / omega
         damped = (np.pi * damping_rate / omega) ** _DAMPED_POWER
-        raw = resolution * (_STEPS_BASE + _STEPS_PER_RADIAN * phase
+        raw = resolution * (_STEPS_BASE
+                            + _STEPS_PER_RADIAN * phase
+                            * (1.0 + _STEPS_PHASE_JOINT * np.sin(alpha) ** 2)
                             + _STEPS_JOINT * (1.0 / np.cos(alpha) - 1.0)
                             + _STEPS_DAMPED * damped
                             * (1.0 + _STEPS_DAMPED_JOINT * np.sin(alpha)))
