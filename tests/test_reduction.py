@@ -152,3 +152,33 @@ def test_physical_config_with_modes(tmp_path):
     out = json.loads(run("point", config, "--rpm", 15000, "--alpha-deg", 20, "--json").stdout)
     assert len(out["multipliers"]) == 2 * (1 + 2 + 1 + 2 + 1)
     assert out["model"]["modes"] == [2, 2]
+
+
+# Reduced models without damping at large α, where the step rule of docs/theory.md §6.4 used
+# to miss the 1e-8 claim (its phase term had no joint factor): the auto basis of p = q = 10
+# at the worst points of the scan of §14.2 (errors of the former rule 7.1e-8, 1.2e-7,
+# 5.6e-8). The reference is the same engine at resolution 4, (1/4)⁶ of the error; against
+# DOP853 at rtol 1e-12 (floquet.dop853_monodromy) it agreed to ≤ 3e-11 at these points.
+# Errors of the current rule measured with `.venv/bin/python tests/test_reduction.py`.
+STEEP_REDUCED = {(0.38626, 1.1): 3.0e-09, (0.41022, 1.3): 1.9e-09, (0.3153, 1.4): 8.7e-10}
+
+
+def _steep_reduced_error(omega, alpha):
+    part = reduction.reduced_model(Model((10, 10)), "auto", (omega, omega))
+    assert not part.damped and part.modes == (4, 4)
+    found = floquet.analyze_point(part, omega, alpha)
+    fine = floquet.analyze_point(part, omega, alpha, resolution=4)
+    assert fine.steps >= 3.9 * found.steps  # 4× up to the ladder's rounding
+    return abs(found.rho_max - fine.rho_max)
+
+
+@pytest.mark.parametrize("omega, alpha", list(STEEP_REDUCED))
+def test_undamped_reduced_model_at_large_joint_angle_within_the_claim(omega, alpha):
+    error = _steep_reduced_error(omega, alpha)
+    assert error < 1e-8, f"{error:.2e}"
+    assert error <= 1.5 * STEEP_REDUCED[omega, alpha] + 1e-11, f"{error:.2e}"
+
+
+if __name__ == "__main__":  # print the STEEP_REDUCED table above
+    print("STEEP_REDUCED = {" + ", ".join(
+        f"({w}, {a}): {_steep_reduced_error(w, a):.1e}" for w, a in STEEP_REDUCED) + "}")
