@@ -46,13 +46,14 @@ FLOOR_TRACE = 5e-11  # reference noise on tr Φ (≤ 3e-11) with room
 FORCED_CLAIM = 2e-7  # documented peak accuracy of the forced response, relative (theory §11.3)
 FLOOR_FORCED = 5e-10  # reference noise on the peaks (periodic to ≤ 7e-11) with room
 
-# Worst errors per row (row: (|Δ max|ρ||, |Δ tr Φ| / max(1, |tr Φ|))), measured on main after
-# issue 11's damped step rule with `.venv/bin/python tests/test_batched.py`.
+# Worst errors per row (row: (|Δ max|ρ||, |Δ tr Φ| / max(1, |tr Φ|))), measured after the
+# joint factor of the step rule's phase term (docs/theory.md §6.4) with
+# `.venv/bin/python tests/test_batched.py` (before it: worst 7.33e-09, row 1).
 MEASURED = {
-    0: (1.96e-09, 2.17e-09), 1: (7.33e-09, 2.97e-09), 2: (1.16e-10, 2.10e-10),
-    3: (4.13e-10, 4.74e-10), 4: (3.10e-13, 2.06e-12), 5: (2.09e-10, 3.11e-11),
-    6: (1.45e-11, 3.72e-11), 7: (1.70e-10, 3.97e-10), 8: (1.09e-10, 5.22e-11),
-    9: (6.31e-13, 2.86e-12),
+    0: (8.82e-10, 5.64e-10), 1: (2.46e-09, 5.79e-10), 2: (2.09e-11, 2.31e-11),
+    3: (1.07e-10, 1.24e-10), 4: (2.03e-13, 1.88e-12), 5: (3.48e-11, 2.20e-11),
+    6: (5.73e-12, 1.69e-11), 7: (6.71e-11, 3.12e-11), 8: (3.12e-11, 1.41e-11),
+    9: (2.44e-13, 1.91e-12),
 }
 
 
@@ -106,9 +107,12 @@ ROWS = load_rows()
 FORCED = load_rows(FORCED_CSV)
 PEAKS = ("twist1", "twist2", "torque1")
 # Worst peak error per row, max over the finite points and the three peaks of
-# |ours − reference| / reference, measured with `.venv/bin/python tests/test_batched.py`.
-FORCED_MEASURED = {0: 3.09e-08, 1: 7.28e-08, 2: 1.28e-07, 3: 2.84e-09, 4: 2.45e-09,
-                   5: 2.16e-08, 6: 2.48e-09, 7: 1.56e-08, 8: 4.87e-09, 9: 3.19e-10}
+# |ours − reference| / reference, measured with `.venv/bin/python tests/test_batched.py`. A peak
+# lies between the steps (docs/theory.md §11.3), so its error is not monotone in the step
+# count: the joint factor of the step rule lowered rows 0-2 (row 2: 1.28e-07 → 1.21e-08) and
+# raised rows 3, 6, 8 (2.84e-09 → 1.26e-08, 2.48e-09 → 2.08e-08, 4.87e-09 → 1.82e-08).
+FORCED_MEASURED = {0: 9.33e-09, 1: 3.37e-08, 2: 1.21e-08, 3: 1.26e-08, 4: 1.19e-09,
+                   5: 1.52e-08, 6: 2.08e-08, 7: 5.56e-09, 8: 1.82e-08, 9: 4.60e-10}
 # Rows whose stability-engine path (compute_row) is compared with the chart path: undamped
 # 2×3 (reversible half period), undamped 3×3, and damped 2×2 with ν1 ≠ ν2, ϑ2 ≠ 1.
 ENGINE_ROWS = (2, 7, 9)
@@ -226,9 +230,9 @@ def test_forced_comparison_covers_finite_and_resonant_points(charts):
 # falls on a mesh shared by ≥ 8 points is compared (≈ 0.1 s each).
 REDUCED_ROWS = [  # (ModelSpec, α, Ω axis, measured worst (|Δ max|ρ||, |Δ tr Φ| rel))
     (ModelSpec(elements=(4, 4), lam=0.1, zeta=0.01, nu1=0.1, nu2=0.3, theta2=0.7,
-               modes=(2, 3)), 0.8, (2.0, 5.0, 32), (5.32e-11, 6.29e-11)),
+               modes=(2, 3)), 0.8, (2.0, 5.0, 32), (1.39e-11, 7.83e-12)),
     (ModelSpec(elements=(3, 4), gamma2=1.2, mu2=0.8, lam=0.1, modes=(2, 2)), 1.1,
-     (1.5, 4.5, 32), (1.18e-10, 8.36e-11)),
+     (1.5, 4.5, 32), (4.97e-11, 3.01e-11)),
 ]
 
 
