@@ -9,8 +9,9 @@ batched branch runs; ζ = 0.3, and ζ = 0.05 with ν1 = 100 ≠ ν2, ϑ2 ≠ 1, 
 single points of a p = q = 2 model at ζ = 1 (Ω = 4.5, α = 1.3 and Ω = 6.25, α = 1.2), where the
 self-check doubles the rule's steps. (The points before, Ω = 8 and 6 at α = 1.2, no longer
 need it since the joint factor of the rule's phase term, docs/theory.md §6.4: the rule's count
-is one rung higher and passes the check, with errors 4.2e-10 and 4.8e-10.) Each is computed by both row paths, the charts' (``compute_response_row``, forced.py)
-and the stability engine's (``compute_row``, floquet.py), which run the self-check each.
+is one rung higher and passes the check, with errors 4.2e-10 and 4.8e-10.) Each is computed
+by both row paths, the charts' (``compute_response_row``, forced.py) and the stability
+engine's (``compute_row``, floquet.py), which run the self-check each.
 
 Tolerances as in test_batched.py: the documented 1e-8 at every point, and per row MARGIN
 times the error measured (update MEASURED with `.venv/bin/python tests/test_heavy_damping.py`
