@@ -267,10 +267,12 @@ def test_reduced_model_rows_against_the_reference(spec, alpha, axis, measured):
 # change of the step rule or of the matrices does to the accuracy, not only to the step counts.
 def test_compared_points_run_the_batched_branch(errors):
     # The damped step rule (docs/theory.md §14.1) gives the lowest Ω of a damped row meshes of
-    # their own, so there a few compared points run the per-point branch; most must not.
+    # their own, and the ladder's rungs split rows too (since the joint factor of §6.4, row 2's
+    # first 7 and last 5 Ω have meshes of 184 and 96 steps, so 4 of its 10 compared points), so
+    # there some compared points run the per-point branch; most must not, and at least 5.
     for row, (_, _, group, _, _) in errors.items():
         batched = group >= floquet._POLYNOMIAL_MIN_POINTS
-        assert batched.sum() >= len(group) - 2 and batched.sum() >= 5, (row, group)
+        assert 2 * batched.sum() > len(group) and batched.sum() >= 5, (row, group)
 
 
 if __name__ == "__main__":  # print the measured tables above
