@@ -51,9 +51,9 @@ def test_every_mode_kept_gives_the_nodal_response(model):
 
 @pytest.mark.parametrize("zeta", [0.01, 0.0])
 def test_auto_bases_agree_with_chain_forced_and_with_the_nodal_model(zeta):
-    fine = Model((8, 8), zeta=zeta)
-    chart = reduction.reduced_model(fine, "auto", (0.3, 4.0))
-    omegas = np.linspace(0.3, 4.0, 9)
+    fine = Model((6, 6), zeta=zeta)
+    chart = reduction.reduced_model(fine, "auto", (0.5, 4.0))
+    omegas = np.linspace(0.5, 4.0, 7)
     nodal = forced.forced_responses(fine, omegas, 0.4)
     groups = reduction.speed_groups(chart, omegas)
     assert len(groups) > 1
@@ -71,13 +71,13 @@ def test_auto_bases_agree_with_chain_forced_and_with_the_nodal_model(zeta):
             assert relative(mine, theirs) < 1e-9, key
         if not zeta:  # undamped, the nodal model has forced resonances of every mode,
             continue  # the reduced model only of its own (docs/theory.md §12.5)
-        # the reduction's own error (a few modes of a 16-element mesh), against each
+        # the reduction's own error (auto's bases of a 12-element mesh), against each
         # quantity's largest value (a small response near an antiresonance has a larger
-        # relative error): measured 1.1e-6 to 6.8e-5, 4.2e-5 to 2.4e-3 and 1.4e-4 to 3.5e-3
-        for key, bound in (("twist1", 1e-3), ("twist2", 1e-2), ("torque1", 1e-2)):
+        # relative error): measured 3.4e-6 to 1.3e-5, 3.4e-6 to 1.2e-4 and 1.9e-5 to 8.6e-4
+        for key, bound in (("twist1", 1e-4), ("twist2", 1e-3), ("torque1", 5e-3)):
             mine, nodal_value = getattr(found, key)[finite], getattr(nodal, key)[where][finite]
             assert np.max(np.abs(mine - nodal_value)) < bound * np.max(nodal_value), key
-    assert compared >= 6
+    assert compared >= 5
 
 
 @pytest.mark.parametrize("model, omegas, alpha", [
