@@ -389,8 +389,9 @@ def run_plans(plans, backend, progress=None, cache=None, started=None):
     passes = [(p, args) for p, plan in enumerate(plans)
               for args in alpha_step_tasks(plan, rows[p], backend.slots())]
     reached = [[] for _ in plans]
-    for k, found in backend.run(compute_alpha_steps, [args for _, args in passes]):
-        reached[passes[k][0]].append(found)
+    if passes:  # kinematic charts and charts with an orbit everywhere have none
+        for k, found in backend.run(compute_alpha_steps, [args for _, args in passes]):
+            reached[passes[k][0]].append(found)
     rows = [with_alpha_steps(r, found) if found else r for r, found in zip(rows, reached)]
     seconds = time.perf_counter() - start
     return [assemble(plan, r, seconds) for plan, r in zip(plans, rows)]
