@@ -91,6 +91,9 @@ def test_orbit_sweep_marks_failures_in_the_grid_csv(tmp_path):
     result = run("sweep", conf, "--about", "orbit", "--out", tmp_path / "a", "--jobs", 1)
     assert result.exit_code == 0, result.output
     assert "without a periodic orbit" in result.output
+    # the continuation along α, after the rows, says what it does and what it reached
+    assert "1 point without an orbit: continuing along α" in result.output
+    assert "continuation along α: reached 1 of 1 in" in result.output
     with open(tmp_path / "a" / "o_grid.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert list(rows[0])[6:] == ["orbit", "twist1", "twist2", "torque1", "response"]

@@ -327,6 +327,9 @@ def run_plans(plans, backend, progress=None, cache=None, started=None):
     (all through one pool or cluster) and return their :class:`ujstab.sweep.SweepResult` s.
 
     progress : optional ``progress(points_done, points_total)``, called as tasks finish. If it
+        has a method ``stage(text)``, that is called with a line of text before and after
+        the continuation along α of orbit charts (docs/theory.md §11.6), which runs once all
+        tasks are back. If it
         has a method ``left(seconds)``, that is called just before with the time left [s]
         (None while unknown): the predicted costs of the tasks not yet back
         (:meth:`ujstab.sweep.SweepPlan.cost`), rescaled by the measured times of those back
@@ -390,8 +393,18 @@ def run_plans(plans, backend, progress=None, cache=None, started=None):
               for args in alpha_step_tasks(plan, rows[p], backend.slots())]
     reached = [[] for _ in plans]
     if passes:  # kinematic charts and charts with an orbit everywhere have none
+        waiting = sum(int((status == "failed").sum()) for _, args in passes
+                      for _, _, status, _ in args[-1])
+        if hasattr(progress, "stage"):
+            progress.stage(f"{waiting} point{'s' * (waiting != 1)} without an orbit: "
+                           "continuing along α")
+        begun = time.perf_counter()
         for k, found in backend.run(compute_alpha_steps, [args for _, args in passes]):
             reached[passes[k][0]].append(found)
+        if hasattr(progress, "stage"):
+            count = sum(len(found) for chart in reached for found in chart)
+            progress.stage(f"continuation along α: reached {count} of {waiting} in "
+                           f"{time.perf_counter() - begun:.0f} s")
     rows = [with_alpha_steps(r, found) if found else r for r, found in zip(rows, reached)]
     seconds = time.perf_counter() - start
     return [assemble(plan, r, seconds) for plan, r in zip(plans, rows)]

@@ -646,6 +646,10 @@ class _Progress:
         points done."""
         self.current = (index, done, total)
 
+    def stage(self, text):
+        """A line about work after the tasks (an orbit chart's continuation along α)."""
+        click.echo(text, err=True)
+
     def cached(self, points):
         """``points`` are done already (from the task cache): the rate and the time left
         count only the points computed from now on."""
