@@ -8,7 +8,8 @@ model of the given mesh at that Ω, as a chart computes it; --nodal for the noda
 max|ρ| at the rule's step count without the joint factor (old) and with it (new), against
 the same engine at four times the old count (its error (1/4)⁶ of the old one). Prints per α
 the worst errors and the factor c the worst point needs on the phase term, 1 + c sin²α, for
-5e-9 (assuming error ∝ S⁻⁶); the rule uses c = floquet._STEPS_PHASE_JOINT. Stable undamped
+5e-9 (assuming error ∝ S⁻⁶); the rule uses c = floquet._STEPS_PHASE_JOINT for reduced models
+and 0 for nodal ones (floquet.phase_joint), whatever the model, "with it" means c. Stable undamped
 points are exact (|ρ| = 1 to round-off) and show errors of 1e-15. Minutes for 22 states.
 """
 
@@ -39,12 +40,9 @@ def main():
     factor = floquet._STEPS_PHASE_JOINT
 
     def count(part, omega, alpha, c):
-        floquet._STEPS_PHASE_JOINT = c
-        try:
-            om, dr = floquet.model_rates(part)
-            return int(floquet.step_count(np.array([omega]), alpha, om, 1.0, dr)[0])
-        finally:
-            floquet._STEPS_PHASE_JOINT = factor
+        om, dr = floquet.model_rates(part)
+        return int(floquet.step_count(np.array([omega]), alpha, om, 1.0, dr,
+                                      phase_joint=c)[0])
 
     def rho(part, omega, alpha, steps):
         phi = floquet._canonical_monodromies(part, np.array([omega]), alpha, steps)

@@ -46,14 +46,13 @@ FLOOR_TRACE = 5e-11  # reference noise on tr Φ (≤ 3e-11) with room
 FORCED_CLAIM = 2e-7  # documented peak accuracy of the forced response, relative (theory §11.3)
 FLOOR_FORCED = 5e-10  # reference noise on the peaks (periodic to ≤ 7e-11) with room
 
-# Worst errors per row (row: (|Δ max|ρ||, |Δ tr Φ| / max(1, |tr Φ|))), measured after the
-# joint factor of the step rule's phase term (docs/theory.md §6.4) with
-# `.venv/bin/python tests/test_batched.py` (before it: worst 7.33e-09, row 1).
+# Worst errors per row (row: (|Δ max|ρ||, |Δ tr Φ| / max(1, |tr Φ|))), measured on main after
+# issue 11's damped step rule with `.venv/bin/python tests/test_batched.py`.
 MEASURED = {
-    0: (8.82e-10, 5.64e-10), 1: (2.46e-09, 5.79e-10), 2: (2.09e-11, 2.31e-11),
-    3: (1.07e-10, 1.24e-10), 4: (2.03e-13, 1.88e-12), 5: (3.48e-11, 2.20e-11),
-    6: (5.73e-12, 1.69e-11), 7: (6.71e-11, 3.12e-11), 8: (3.12e-11, 1.41e-11),
-    9: (2.44e-13, 1.91e-12),
+    0: (1.96e-09, 2.17e-09), 1: (7.33e-09, 2.97e-09), 2: (1.16e-10, 2.10e-10),
+    3: (4.13e-10, 4.74e-10), 4: (3.10e-13, 2.06e-12), 5: (2.09e-10, 3.11e-11),
+    6: (1.45e-11, 3.72e-11), 7: (1.70e-10, 3.97e-10), 8: (1.09e-10, 5.22e-11),
+    9: (6.31e-13, 2.86e-12),
 }
 
 
@@ -107,12 +106,9 @@ ROWS = load_rows()
 FORCED = load_rows(FORCED_CSV)
 PEAKS = ("twist1", "twist2", "torque1")
 # Worst peak error per row, max over the finite points and the three peaks of
-# |ours − reference| / reference, measured with `.venv/bin/python tests/test_batched.py`. A peak
-# lies between the steps (docs/theory.md §11.3), so its error is not monotone in the step
-# count: the joint factor of the step rule lowered rows 0-2 (row 2: 1.28e-07 → 1.21e-08) and
-# raised rows 3, 6, 8 (2.84e-09 → 1.26e-08, 2.48e-09 → 2.08e-08, 4.87e-09 → 1.82e-08).
-FORCED_MEASURED = {0: 9.33e-09, 1: 3.37e-08, 2: 1.21e-08, 3: 1.26e-08, 4: 1.19e-09,
-                   5: 1.52e-08, 6: 2.08e-08, 7: 5.56e-09, 8: 1.82e-08, 9: 4.60e-10}
+# |ours − reference| / reference, measured with `.venv/bin/python tests/test_batched.py`.
+FORCED_MEASURED = {0: 3.09e-08, 1: 7.28e-08, 2: 1.28e-07, 3: 2.84e-09, 4: 2.45e-09,
+                   5: 2.16e-08, 6: 2.48e-09, 7: 1.56e-08, 8: 4.87e-09, 9: 3.19e-10}
 # Rows whose stability-engine path (compute_row) is compared with the chart path: undamped
 # 2×3 (reversible half period), undamped 3×3, and damped 2×2 with ν1 ≠ ν2, ϑ2 ≠ 1.
 ENGINE_ROWS = (2, 7, 9)
@@ -267,12 +263,10 @@ def test_reduced_model_rows_against_the_reference(spec, alpha, axis, measured):
 # change of the step rule or of the matrices does to the accuracy, not only to the step counts.
 def test_compared_points_run_the_batched_branch(errors):
     # The damped step rule (docs/theory.md §14.1) gives the lowest Ω of a damped row meshes of
-    # their own, and the ladder's rungs split rows too (since the joint factor of §6.4, row 2's
-    # first 7 and last 5 Ω have meshes of 184 and 96 steps, so 4 of its 10 compared points), so
-    # there some compared points run the per-point branch; most must not, and at least 5.
+    # their own, so there a few compared points run the per-point branch; most must not.
     for row, (_, _, group, _, _) in errors.items():
         batched = group >= floquet._POLYNOMIAL_MIN_POINTS
-        assert 2 * batched.sum() > len(group) and batched.sum() >= 5, (row, group)
+        assert batched.sum() >= len(group) - 2 and batched.sum() >= 5, (row, group)
 
 
 if __name__ == "__main__":  # print the measured tables above

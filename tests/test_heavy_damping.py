@@ -6,12 +6,9 @@ empirical fits, so both are checked here against ``tests/reference.py`` + DOP853
 1e-12, precomputed in tests/data/reference_heavy.csv by `make reference` (HEAVY_ROWS of
 tests/make_reference.py): two rows of 32 Ω computed the way a sweep computes them (so the
 batched branch runs; ζ = 0.3, and ζ = 0.05 with ν1 = 100 ≠ ν2, ϑ2 ≠ 1, λ > 0), and two
-single points of a p = q = 2 model at ζ = 1 (Ω = 4.5, α = 1.3 and Ω = 6.25, α = 1.2), where the
-self-check doubles the rule's steps. (The points before, Ω = 8 and 6 at α = 1.2, no longer
-need it since the joint factor of the rule's phase term, docs/theory.md §6.4: the rule's count
-is one rung higher and passes the check, with errors 4.2e-10 and 4.8e-10.) Each is computed
-by both row paths, the charts' (``compute_response_row``, forced.py) and the stability
-engine's (``compute_row``, floquet.py), which run the self-check each.
+single points of a p = q = 2 model at ζ = 1, α = 1.2, where the self-check doubles the rule's
+steps. Each is computed by both row paths, the charts' (``compute_response_row``, forced.py)
+and the stability engine's (``compute_row``, floquet.py), which run the self-check each.
 
 Tolerances as in test_batched.py: the documented 1e-8 at every point, and per row MARGIN
 times the error measured (update MEASURED with `.venv/bin/python tests/test_heavy_damping.py`
@@ -37,8 +34,8 @@ HEAVY_CSV = Path(__file__).parent / "data" / "reference_heavy.csv"
 
 # Worst (|Δ max|ρ||, |Δ tr Φ| / max(1, |tr Φ|)) per row, measured with
 # `.venv/bin/python tests/test_heavy_damping.py`.
-MEASURED = {0: (2.47e-12, 7.55e-12), 1: (3.19e-12, 4.70e-12), 2: (1.77e-11, 2.04e-12),
-            3: (1.77e-11, 1.37e-12)}
+MEASURED = {0: (5.07e-12, 1.49e-11), 1: (8.13e-12, 1.23e-11), 2: (1.77e-11, 1.57e-12),
+            3: (1.99e-11, 1.58e-12)}
 
 
 def load_rows():

@@ -42,8 +42,10 @@ def test_every_mode_kept_gives_the_nodal_response(model):
     finite = ~nodal.resonant
     assert finite.sum() >= 20
     for key in QUANTITIES:
-        # undamped, near a forced resonance the twists are ill-conditioned: 2.5e-8 measured
-        bound = 1e-9 if model.damped else 1e-7
+        # the two take different step counts (the joint factor of docs/theory.md §6.4 is the
+        # reduced model's only), so they agree to the engine's accuracy: 2.0e-9 measured
+        # damped; undamped, near a forced resonance the twists are ill-conditioned: 2.5e-8
+        bound = 1e-8 if model.damped else 1e-7
         assert relative(getattr(found, key)[finite], getattr(nodal, key)[finite]) < bound, key
     assert np.allclose(np.abs(floquet.sorted_multipliers(found.monodromy)),
                        np.abs(floquet.sorted_multipliers(nodal.monodromy)), atol=1e-9)
@@ -84,9 +86,9 @@ def test_auto_bases_agree_with_chain_forced_and_with_the_nodal_model(zeta):
     (reduction.reduce(Model((6, 6), zeta=0.01), (4, 4)), np.linspace(0.05, 3.0, 40), 0.9),
     (reduction.reduce(Model((6, 6)), (4, 4)), np.linspace(0.05, 3.0, 40), 0.9),
     (reduction.reduce(Model((6, 6), zeta=0.01), (4, 4)), np.array([0.07, 0.9]), 0.3),
-    # ζ = 1, α = 1.2: the self-check doubles the mesh of Ω = 6.25 (tests/test_heavy_damping.py)
-    (Model((2, 2), zeta=1.0), np.array([6.25, 6.3, 8.0]), 1.2),
-    (reduction.reduce(Model((2, 2), zeta=1.0), (2, 2)), np.array([6.25, 6.3, 8.0]), 1.2),
+    # ζ = 1, α = 1.2: the self-check doubles the mesh of Ω = 6 (tests/test_heavy_damping.py)
+    (Model((2, 2), zeta=1.0), np.array([6.0, 6.05, 8.0]), 1.2),
+    (reduction.reduce(Model((2, 2), zeta=1.0), (2, 2)), np.array([6.0, 6.05, 8.0]), 1.2),
 ])
 def test_multipliers_and_steps_are_the_stability_engines(model, omegas, alpha):
     found = forced.forced_responses(model, omegas, alpha)
@@ -98,8 +100,8 @@ def test_multipliers_and_steps_are_the_stability_engines(model, omegas, alpha):
 def test_the_self_check_doubles_where_the_test_above_needs_it():
     model = Model((2, 2), zeta=1.0)
     omega_max, damping_rate = floquet.model_rates(model)
-    rule = floquet.step_count(np.array([6.25]), 1.2, omega_max, 1.0, damping_rate)
-    assert forced.forced_responses(model, [6.25], 1.2).steps[0] == 2 * rule[0]
+    rule = floquet.step_count(np.array([6.0]), 1.2, omega_max, 1.0, damping_rate)
+    assert forced.forced_responses(model, [6.0], 1.2).steps[0] == 2 * rule[0]
 
 
 def test_a_reduced_chart_has_response_columns_and_point_agrees(tmp_path):

@@ -153,13 +153,10 @@ def test_rho_max_matches_dop853_reference(model, omega, alpha):
 #   steps there: a mesh uniform in τ errs 29× (undamped) and 25× (damped) more at the same
 #   step count;
 # * for p = 2, q = 3 at Ω = 1, α = 0.5 the count is set by the fastest mode (ω_max π/Ω): a
-#   step rule with 1.2 steps per radian instead of 1.6 (128 steps instead of 184) errs 8.6×
+#   step rule with 1.2 steps per radian instead of 1.6 (112 steps instead of 160) errs 8.3×
 #   more.
-# Measured after the joint factor of the step rule's phase term (312 steps at α = 1.4 instead
-# of 256, 184 at α = 0.5 instead of 160); before it 2.19e-10, 8.37e-11, 2.93e-10; the uniform-τ
-# ratios above are from then.
-STEEP_POINTS = [(SEED, 1.0, 1.4, 6.65e-11), (SEED_DAMPED, 1.0, 1.4, 2.49e-11),
-                (FINE, 1.0, 0.5, 1.28e-10)]
+STEEP_POINTS = [(SEED, 1.0, 1.4, 2.19e-10), (SEED_DAMPED, 1.0, 1.4, 8.37e-11),
+                (FINE, 1.0, 0.5, 2.93e-10)]
 
 
 @pytest.mark.parametrize("model, omega, alpha, measured", STEEP_POINTS,

@@ -294,7 +294,7 @@ def forced_responses(system, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTIO
     omega_max, damping_rate = floquet.model_rates(system)
     step_alpha = floquet.step_angle(system, alpha)
     steps = floquet.step_count(omegas, step_alpha, omega_max, resolution, damping_rate,
-                               d).copy()
+                               d, floquet.phase_joint(system)).copy()
     for count in np.unique(steps):
         where = np.flatnonzero(steps == count)
         if floquet._damping_dominated(omegas[where].min(), step_alpha, omega_max,

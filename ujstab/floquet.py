@@ -41,7 +41,8 @@ _GAUSS3 = np.array([0.5 - np.sqrt(15) / 10, 0.5, 0.5 + np.sqrt(15) / 10])
 #                         + joint · (1/cos α − 1)
 #                         + damped · (π c_max / Ω)^(3/4) · (1 + joint_damped · sin α),
 # where c_max is the largest damping rate of the model (docs/theory.md §14). The factor
-# (1 + phase_joint · sin²α) covers reduced models at large α (docs/theory.md §6.4, §14.2).
+# (1 + phase_joint · sin²α) covers reduced models at large α (docs/theory.md §6.4, §14.2);
+# nodal models have phase_joint = 0 (:func:`phase_joint`).
 _STEPS_BASE = 12
 _STEPS_PER_RADIAN = 1.6
 _STEPS_PHASE_JOINT = 1.1
@@ -106,8 +107,16 @@ def model_rates(model):
     return omega_max, float(max(rates.max(), 0.0))
 
 
+def phase_joint(model):
+    """The joint factor's coefficient in the step rule's phase term for ``model``
+    (docs/theory.md §6.4): :data:`_STEPS_PHASE_JOINT` for a reduced model (two shafts or a
+    chain), whose fastest mode is a static correction that the joint drives directly, 0 for
+    a nodal model, which keeps the claim without it."""
+    return _STEPS_PHASE_JOINT if getattr(model, "full", None) is not None else 0.0
+
+
 def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION, damping_rate=0.0,
-               states=8):
+               states=8, phase_joint=0.0):
     """Magnus steps over one period for the point (Ω, α); a multiple of 8.
 
     omega : dimensionless input speed Ω, scalar or array. [-]
@@ -116,6 +125,7 @@ def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION, damping_r
     resolution : multiplies the count; error falls roughly as resolution⁻⁶.
     damping_rate : c_max of :func:`model_rates` (0 without damping). [-]
     states : state size 2n of the model (named in the message).
+    phase_joint : the joint factor's coefficient, :func:`phase_joint` of the model. [-]
     Raises :class:`SolverRangeError` where a point needs more than :data:`MAX_STEPS`.
     """
     omega = np.asarray(omega, dtype=float)
@@ -124,7 +134,7 @@ def step_count(omega, alpha, omega_max, resolution=DEFAULT_RESOLUTION, damping_r
         damped = (np.pi * damping_rate / omega) ** _DAMPED_POWER
         raw = resolution * (_STEPS_BASE
                             + _STEPS_PER_RADIAN * phase
-                            * (1.0 + _STEPS_PHASE_JOINT * np.sin(alpha) ** 2)
+                            * (1.0 + phase_joint * np.sin(alpha) ** 2)
                             + _STEPS_JOINT * (1.0 / np.cos(alpha) - 1.0)
                             + _STEPS_DAMPED * damped
                             * (1.0 + _STEPS_DAMPED_JOINT * np.sin(alpha)))
@@ -464,7 +474,8 @@ def monodromies(model, omegas, alpha, resolution=DEFAULT_RESOLUTION, method="mag
         return phi, np.zeros(len(omegas), dtype=int)
     omega_max, damping_rate = model_rates(model)
     step_alpha = step_angle(model, alpha)
-    steps = step_count(omegas, step_alpha, omega_max, resolution, damping_rate, d)
+    steps = step_count(omegas, step_alpha, omega_max, resolution, damping_rate, d,
+                       phase_joint(model))
     canonical = np.empty((len(omegas), d, d))
     steps = steps.copy()
     for count in np.unique(steps):

@@ -913,7 +913,8 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
     d = 2 * n
     # The stability engine's step rule, damping term included (docs/theory.md §14.1).
     omega_max, damping_rate = floquet.model_rates(model)
-    steps = floquet.step_count(omegas, alpha, omega_max, resolution, damping_rate, d).copy()
+    steps = floquet.step_count(omegas, alpha, omega_max, resolution, damping_rate, d,
+                               floquet.phase_joint(model)).copy()
     canonical, condition, w0, peaks = _periodic_responses(model, omegas, alpha, steps)
     first_counts = steps.copy()
     for count in np.unique(first_counts):

@@ -57,7 +57,8 @@ def sweep_seconds(config, jobs):
             d = 2 * model.n_free  # (each speed's own basis with modes = "auto")
             omega_max, damping = floquet.model_rates(model)
             steps = floquet.step_count(omegas[where], alpha, omega_max, solver.resolution,
-                                       damping, states=d)
+                                       damping, states=d,
+                                       phase_joint=floquet.phase_joint(model))
             total += float(np.sum(steps)) * (d / 8.0) ** _STATE_POWER
     seconds = total * len(rows) / len(picked) * _STEP_SECONDS
     if solver.about == "orbit":
@@ -91,7 +92,7 @@ def check_point(model, omega, alpha, solver):
     d = 2 * model.n_free
     omega_max, damping = floquet.model_rates(model)
     steps = int(floquet.step_count(omega, floquet.step_angle(model, alpha), omega_max,
-                                   solver.resolution, damping, d))
+                                   solver.resolution, damping, d, floquet.phase_joint(model)))
     seconds = steps * (d / 8.0) ** _STATE_POWER * _STEP_SECONDS
     if solver.about == "orbit":
         seconds *= _ORBIT_FACTOR

@@ -218,7 +218,8 @@ def check_grid(config):
             exact.step_count(omega_min, alpha, omega_max, config.solver.resolution, damping)
         elif config.solver.method == "magnus6":
             floquet.step_count(omega_min, floquet.step_angle(model, alpha), omega_max,
-                               config.solver.resolution, damping, 2 * model.n_free)
+                               config.solver.resolution, damping, 2 * model.n_free,
+                               floquet.phase_joint(model))
 
 
 def compute_row(model_spec, solver, omegas, alpha, length_ratio):
