@@ -641,7 +641,8 @@ def forced_response(model: Model | _cfg.Config, omega: float | Sequence[float] |
     given) sets the angle of every joint, or of the joint a config's [sweep] varies; without
     it the joints keep their own angles. A reduced two-shaft model (``modes``) is analysed
     with the basis its [model] chooses; under ``modes = "auto"`` each speed with its own
-    (docs/theory.md §12), as charts do.
+    (docs/theory.md §12), as charts do, and then ``initial_state`` and ``monodromy`` are NaN
+    beyond a speed's own basis (:func:`ujstab.forced.joined`).
     """
     from . import forced, reduction
 
