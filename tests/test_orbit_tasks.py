@@ -229,3 +229,23 @@ def test_the_continuation_along_alpha_is_the_same_bytes_for_any_task_split(tmp_p
         write_grid_csv(result, path)
         files.append(path.read_bytes())
     assert files[0] == files[1], "the grid CSV depends on the task split"
+
+
+def test_a_part_whose_first_point_needs_the_column_before_shoots_it():
+    # Ω = 1.2 at α = 0.5 and 0.6: the linear start fails and one whole step from the orbit at
+    # Ω = 1.15 reaches it (measured), so a part of the row from Ω = 1.2 on must shoot Ω = 1.15
+    # too, as the whole row does, or it would leave Ω = 1.2 without an orbit
+    sweep = _orbit_sweep_module()
+    conf = with_overrides(parse_config({"name": "c", "sweep": {"omega": [1.15, 1.25, 3],
+                                                               "alpha": [0.5, 0.6, 2]}}),
+                          about="orbit")
+    rows, omegas = sweep.grid_rows(conf), conf.sweep.omega.values()
+    whole = sweep.compute_task(conf.model, conf.solver, omegas, rows)
+    assert [list(r[4]["orbit"]) for r in whole] == [["converged"] * 3] * 2
+    (a, r), (b, _) = rows
+    parts = [(a, r, 1, 3), (b, r, 1, 2)]
+    out = sweep.compute_task(conf.model, conf.solver, omegas, parts)
+    want = [tuple(x[slice(*sweep.row_span(p, 3))] for x in row[:4])
+            + ({k: v[slice(*sweep.row_span(p, 3))] for k, v in row[4].items()},)
+            for p, row in zip(parts, whole)]
+    assert _task_bytes(out) == _task_bytes(want)
