@@ -81,6 +81,13 @@ def _task_bytes(output):
     return out
 
 
+def _columns_of(sweep, parts, rows):
+    """The columns [first, stop) of each part (a row entry) cut from its whole row's output."""
+    return [tuple(x[slice(*sweep.row_span(p, len(row[0])))] for x in row[:4])
+            + ({k: v[slice(*sweep.row_span(p, len(row[0])))] for k, v in row[4].items()},)
+            for p, row in zip(parts, rows)]
+
+
 def test_orbit_rows_are_the_same_bits_in_any_task_split():
     # Ω = 1.2 ≈ ω2/2: the linear start fails at both rows, and so does the whole step from
     # Ω = 1.1, shot for the two rows together (the continuation along α comes after the
@@ -108,9 +115,7 @@ def test_orbit_rows_are_the_same_bits_in_any_task_split():
     (a, r), (b, _) = rows
     for parts in ([(a, r, 1, 3)], [(a, r, 2, 3), (b, r, 0, 2)], [(a, r, 0, 1), (b, r)]):
         out = sweep.compute_task(conf.model, conf.solver, omegas, parts)
-        want = [tuple(x[slice(*sweep.row_span(p, 3))] for x in whole[:4])
-                + ({k: v[slice(*sweep.row_span(p, 3))] for k, v in whole[4].items()},)
-                for p in parts for whole in [together[rows.index(p[:2])]]]
+        want = _columns_of(sweep, parts, [together[rows.index(p[:2])] for p in parts])
         assert [len(o[0]) for o in out] == [len(w[0]) for w in want]
         assert _task_bytes(out) == _task_bytes(want), parts
 
@@ -245,7 +250,4 @@ def test_a_part_whose_first_point_needs_the_column_before_shoots_it():
     (a, r), (b, _) = rows
     parts = [(a, r, 1, 3), (b, r, 1, 2)]
     out = sweep.compute_task(conf.model, conf.solver, omegas, parts)
-    want = [tuple(x[slice(*sweep.row_span(p, 3))] for x in row[:4])
-            + ({k: v[slice(*sweep.row_span(p, 3))] for k, v in row[4].items()},)
-            for p, row in zip(parts, whole)]
-    assert _task_bytes(out) == _task_bytes(want)
+    assert _task_bytes(out) == _task_bytes(_columns_of(sweep, parts, whole))
