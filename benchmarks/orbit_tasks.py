@@ -1,6 +1,7 @@
-"""An orbit chart's tasks: CPU time against predicted cost, the time left, the lead's overhead.
+"""An orbit chart's tasks: CPU time against predicted cost, and the time left.
 
-fig2 about the exact orbit (``ujstab sweep configs/fig2.toml --about orbit --grid NXxNY``):
+fig2 about the exact orbit (``ujstab sweep configs/fig2.toml --about orbit --grid NXxNY``),
+whose tasks are bands of columns of all rows (a lead band of the largest Ω first):
 
   * every task of the plan computed here, one after the other, in this process (CPU time of
     this process: the machine's load does not enter it the way it enters wall time), beside
@@ -9,13 +10,10 @@ fig2 about the exact orbit (``ujstab sweep configs/fig2.toml --about orbit --gri
     first task is back;
   * the time left of the progress lines played out with those CPU times as the tasks'
     durations on ``--slots`` workers (:class:`ujstab.backends._Clock`, as ``run_plans``
-    uses it), against the true time left at every report;
-  * with ``--lead``: the lead task's overhead, side by side in one run: the lead task and
-    the next (which carries the rest of the first row) against that next task with the
-    whole first row instead, alternated ``--repeat`` times (best of each), and the first
-    row's bytes compared between the two.
+    uses it), against the true time left at every report. (The continuation along α after
+    the tasks is not in them.)
 
-    nice -n 10 .venv/bin/python benchmarks/orbit_tasks.py [--grid 100x50] [--lead]
+    nice -n 10 .venv/bin/python benchmarks/orbit_tasks.py [--grid 100x50]
 """
 
 import argparse
@@ -43,15 +41,16 @@ def cpu(task, plan):
 def tasks_table(plan, slots):
     """Measure every task; print them and the time left as the progress lines give it."""
     order = plan.dispatch_order
-    print(f"{'task':>4} {'rows':>5} {'alpha':>13} {'predicted':>9} {'CPU':>7} {'ratio':>6}")
+    print(f"{'task':>4} {'rows':>5} {'columns':>9} {'predicted':>9} {'CPU':>7} {'ratio':>6}")
     seconds, costs = [], []
     for i in order:
         chunk = plan.chunks[i]
         spent, _ = cpu(chunk, plan)
         seconds.append(spent)
         costs.append(plan.cost(i))
-        alphas = [row[0] for row in chunk]
-        print(f"{i:>4} {len(chunk):>5} {min(alphas):5.3f}–{max(alphas):5.3f} "
+        spans = {sweep.row_span(row, len(plan.omegas)) for row in chunk}
+        columns = "/".join(f"{a}–{b}" for a, b in sorted(spans))
+        print(f"{i:>4} {len(chunk):>5} {columns:>9} "
               f"{costs[-1]:9.1f} {spent:7.1f} {spent / costs[-1]:6.2f}", flush=True)
     ratio = np.array(seconds) / np.array(costs)
     print(f"total: predicted {sum(costs):.1f} s, CPU {sum(seconds):.1f} s; measured/predicted "
@@ -80,40 +79,10 @@ def replay(costs, seconds, slots):
         print(f"  at {end:6.1f} s: estimated {left:6.1f} s left, true {true:6.1f} s{off}")
 
 
-def lead_overhead(plan, repeat):
-    """The lead's CPU cost against the first row shot whole in the next task."""
-    lead, rest = plan.chunks[0], plan.chunks[1]
-    whole = [plan.rows[0]] + rest[1:]
-    best = {"lead": np.inf, "next": np.inf, "whole": np.inf}
-    for _ in range(repeat):
-        for name, task in (("lead", lead), ("next", rest), ("whole", whole)):
-            spent, output = cpu(task, plan)
-            best[name] = min(best[name], spent)
-            if name == "lead":
-                tail = output[0]
-            elif name == "next":
-                head = output[0]
-            else:
-                row = output[0]
-    joined = sweep._joined([head, tail])
-    same = all(a.tobytes() == b.tobytes() for a, b in zip(joined[:4], row[:4])) and all(
-        joined[4][k].tobytes() == row[4][k].tobytes() for k in row[4])
-    first = lead[0][2]
-    print(f"lead: Ω from column {first} of {len(plan.omegas)} of row α = {lead[0][0]:g}: "
-          f"{best['lead']:.2f} s CPU (predicted {plan.cost(0):.2f} s)")
-    extra = best["lead"] + best["next"] - best["whole"]
-    print(f"next task with the rest of the row {best['next']:.2f} s, with the whole row "
-          f"{best['whole']:.2f} s: the lead costs {extra:+.2f} s CPU "
-          f"({100 * extra / best['whole']:+.1f} % of that task); first row's bytes "
-          f"{'identical' if same else 'DIFFER'}")
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--grid", default="100x50")
     parser.add_argument("--slots", type=int, default=2)
-    parser.add_argument("--lead", action="store_true", help="only the lead's overhead")
-    parser.add_argument("--repeat", type=int, default=2)
     args = parser.parse_args()
     nx, ny = (int(v) for v in args.grid.split("x"))
     config = with_overrides(with_grid(load_config(FIG2), nx, ny), about="orbit")
@@ -122,10 +91,7 @@ def main():
           f"load {os.getloadavg()[0]:.1f} at the start", flush=True)
     sweep.compute_task(config.model, config.solver, plan.omegas[-2:],
                        [plan.rows[0]])  # warm-up: imports
-    if args.lead:
-        lead_overhead(plan, args.repeat)
-    else:
-        tasks_table(plan, args.slots)
+    tasks_table(plan, args.slots)
     print(f"load {os.getloadavg()[0]:.1f} at the end")
 
 

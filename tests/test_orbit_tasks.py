@@ -8,6 +8,7 @@ under `make test` (pytest-xdist distributes whole files).
 import numpy as np
 import pytest
 
+from ujstab import floquet
 from ujstab.config import parse_config, with_overrides
 
 # --- A point's orbit does not depend on the points shot with it (issue 13) -------------------
@@ -120,89 +121,123 @@ def test_orbit_rows_are_the_same_bits_in_any_task_split():
         assert _task_bytes(out) == _task_bytes(want), parts
 
 
-def test_orbit_plan_sends_a_part_of_a_row_first_and_costs_it_lower():
+def test_orbit_plan_cuts_bands_of_columns_of_all_rows_and_sends_the_largest_omega_first():
     sweep = _orbit_sweep_module()
 
-    def plan(nx, ny, low=0.05):
+    def plan(nx, ny, low=0.05, length_ratio=False):
+        sweep_table = {"omega": [low, 6.0, nx], "alpha": [0.0, 1.2, ny]}
+        if length_ratio:
+            sweep_table = {"omega": [low, 6.0, nx], "length_ratio": [0.5, 2.0, ny],
+                           "alpha": 0.5}
         return sweep.plan_sweep(with_overrides(parse_config(
-            {"name": "c", "sweep": {"omega": [low, 6.0, nx], "alpha": [0.0, 1.2, ny]}}),
-            about="orbit"))
+            {"name": "c", "sweep": sweep_table}), about="orbit"))
+
+    def spans(plan):
+        return [sorted({sweep.row_span(row, len(plan.omegas)) for row in chunk})
+                for chunk in plan.chunks]
 
     big = plan(200, 21)
-    (lead,), (rest, *_) = big.chunks[:2]
-    first = lead[2]
-    # the lead task is the largest Ω of the first row (the fewest steps), predicted to cost
-    # at most _ORBIT_LEAD_SECONDS; the rest of that row starts the next task
-    assert 0 < first < 200 and lead == (*big.rows[0], first, 200)
-    assert rest == (*big.rows[0], 0, first)
+    # every task has every row, each once, over one band of columns; the bands tile the row
+    for chunk in big.chunks:
+        assert [row[:2] for row in chunk] == big.rows
+    bands = [span for (span,) in spans(big)]
+    assert sorted(bands) == [(a, b) for a, b in zip([0] + [b for _, b in sorted(bands)],
+                                                     [b for _, b in sorted(bands)])]
+    assert sorted(bands)[-1][1] == 200 and len(bands) == 1 + sweep._ORBIT_TASKS
+    # the lead task is the largest Ω (the fewest steps), predicted to cost at most
+    # _ORBIT_LEAD_SECONDS, one column more would not fit; the chunks run down in Ω
+    lead = bands[0]
+    assert lead[1] == 200 and 0 < lead[0] < 200 and big.lead == 1
     assert big.cost(0) <= sweep._ORBIT_LEAD_SECONDS
-    assert sweep.orbit_task_cost([0.0], [big._steps(None)(0.0)]) > sweep._ORBIT_LEAD_SECONDS
-    assert [len(c) for c in big.chunks] == [1, 6, 5, 5, 5]
-    assert [r for c in big.chunks[1:] for r in c if len(r) == 2] == big.rows[1:]
-    assert big.points(0) + big.points(1) == 200 * 6 and big.widths(1)[1:] == [200] * 5
-    assert big.dispatch_order == [0, 4, 3, 2, 1]
-    costs = [big.cost(i) for i in range(len(big.chunks))]
-    assert costs[0] < min(costs[1:]) / 4 and costs[1:] == sorted(costs[1:])
-    # a row cheap enough as a whole goes first whole
-    short = plan(20, 21, low=2.0)
-    assert short.chunks[0] == [short.rows[0]] and [len(c) for c in short.chunks] == [1, 5, 5, 5, 5]
-    # below 20 rows a lead task would cost more than it is worth: 4 tasks as before
-    assert [len(c) for c in plan(200, 19).chunks] == [5, 5, 5, 4]
-    assert plan(200, 19).dispatch_order == [3, 2, 1, 0]
+    assert sweep._band_costs(big)(lead[0] - 1, 200) > sweep._ORBIT_LEAD_SECONDS
+    assert [b for _, b in bands] == sorted([b for _, b in bands], reverse=True)
+    # the dispatch order sends the lead, then the band of the lowest Ω
+    assert big.dispatch_order == [0, 4, 3, 2, 1] and bands[4][0] == 0
+    # the bands below the lead cost about the same (the widest costs at most … the cheapest)
+    costs = [big.cost(i) for i in range(1, len(big.chunks))]
+    assert max(costs) <= 1.5 * min(costs)
+    # the fast sum of the band costs is orbit_task_cost itself
+    for i in range(len(big.chunks)):
+        assert sweep._band_costs(big)(*bands[i]) == pytest.approx(big.cost(i), rel=1e-12)
+    # below _ORBIT_LEAD_ROWS rows: no lead, bands only
+    small = plan(200, 19)
+    assert small.lead == 0 and len(small.chunks) == sweep._ORBIT_TASKS
+    assert small.dispatch_order == [3, 2, 1, 0]
+    # at most one band per column
+    assert [len(c) for c in plan(2, 19).chunks] == [19, 19]
+    # sweeps of l2/l1 have a model per row: whole rows per task, as before
+    ratio = plan(200, 21, length_ratio=True)
+    assert all(len(row) == 2 or row[:2] == ratio.rows[0]
+               for chunk in ratio.chunks for row in chunk)
 
 
-# CPU seconds of fig2's orbit tasks (the lead task of the first row from column 10 (200 Ω)
-# or 2 (100 Ω) on, then the plan's 4 tasks), each computed alone in one process, with
-# counters around the integrator (22 Dec 2026, load 2.4–6.4; CPU time does not grow with the
-# load the way wall time does; benchmarks/orbit_tasks.py measures the same without the
-# counters). The tasks span 1.2 s to 208 s.
-MEASURED_TASK_CPU = {(200, 100): (10, [1.2, 22.8, 41.7, 93.1, 208.0]),
-                     (100, 50): (2, [1.8, 11.5, 17.7, 38.9, 96.0])}
+# CPU seconds of fig2's orbit tasks, the plan's bands of columns (in chunk order: the lead of
+# the largest Ω, then down in Ω), each computed alone in one process by
+# `benchmarks/orbit_tasks.py --grid NXxNY` (26 Dec 2026, load 0.6–0.9). The model's three
+# seconds were fitted to the same tasks on the plan before this one (bands of the previous
+# constants).
+MEASURED_TASK_CPU = {(200, 100): ([(194, 200), (62, 194), (11, 62), (2, 11), (0, 2)],
+                                  [1.1, 15.8, 20.4, 18.9, 15.6]),
+                     (100, 50): ([(90, 100), (21, 90), (4, 21), (1, 4), (0, 1)],
+                                 [1.0, 5.2, 7.6, 10.5, 4.9])}
 
 
 @pytest.mark.parametrize("grid", sorted(MEASURED_TASK_CPU))
 def test_orbit_task_costs_follow_the_measured_cpu(grid):
     # the time left rescales the predicted costs by the measured times of the tasks back, so
-    # what matters is their ratios: measured/predicted within 0.83–1.16 for these 10 tasks
-    # (the model was fitted on them); the earlier model had 0.29–1.67 at 200 × 100
+    # what matters is their ratios: measured/predicted 0.81–1.13 at 200 × 100 and 0.70–1.52
+    # at 100 × 50 (where one band, Ω = 0.11–0.23, takes twice its neighbours); before the
+    # refit the bands took 0.28–0.68 of it
     from ujstab.config import load_config, with_grid
 
     sweep = _orbit_sweep_module()
     plan = sweep.plan_sweep(with_overrides(with_grid(load_config("configs/fig2.toml"), *grid),
                                            about="orbit"))
-    (first, measured), row = MEASURED_TASK_CPU[grid], plan.rows[0]
-    chunks = [[(*row, first, grid[0])], [(*row, 0, first)] + plan.chunks[1][1:]] + plan.chunks[2:]
-    plan = sweep.SweepPlan(plan.config, plan.omegas, plan.rows, chunks, 1)
-    ratio = np.array(measured) / [plan.cost(i) for i in range(5)]
-    assert np.all((0.75 <= ratio) & (ratio <= 1.25)), ratio
-    assert ratio.max() / ratio.min() <= 1.4, ratio
+    spans, measured = MEASURED_TASK_CPU[grid]
+    assert [sweep.row_span(chunk[0], grid[0]) for chunk in plan.chunks] == spans
+    ratio = np.array(measured) / [plan.cost(i) for i in range(len(plan.chunks))]
+    assert np.all((0.65 <= ratio) & (ratio <= 1.6)), ratio
+    assert ratio.max() / ratio.min() <= 2.3, ratio
 
 
 def test_orbit_sweep_csv_is_the_same_bytes_for_any_task_split_and_jobs(tmp_path, monkeypatch):
     from ujstab.report import write_grid_csv
 
     sweep = _orbit_sweep_module()
-    conf = with_overrides(parse_config({"name": "s", "sweep": {"omega": [1.1, 1.3, 3],
+    conf = with_overrides(parse_config({"name": "s", "sweep": {"omega": [1.1, 1.3, 5],
                                                                "alpha": [0.2, 0.4, 9]}}),
                           about="orbit")
-    # the plan's 4 tasks after a lead task of the first row's last Ω (the rest of that row
-    # starts the next task), with 2 jobs; every row a task of its own, with 1 job
-    runs = {"plan, 2 jobs": (sweep._ORBIT_TASKS, 9, 0.0, 2),
-            "a row per task, 1 job": (9, 10, 2.0, 1)}
-    files = {}
-    for name, (tasks, lead_rows, lead_seconds, jobs) in runs.items():
+    bands = sweep.plan_sweep
+
+    def rows_apart(config):  # every whole row a task of its own
+        plan = bands(config)
+        return sweep.SweepPlan(plan.config, plan.omegas, plan.rows, [[r] for r in plan.rows])
+
+    # two bands of columns below a lead of the last Ω, with 2 jobs; one band per column,
+    # with 1 job; every whole row a task of its own, with 1 job
+    runs = {"2 bands and a lead, 2 jobs": (2, 9, 0.0, bands, 2),
+            "a band per column, 1 job": (5, 10, 2.0, bands, 1),
+            "a row per task, 1 job": (4, 10, 2.0, rows_apart, 1)}
+    files, splits = {}, set()
+    for name, (tasks, lead_rows, lead_seconds, planner, jobs) in runs.items():
         monkeypatch.setattr(sweep, "_ORBIT_TASKS", tasks)
         monkeypatch.setattr(sweep, "_ORBIT_LEAD_ROWS", lead_rows)
         monkeypatch.setattr(sweep, "_ORBIT_LEAD_SECONDS", lead_seconds)
+        monkeypatch.setattr(sweep, "plan_sweep", planner)
         plan = sweep.plan_sweep(conf)
-        assert [plan.widths(i) for i in range(len(plan.chunks))] == \
-            {4: [[1], [2, 3, 3], [3, 3], [3, 3], [3, 3]], 9: [[3]] * 9}[tasks]
+        split = tuple(tuple(sorted((row[:2], sweep.row_span(row, 5)) for row in chunk))
+                      for chunk in plan.chunks)
+        assert sorted(len(c) for c in split) == {"2 bands and a lead, 2 jobs": [9, 9, 9],
+                                                 "a band per column, 1 job": [9] * 5,
+                                                 "a row per task, 1 job": [1] * 9}[name]
+        splits.add(split)
         path = tmp_path / f"{len(files)}.csv"
         write_grid_csv(sweep.run_sweep(conf, jobs=jobs), path)
         files[name] = path.read_bytes()
+    assert len(splits) == 3
     # the continuation along α ran at Ω = 1.2 (measured: the rows leave it without an orbit
     # at α = 0.3, 0.325 and 0.35, and the continuation reaches all three from α = 0.275)
-    assert files["plan, 2 jobs"].count(b"failed") == 0
+    assert files["2 bands and a lead, 2 jobs"].count(b"failed") == 0
     assert len(set(files.values())) == 1, "the grid CSV depends on the task split"
 
 
@@ -251,3 +286,92 @@ def test_a_part_whose_first_point_needs_the_column_before_shoots_it():
     parts = [(a, r, 1, 3), (b, r, 1, 2)]
     out = sweep.compute_task(conf.model, conf.solver, omegas, parts)
     assert _task_bytes(out) == _task_bytes(_columns_of(sweep, parts, whole))
+
+
+@pytest.mark.parametrize("zeta", [0.0, 0.3])
+def test_linear_starts_of_some_columns_are_the_whole_rows_bits(zeta):
+    # A band of columns shoots from linear starts computed at its columns only; they must
+    # be the whole row's bits. A step-count group of fewer than 8 points takes another way
+    # to its commutators, and with heavy damping (ζ = 0.3 at low Ω) the group's lowest Ω
+    # runs the step-doubling self-check, so the columns alone would not do.
+    from ujstab import exact, forced
+
+    sweep = _orbit_sweep_module()
+    conf = parse_config({"name": "c", "model": {"zeta": zeta},
+                         "sweep": {"omega": [0.2 if zeta else 0.05, 6.0, 60],
+                                   "alpha": [0.0, 1.0, 2]}})
+    model, omegas, alpha = conf.model.model(None), conf.sweep.omega.values(), 0.8
+    omega_max, damping = floquet.model_rates(model)
+    if zeta:
+        assert floquet._damping_dominated(omegas[0], alpha, omega_max, damping)
+    whole = exact.kinematic_state(model, alpha) + forced.forced_responses(
+        model, omegas, alpha).initial_state
+    bare = 0
+    for columns in ([0], [1, 2], list(range(5, 9)), list(range(20, 26)), [59],
+                    list(range(30, 60, 7))):
+        got = sweep._linear_starts(model, omegas, alpha, columns, 1.0)
+        assert got.tobytes() == whole[columns].tobytes(), columns
+        alone = exact.kinematic_state(model, alpha) + forced.forced_responses(
+            model, omegas[columns], alpha).initial_state
+        bare += alone.tobytes() != whole[columns].tobytes()
+    assert bare > 0  # the columns alone are not the row's bits: the padding matters
+
+
+def test_the_continuation_along_alpha_reaches_the_same_orbits_shooting_ahead(monkeypatch):
+    # A round of the continuation along α also shoots up to _ALPHA_AHEAD − 1 points above
+    # a run's first from the same secant; a point counts only where the run below it in the
+    # round converged. That reaches the points and orbits of one point per round
+    # (test_orbit_sweep.py's grid: 7 points in 3 columns, runs of up to 3)
+    sweep = _orbit_sweep_module()
+    conf = with_overrides(parse_config({"name": "s", "sweep": {"omega": [0.5, 3.0, 26],
+                                                               "alpha": [0.0, 0.9, 10]}}),
+                          about="orbit")
+    plan = sweep.plan_sweep(conf)
+    rows = sweep.whole_rows(plan, [sweep.compute_task(*plan.args(i))
+                                   for i in range(len(plan.chunks))])
+    found, default = {}, sweep._ALPHA_AHEAD
+    for ahead in (1, 2, default):
+        monkeypatch.setattr(sweep, "_ALPHA_AHEAD", ahead)
+        (task,) = sweep.alpha_step_tasks(plan, rows, 1)
+        found[ahead] = {(c, j): point for c, j, point in sweep.compute_alpha_steps(*task)}
+    assert len(found[1]) == 7 and found[1].keys() == found[2].keys() == found[default].keys()
+    for ahead in (2, default):
+        for key, point in found[ahead].items():
+            assert abs(point[0][0][0]) == pytest.approx(abs(found[1][key][0][0][0]), abs=1e-8)
+            assert np.allclose(point[4]["state"], found[1][key][4]["state"], atol=1e-8)
+
+
+def test_a_round_along_alpha_reaches_a_point_only_above_a_reached_run(monkeypatch):
+    # the bookkeeping of the rounds, with a stand-in for the shooting: in a column whose
+    # rows 1–6 have no orbit, row 3 is not reached from the secant below row 1 but row 4
+    # would be; row 4 must not count in that round (its run below it broke), row 3 is shot
+    # again from row 2's orbit in the next round, and the run goes on from there
+    from types import SimpleNamespace
+
+    from ujstab import exact
+
+    sweep = _orbit_sweep_module()
+    conf = parse_config({"name": "s", "sweep": {"omega": [1.0, 2.0, 2],
+                                                "alpha": [0.0, 0.7, 8]}})
+    alphas = conf.sweep.alpha.values()
+    d = 2 * conf.model.model(None).n_free
+    shots = []
+
+    def shoot(model, omegas, targets, guesses, *args, max_iterations=None, **kwargs):
+        rounds = len(shots)
+        shots.append([int(round(a / 0.1)) for a in targets])
+        return [SimpleNamespace(success=not (rounds == 0 and round(a / 0.1) == 3),
+                                initial_state=np.full(d, a)) for a in targets]
+
+    monkeypatch.setattr(exact, "periodic_orbits", shoot)
+    monkeypatch.setattr(sweep, "_orbit_row", lambda found, d: found[0].initial_state[0])
+    monkeypatch.setattr(sweep, "_ALPHA_AHEAD", 4)
+    states = np.full((8, d), np.nan)
+    states[0] = 0.0
+    status = np.array(["converged"] + ["failed"] * 6 + ["converged"])
+    reached = sweep.compute_alpha_steps(conf.model, conf.solver, np.array([1.0, 2.0]),
+                                        alphas, None, [(1, states, status, np.arange(8))])
+    # round 1: rows 1–4 (3 fails: the run stops at 2, and 4 does not count); round 2: rows
+    # 3–6 from row 2's orbit
+    assert shots == [[1, 2, 3, 4], [3, 4, 5, 6]]
+    assert [row for _, row, _ in reached] == [1, 2, 3, 4, 5, 6]

@@ -79,6 +79,10 @@ _STEPS_DAMPED = 1.0
 # [rad, -] (the orbit would be on another branch, if any) or its residual grew this much.
 _NEWTON_REACH = np.pi
 _NEWTON_GROWTH = 1e3
+_BLOCK_POINTS = 512  # points shot together at most (docs/theory.md §11.6): a block's work
+# arrays stay in the cache (a variational step of fig2's model: 15–18 µs per point in blocks of
+# 256–1024, 20–27 µs in 2048–4096), and fig2's 20,000 points of a 200 × 100 chart in one
+# batch took 3.2 GB
 
 
 @dataclass(frozen=True)
@@ -601,7 +605,8 @@ def periodic_orbits(model, omegas, alphas, guesses=None, tolerance=floquet.DEFAU
         all) start from the kinematic motion.
     tolerance : unstable where max|ρ| > 1 + tolerance. [-]
     residual_tolerance : Newton stops once max |P(z0)| is at most this. [rad, -]
-    max_iterations : Newton steps before giving up.
+    max_iterations : Newton steps before giving up, one for all points or one per point
+        (shape (B,); "rk8" only).
     resolution : multiplies the step count of :func:`step_count`.
     method : "rk8" (fixed steps, batched) or "dop853" (adaptive reference, one point at a time).
     system : a precomputed :func:`exact_system` of ``model`` (saves work across calls).
@@ -628,12 +633,14 @@ def periodic_orbits(model, omegas, alphas, guesses=None, tolerance=floquet.DEFAU
         usable = np.all(np.isfinite(guesses), axis=1)
         start[usable] = guesses[usable] - offset
 
+    limits = np.broadcast_to(np.asarray(max_iterations, dtype=int), omegas.shape)
+
     def shoot(where, starts):
         if method == "dop853":
             return [_shoot_dop853(system, starts[i], omegas[i], alphas[i], residual_tolerance,
-                                  max_iterations) for i in where], np.zeros(len(where), int)
+                                  int(limits[i])) for i in where], np.zeros(len(where), int)
         return _shoot_rk8(system, starts[where], omegas[where], alphas[where],
-                          residual_tolerance, max_iterations, resolution)
+                          residual_tolerance, limits[where], resolution)
 
     found, steps = shoot(np.arange(len(omegas)), start)
     retry = np.flatnonzero(usable & np.array([f.status != CONVERGED for f in found]))
@@ -723,8 +730,21 @@ def _shoot_rk8(system, start, omegas, alphas, residual_tolerance, max_iterations
         z0[:, :n] = 0.0  # symmetric orbits have x(0) = 0
         start = z0.copy()
     book = _Newton(batch, d)
-    _newton_group(system, z0, omegas, alphas, steps, symmetric, start, book,
-                  residual_tolerance, max_iterations)
+    limits = np.broadcast_to(np.asarray(max_iterations), (batch,))
+    # In blocks of at most _BLOCK_POINTS points of neighbouring step counts: a point's bits
+    # are its own in any batch, and a block's work arrays stay within the cache
+    order = np.argsort(-steps, kind="stable")
+    for first in range(0, batch, _BLOCK_POINTS):
+        block = order[first : first + _BLOCK_POINTS]
+        part = _Newton(len(block), d)
+        z_part = z0[block]
+        _newton_group(system, z_part, omegas[block], alphas[block], steps[block], symmetric,
+                      start[block], part, residual_tolerance, limits[block])
+        z0[block] = z_part
+        for name in ("status", "residual", "iterations", "monodromy"):
+            getattr(book, name)[block] = getattr(part, name)
+        for j, i in enumerate(block):
+            book.path[i], book.path_tau[i] = part.path[j], part.path_tau[j]
     found = [_Shot(z0[i], int(book.status[i]), float(book.residual[i]), int(book.iterations[i]),
                    book.monodromy[i], book.path_tau[i], book.path[i], symmetric=symmetric)
              for i in range(batch)]
@@ -747,7 +767,8 @@ def _newton_group(system, z0, omegas, alphas, steps, symmetric, start, book,
     active = np.arange(len(group))
     eye = np.eye(d)
     r = floquet.reversal(n)  # the same R = diag(I, −I) for the variational equation
-    for iteration in range(max_iterations + 1):
+    limits = np.broadcast_to(np.asarray(max_iterations), (len(group),))
+    for iteration in range(int(limits.max()) + 1):
         idx = group[active]
         mesh = mesh_all[active]
         counts = own[idx]
@@ -791,8 +812,10 @@ def _newton_group(system, z0, omegas, alphas, steps, symmetric, start, book,
         growing = finite & (residual > _NEWTON_GROWTH * book.first_residual[idx])
         book.status[idx[growing]] = DIVERGED
         keep = finite & ~done & ~growing
-        if iteration == max_iterations:
-            book.status[idx[keep]] = NOT_CONVERGED
+        last = keep & (limits[idx] <= iteration)
+        book.status[idx[last]] = NOT_CONVERGED
+        keep &= ~last
+        if not keep.any():
             return
         moving = idx[keep]
         delta, ok = _newton_step(newton_matrix[keep], newton_residual[keep])

@@ -937,7 +937,8 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
     z0 = np.full((size, d), np.nan)
     known = np.all(np.isfinite(w0), axis=1)
     if known.any():
-        z0[known] = np.linalg.solve(s, w0[known].T).T
+        # one solve per point: a point's start does not depend on the points beside it
+        z0[known] = np.linalg.solve(s, w0[known][:, :, None])[:, :, 0]
     with np.errstate(invalid="ignore"):
         resonant = ~np.all(np.isfinite(peaks), axis=1) | (np.max(
             np.where(np.isfinite(peaks[:, :2]), peaks[:, :2], np.inf), axis=1) > TWIST_BOUND)

@@ -35,13 +35,12 @@ def shutdown_workers():
 
 
 _ROWS_PER_TASK = 2  # small tasks keep both workers busy and the progress bar moving
-_ORBIT_TASKS = 4  # orbit sweeps: rows of one task are shot together, so few large tasks …
-_ORBIT_LEAD_SECONDS = 2.0  # … after a first task sent out alone, of the first row's largest
-# Ω only (the cheapest points: fewest steps per period), as many as fit in about this
-# predicted CPU time: it ends within seconds, so the first progress report and its time
-# left come early. The rest of that row rides with the next rows in their task (its Newton
-# loops are theirs), so the lead costs only its own loops. Grids of fewer than
-# _ORBIT_LEAD_ROWS rows have no lead task.
+_ORBIT_TASKS = 4  # orbit sweeps: the points of one task are shot together, so few large
+# tasks (bands of columns of all rows over α, :func:`_band_plan`; else quarters of the rows) …
+_ORBIT_LEAD_SECONDS = 1.0  # … after a first task sent out alone, of the largest Ω (the
+# cheapest points: fewest steps per period), as many as fit in about this predicted CPU time
+# (about 2 s measured: the fit under-predicts it), so that the first progress report and
+# its time left come early. Grids of fewer than _ORBIT_LEAD_ROWS rows have no lead task.
 _ORBIT_LEAD_ROWS = 20
 
 # Predicted cost of a task [CPU s on this project's machine], for the time left of the
@@ -58,16 +57,16 @@ _ORBIT_LEAD_ROWS = 20
 # (α ≤ 0.9; 1 at α = 0). A share 0.3 (α − 0.35)² of the points (by steps) fails from its
 # linear start and is continued along Ω, for about 16 point-steps and 3.2 (25 / rows)^0.6
 # batch steps of its own step count (the failing rows of a column share their batch).
-# Fitted on the code before 25 Dec 2026 (one Newton loop per step count, the substeps column
-# by column) and not refitted: the tasks took 0.16–0.49 of it, and the substeps along Ω it
-# counts are gone since (the continuation along α after the rows, docs/theory.md §11.6, is
-# not in any task's cost).
+# The three seconds were refitted on 26 Dec 2026 to the bands of columns of fig2's orbit
+# charts at 200 × 100 and 100 × 50 (10 tasks, CPU time of each alone; the other constants
+# are the fit of the code before 25 Dec 2026, whose continuation along Ω in substeps is gone:
+# the continuation along α after the tasks, docs/theory.md §11.6, is in no task's cost).
 _KINEMATIC_ROW_SECONDS = 0.028
 _KINEMATIC_POINT_SECONDS = 1.7e-4
 _CHAIN_ORBIT_POINT_SECONDS = 5.0
-_ORBIT_LOOP_SECONDS = 1.28e-3
-_ORBIT_STEP_SECONDS = 1.46e-5
-_ORBIT_POINT_SECONDS = 1.22e-3
+_ORBIT_LOOP_SECONDS = 4.1e-4
+_ORBIT_STEP_SECONDS = 1.17e-5
+_ORBIT_POINT_SECONDS = 1.0e-4
 _ORBIT_GROUP_ITERATIONS = (1.0, 4.1)  # 1 + 4.1 α_max
 _ORBIT_POINT_ITERATIONS = (1.4, 2.6, 0.9)  # 1.4 + 2.6 min(α, 0.9)
 _ORBIT_FAILING = (0.3, 0.35)  # 0.3 max(0, α − 0.35)²
@@ -313,11 +312,12 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
     initial state (NaN where there is none), the start of that continuation.
 
     A row entry (alpha, length_ratio, first, stop) is the part of the row from column
-    ``first`` to ``stop`` (:func:`row_span`), the same bits as in the whole row: where its
-    first point fails from the linear start (its continuation would start before
-    ``first``), the columns before it are shot too, and dropped.
+    ``first`` to ``stop`` (:func:`row_span`), the same bits as in the whole row: only its
+    own columns get linear starts (:func:`_linear_starts`), and where its first point fails
+    from the linear start (its continuation would start before ``first``), the columns
+    before it are shot too, back to the last whose linear start succeeds, and dropped.
     """
-    from . import exact, forced  # only orbit sweeps need them
+    from . import exact  # only orbit sweeps need them
 
     out = [None] * len(rows)
     by_model = {}
@@ -330,35 +330,71 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
         alphas = np.array([rows[i][0] for i in index])
         ny = len(index)
         d = 2 * model.n_free
-        # the linear starts of the whole row: a point's start does not depend on the columns
-        guesses = np.full((ny, nx, d), np.nan)
-        for k, alpha in enumerate(alphas):
-            linear = forced.forced_responses(model, omegas, alpha, solver.resolution)
-            guesses[k] = exact.kinematic_state(model, alpha) + linear.initial_state
         spans = [row_span(rows[i], nx) for i in index]
+        guesses = np.full((ny, nx, d), np.nan)  # the linear starts, where they are needed
         found = [[None] * nx for _ in range(ny)]
-        _shoot_columns(exact, model, system, solver, omegas, alphas, guesses, found,
-                       [range(*span) for span in spans])
-        first = [f if found[k][f].success else 0 for k, (f, _) in enumerate(spans)]
-        _shoot_columns(exact, model, system, solver, omegas, alphas, guesses, found,
-                       [range(f, stop) for f, (_, stop) in zip(first, spans)])
+        shot = (exact, model, system, solver, omegas, alphas, guesses, found)
+        _shoot_columns(*shot, [range(*span) for span in spans])
+        # Where a part's first point fails from its linear start, its continuation starts
+        # before the part, as in the whole row: the columns before are shot back to the last
+        # one whose linear start succeeds (all rows' columns of a round in one batch).
+        begin = [first for first, _ in spans]
+        back = [k for k in range(ny) if begin[k] > 0 and not found[k][begin[k]].success]
+        while back:
+            for k in back:
+                begin[k] -= 1
+            _shoot_columns(*shot, [[begin[k]] if k in back else [] for k in range(ny)])
+            back = [k for k in back if begin[k] > 0 and not found[k][begin[k]].success]
         # Where the linear start failed, first one whole step along Ω from the orbit of the
         # column before, for all rows and columns in one batch, again while that reaches new
         # points (docs/theory.md §11.6).
         _step_columns(exact, model, system, solver, omegas, alphas, found,
-                      [range(f + 1, stop) for f, (_, stop) in zip(first, spans)])
+                      [range(b + 1, stop) for b, (_, stop) in zip(begin, spans)])
         for k, i in enumerate(index):
             out[i] = _orbit_row(found[k][slice(*spans[k])], d)
     return out
 
 
+def _linear_starts(model, omegas, alpha, columns, resolution):
+    """The linear starts of docs/theory.md §11 (the kinematic motion plus the linear forced
+    response) at the ``columns`` of a row at joint angle ``alpha``, the same bits as those of
+    the whole row. A point's forced response is its own but for two things its step-count
+    group decides (:func:`ujstab.forced.forced_responses`): the heavy-damping self-check runs
+    on the group's lowest Ω, and a group of fewer than ``floquet._POLYNOMIAL_MIN_POINTS``
+    points takes the other way to its commutators. So each group is computed with its
+    lowest Ω and as many more of the row's points as make it as large as in the row, up to
+    that size."""
+    from . import exact, forced
+
+    omega_max, damping = floquet.model_rates(model)
+    steps = floquet.step_count(omegas, alpha, omega_max, resolution, damping,
+                               2 * model.n_free, floquet.phase_joint(model))
+    columns = np.asarray(columns)
+    every = [columns]
+    for count in np.unique(steps[columns]):
+        group = np.flatnonzero(steps == count)
+        every.append(group[np.argsort(omegas[group], kind="stable")]
+                     [: floquet._POLYNOMIAL_MIN_POINTS])
+    every = np.unique(np.concatenate(every))
+    linear = forced.forced_responses(model, omegas[every], alpha, resolution)
+    return (exact.kinematic_state(model, alpha)
+            + linear.initial_state)[np.searchsorted(every, columns)]
+
+
 def _shoot_columns(exact, model, system, solver, omegas, alphas, guesses, found, columns):
-    """Shoot, from their linear starts ``guesses`` (rows, nx, 2n), the points of every row k
-    at ``columns[k]`` not yet in ``found[k]`` (all in one batch: a point's orbit is the same
-    bits in any batch, docs/theory.md §11.6), into ``found``."""
+    """Shoot, from their linear starts ``guesses`` (rows, nx, 2n; NaN where not yet computed:
+    :func:`_linear_starts` fills them in), the points of every row k at ``columns[k]`` not
+    yet in ``found[k]`` (all in one batch: a point's orbit is the same bits in any batch,
+    docs/theory.md §11.6), into ``found``."""
     where = [(k, c) for k, cols in enumerate(columns) for c in cols if found[k][c] is None]
     if not where:
         return
+    missing = {}
+    for k, c in where:
+        if np.isnan(guesses[k, c, 0]):
+            missing.setdefault(k, []).append(c)
+    for k, cols in missing.items():
+        guesses[k, cols] = _linear_starts(model, omegas, alphas[k], cols, solver.resolution)
     rows, cols = (np.array(v) for v in zip(*where))
     shot = exact.periodic_orbits(model, omegas[cols], alphas[rows], guesses[rows, cols],
                                  solver.tolerance, resolution=solver.resolution, system=system,
@@ -370,6 +406,10 @@ def _shoot_columns(exact, model, system, solver, omegas, alphas, guesses, found,
 _CONTINUATION_ITERATIONS = 8  # Newton steps per continuation solve at most (the default is 12;
 # fig2 at 100 × 50: no converged solve of the continuation along Ω in substeps, since
 # replaced by the one along α, needed more than 7, docs/theory.md §11.6)
+
+
+_ALPHA_AHEAD = 8  # points of a run shot in one round of the continuation along α …
+_AHEAD_ITERATIONS = 5  # … those above its first with at most this many Newton steps
 
 
 def _step_columns(exact, model, system, solver, omegas, alphas, found, columns):
@@ -430,12 +470,16 @@ def alpha_step_tasks(plan, rows, slots=2):
 
 
 def compute_alpha_steps(model_spec, solver, omegas, alphas, length_ratio, columns):
-    """Continuation along α at fixed Ω (docs/theory.md §11.6): every point of a column
-    without an orbit (``orbit = failed``) whose point below it (the next smaller α) has one
-    is shot from that orbit in one whole step, with the secant through the two orbits below
-    it where both exist (in deviation from the kinematic motion); all such points of all
-    ``columns`` in one batch, then the next point up of each point reached, while new points
-    are reached. Each point is tried once, and what it gets depends only on its column.
+    """Continuation along α at fixed Ω (docs/theory.md §11.6), in rounds. A run of points
+    of a column without an orbit (``orbit = failed``) whose point below it (the next smaller
+    α) has one is shot from that orbit in one whole step, with the secant through the two
+    orbits below it where both exist (in deviation from the kinematic motion); in the same
+    round, so are up to :data:`_ALPHA_AHEAD` − 1 points of the run above it, from the same
+    secant (at most :data:`_AHEAD_ITERATIONS` Newton steps each). A point is reached only
+    where every point of its run below it in the round is: the first that is not ends the
+    round's run; shot from further below, it starts the next round's run from the orbit
+    just below it, and shot from just below, it ends the run. All columns' runs go in one
+    batch per round. What a point gets depends only on its column.
 
     alphas : (ny,) the rows' joint angles in increasing order. [rad]
     columns : (column, states (ny, 2n), statuses (ny,), rows (ny,)) per column, in the order
@@ -448,43 +492,57 @@ def compute_alpha_steps(model_spec, solver, omegas, alphas, length_ratio, column
     model = model_spec.model(length_ratio)
     system = exact.exact_system(model)
     d = 2 * model.n_free
+    ny = len(alphas)
     states = {c: s.copy() for c, s, _, _ in columns}
     rows = {c: r for c, _, _, r in columns}
     failed = {c: f == "failed" for c, _, f, _ in columns}
-    where = [(c, j) for c, _, _, _ in columns for j in range(1, len(alphas))
-             if failed[c][j] and np.all(np.isfinite(states[c][j - 1]))]
+    runs = [(c, j) for c, _, _, _ in columns for j in range(1, ny)
+            if failed[c][j] and np.all(np.isfinite(states[c][j - 1]))]
     reached = []
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore", RuntimeWarning)
-        while where:
-            cols, js = (np.array(v) for v in zip(*where))
-            guesses = np.array([_alpha_guess(model, alphas, states[c], j) for c, j in where])
-            shot = exact.periodic_orbits(model, omegas[cols], alphas[js], guesses,
+        while runs:
+            shots = [(c, j, j + i) for c, j in runs for i in range(_ALPHA_AHEAD)
+                     if j + i < ny and failed[c][j : j + i + 1].all()]
+            cols, targets = (np.array(v) for v in zip(*[(c, t) for c, _, t in shots]))
+            guesses = np.array([_alpha_guess(model, alphas, states[c], j, t)
+                                for c, j, t in shots])
+            limits = np.array([_CONTINUATION_ITERATIONS if t == j else _AHEAD_ITERATIONS
+                               for _, j, t in shots])
+            shot = exact.periodic_orbits(model, omegas[cols], alphas[targets], guesses,
                                          solver.tolerance, resolution=solver.resolution,
                                          system=system, fallback=False,
-                                         max_iterations=_CONTINUATION_ITERATIONS)
-            new = []
-            for (c, j), orbit in zip(where, shot):
-                if orbit.success:
-                    states[c][j] = orbit.initial_state
-                    reached.append((c, int(rows[c][j]), _orbit_row([orbit], d)))
-                    new.append((c, j + 1))
-            where = [(c, j) for c, j in new if j < len(alphas) and failed[c][j]]
+                                         max_iterations=limits)
+            runs, ended = [], set()
+            for (c, j, t), orbit in zip(shots, shot):  # each run's shots in increasing α
+                if (c, j) in ended:
+                    continue
+                if not orbit.success:
+                    ended.add((c, j))
+                    if t > j:  # shot from further below: again from just below
+                        runs.append((c, t))
+                    continue
+                states[c][t] = orbit.initial_state
+                reached.append((c, int(rows[c][t]), _orbit_row([orbit], d)))
+                if t == j + _ALPHA_AHEAD - 1 and t + 1 < ny and failed[c][t + 1]:
+                    runs.append((c, t + 1))
     return reached
 
 
-def _alpha_guess(model, alphas, states, j):
-    """The start at row ``j`` of a column from the orbits ``states`` of the rows below it:
-    the one just below, moved along the secant through the one below that where it has an
-    orbit, in deviation from the kinematic motion (which depends on α)."""
+def _alpha_guess(model, alphas, states, j, target=None):
+    """The start at row ``target`` (default ``j``) of a column from the orbits ``states`` of
+    the rows below row ``j``: the one just below it, moved along the secant through the one
+    below that where it has an orbit, in deviation from the kinematic motion (which depends
+    on α)."""
     from .exact import kinematic_state
 
+    target = j if target is None else target
     deviation = states[j - 1] - kinematic_state(model, alphas[j - 1])
     if j >= 2 and np.all(np.isfinite(states[j - 2])):
         slope = (deviation - states[j - 2] + kinematic_state(model, alphas[j - 2])) \
             / (alphas[j - 1] - alphas[j - 2])
-        deviation = deviation + slope * (alphas[j] - alphas[j - 1])
-    return kinematic_state(model, alphas[j]) + deviation
+        deviation = deviation + slope * (alphas[target] - alphas[j - 1])
+    return kinematic_state(model, alphas[target]) + deviation
 
 
 def with_alpha_steps(rows, reached):
@@ -698,9 +756,11 @@ def plan_sweep(config):
     rows = grid_rows(config)
     if config.solver.about != "orbit":
         return SweepPlan(config, omegas, rows, _chunked(rows, _ROWS_PER_TASK))
+    plan = SweepPlan(config, omegas, rows, [])
+    if plan.kind == "orbit" and config.sweep.y_name == "alpha":
+        return _band_plan(plan)
     if len(rows) < _ORBIT_LEAD_ROWS:
         return SweepPlan(config, omegas, rows, _chunked(rows, -(-len(rows) // _ORBIT_TASKS)))
-    plan = SweepPlan(config, omegas, rows, [])
     chunks = _chunked(rows[1:], -(-(len(rows) - 1) // _ORBIT_TASKS))
     # a chain's points continue from the previous Ω: its rows are not split
     first = 0 if plan.kind == "chain orbit" else _lead_columns(plan, rows[0])
@@ -708,6 +768,80 @@ def plan_sweep(config):
         return SweepPlan(config, omegas, rows, [[rows[0]]] + chunks, 1)
     chunks[0] = [(*rows[0], 0, first)] + chunks[0]
     return SweepPlan(config, omegas, rows, [[(*rows[0], first, len(omegas))]] + chunks, 1)
+
+
+def _band_plan(plan):
+    """The tasks of an orbit chart over α of one two-shaft model: bands of columns of all
+    rows (docs/theory.md §11.6). A band's points are shot as one batch (in blocks), so the
+    points of the lowest Ω, which take the most steps, march with every row's instead of
+    a few. With :data:`_ORBIT_LEAD_ROWS` rows or more, a lead task of the largest Ω (the
+    cheapest points) predicted to cost at most :data:`_ORBIT_LEAD_SECONDS` goes first; the
+    columns below it are cut into :data:`_ORBIT_TASKS` bands of about equal predicted cost
+    (:func:`orbit_task_cost`). The chunks run from the largest Ω down, so the dispatch
+    order (the lead, then the last chunk first) sends the band of the lowest Ω first."""
+    nx, rows = len(plan.omegas), plan.rows
+    cost = _band_costs(plan)
+    stop = nx
+    if len(rows) >= _ORBIT_LEAD_ROWS:
+        stop = nx - 1  # at least the last column
+        while stop > 1 and cost(stop - 1, nx) <= _ORBIT_LEAD_SECONDS:
+            stop -= 1
+    bands = min(_ORBIT_TASKS, stop)
+
+    def cuts(limit):  # bands from column 0 up, each as wide as costs at most ``limit``
+        out, first = [0], 0
+        while first < stop:
+            end = first + 1
+            while end < stop and cost(first, end + 1) <= limit:
+                end += 1
+            out.append(end)
+            first = end
+        return out
+
+    low, high = 0.0, cost(0, stop)
+    for _ in range(30):  # the smallest limit that packs the columns into ``bands`` bands
+        middle = 0.5 * (low + high)
+        if len(cuts(middle)) - 1 <= bands:
+            high = middle
+        else:
+            low = middle
+    edges = cuts(high)
+    spans = list(zip(edges[:-1], edges[1:])) + ([(stop, nx)] if stop < nx else [])
+    chunks = [[(*row, first, end) for row in rows] for first, end in reversed(spans)]
+    return SweepPlan(plan.config, plan.omegas, rows, chunks, int(stop < nx))
+
+
+def _band_costs(plan):
+    """cost(first, stop): :func:`orbit_task_cost` of the band of columns [first, stop) of
+    all rows of ``plan``, evaluated from per-column sums (the same value, in O(width))."""
+    rows = plan.rows
+    alphas = np.array([alpha for alpha, _ in rows], dtype=float)
+    ratio = rows[0][1]
+    reversible = not plan.config.model.model(ratio).damped
+    steps = plan._steps(ratio)
+    half = np.array([steps(alpha) for alpha in alphas], dtype=float) / (2.0 if reversible
+                                                                        else 1.0)
+    base, slope = _ORBIT_GROUP_ITERATIONS
+    group = 1.0 if alphas.max() == 0 else base + slope * alphas.max()
+    base, slope, top = _ORBIT_POINT_ITERATIONS
+    scale, onset = _ORBIT_FAILING
+    iterations = np.where(alphas == 0, 1.0, base + slope * np.minimum(alphas, top))
+    failing = scale * np.maximum(alphas - onset, 0.0) ** 2
+    shared, exponent, steps_each = _ORBIT_CONTINUATION
+    point_sum = np.concatenate([[0.0], np.cumsum(iterations @ half)])
+    failing_sum = np.concatenate([[0.0], np.cumsum(failing @ half)])
+    distinct = [set(np.unique(column)) for column in half.T]
+    ny = len(rows)
+
+    def cost(first, stop):
+        counts = set().union(*distinct[first:stop])
+        continued = failing_sum[stop] - failing_sum[first]
+        loops = float(sum(counts)) * group + shared * (25.0 / ny) ** exponent * continued
+        points = point_sum[stop] - point_sum[first] + steps_each * continued
+        return float(_ORBIT_LOOP_SECONDS * loops + _ORBIT_STEP_SECONDS * points
+                     + _ORBIT_POINT_SECONDS * ny * (stop - first))
+
+    return cost
 
 
 def _lead_columns(plan, row):
@@ -773,20 +907,16 @@ def torque_unit_of(physical):
 
 
 def whole_rows(plan, outputs):
-    """The outputs of the rows of ``plan`` in order, the parts of a split row (adjacent in
-    task order, :func:`plan_sweep`) joined along Ω."""
+    """The outputs of the rows of ``plan`` in the plan's order, the parts of a split row
+    (in any tasks, :func:`plan_sweep`) joined along Ω."""
     nx = len(plan.omegas)
-    rows, parts = [], []
+    parts = {tuple(row): [] for row in plan.rows}
     for chunk, output in zip(plan.chunks, outputs):
         for row, computed in zip(chunk, output):
-            if len(row) == 2:
-                rows.append(computed)
-                continue
-            parts.append((row_span(row, nx)[0], computed))
-            if sum(len(c[2]) for _, c in parts) == nx:
-                rows.append(_joined([c for _, c in sorted(parts, key=lambda p: p[0])]))
-                parts = []
-    return rows
+            parts[tuple(row[:2])].append((row_span(row, nx)[0], computed))
+    return [found[0][1] if len(found) == 1 else
+            _joined([c for _, c in sorted(found, key=lambda p: p[0])])
+            for found in parts.values()]
 
 
 def _joined(parts):
