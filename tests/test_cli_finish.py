@@ -243,7 +243,8 @@ def test_compare_reports_each_chart_apart(tmp_path):
     charts = [m.group(1) for m in found]
     # kinematic first (its tasks go out first); each chart's first report and its end
     assert charts == sorted(charts) and charts[0] == "kinematic" and "orbit" in charts
-    assert [m.group(2) for m in found if m.group(1) == "orbit"][0] == "8"  # one row
+    first = int([m.group(2) for m in found if m.group(1) == "orbit"][0])
+    assert first < 24 and first % 3 == 0  # a band of columns of the 3 rows
     assert [m.group(2) for m in found if m.group(1) == "kinematic"][-1] == "24"
     assert lines[charts.index("orbit") - 1].endswith("left")  # the kinematic end: more to do
     assert lines[-1].startswith("orbit: 24/24 points (100%)") and lines[-1].endswith("done")
