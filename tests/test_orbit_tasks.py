@@ -241,22 +241,28 @@ def test_orbit_sweep_csv_is_the_same_bytes_for_any_task_split_and_jobs(tmp_path,
     assert len(set(files.values())) == 1, "the grid CSV depends on the task split"
 
 
-def test_the_continuation_along_alpha_is_the_same_bytes_for_any_task_split(tmp_path,
-                                                                          monkeypatch):
-    # test_orbit_sweep.py's grid: its rows leave 7 points in 3 columns without an orbit
-    # (Ω = 1.2 at α = 0.3, 0.5, 0.6, 0.7, 0.9; (0.6, 0.6) and (2.3, 0.9)), which the
-    # continuation along α reaches after the rows are back. With 2 jobs: the plan's 4
-    # tasks, and the pass's columns dealt over 2 tasks; with 1 job: a task per row, and all
-    # columns in one pass task.
-    from ujstab.report import write_grid_csv
-
-    sweep = _orbit_sweep_module()
+def _seed_grid_rows(sweep):
+    """test_orbit_sweep.py's 26 × 10 grid about the orbit: (config, plan, whole rows)."""
     conf = with_overrides(parse_config({"name": "s", "sweep": {"omega": [0.5, 3.0, 26],
                                                                "alpha": [0.0, 0.9, 10]}}),
                           about="orbit")
     plan = sweep.plan_sweep(conf)
     rows = sweep.whole_rows(plan, [sweep.compute_task(*plan.args(i))
                                    for i in range(len(plan.chunks))])
+    return conf, plan, rows
+
+
+def test_the_continuation_along_alpha_is_the_same_bytes_for_any_task_split(tmp_path,
+                                                                          monkeypatch):
+    # test_orbit_sweep.py's grid: its rows leave 7 points in 3 columns without an orbit
+    # (Ω = 1.2 at α = 0.3, 0.5, 0.6, 0.7, 0.9; (0.6, 0.6) and (2.3, 0.9)), which the
+    # continuation along α reaches after the rows are back. With 2 jobs: the plan's bands,
+    # and the pass's columns dealt over 2 tasks; with 1 job: 10 bands, and all columns in
+    # one pass task.
+    from ujstab.report import write_grid_csv
+
+    sweep = _orbit_sweep_module()
+    conf, plan, rows = _seed_grid_rows(sweep)
     assert sum(int(np.sum(r[4]["orbit"] == "failed")) for r in rows) == 7
     two = sweep.alpha_step_tasks(plan, rows, 2)
     assert len(two) == 2 and sorted(c for t in two for c, *_ in t[-1]) == [1, 7, 18]
@@ -323,12 +329,7 @@ def test_the_continuation_along_alpha_reaches_the_same_orbits_shooting_ahead(mon
     # round converged. That reaches the points and orbits of one point per round
     # (test_orbit_sweep.py's grid: 7 points in 3 columns, runs of up to 3)
     sweep = _orbit_sweep_module()
-    conf = with_overrides(parse_config({"name": "s", "sweep": {"omega": [0.5, 3.0, 26],
-                                                               "alpha": [0.0, 0.9, 10]}}),
-                          about="orbit")
-    plan = sweep.plan_sweep(conf)
-    rows = sweep.whole_rows(plan, [sweep.compute_task(*plan.args(i))
-                                   for i in range(len(plan.chunks))])
+    _, plan, rows = _seed_grid_rows(sweep)
     found, default = {}, sweep._ALPHA_AHEAD
     for ahead in (1, 2, default):
         monkeypatch.setattr(sweep, "_ALPHA_AHEAD", ahead)
