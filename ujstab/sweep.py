@@ -654,13 +654,14 @@ def _compute_rows(model_spec, solver, omegas, rows):
 @dataclass(frozen=True)
 class SweepPlan:
     """The tasks of one chart: ``chunks[i]`` is a list of (alpha, length_ratio) rows, computed
-    by ``compute_task(plan, i)``; an orbit chart's first row may be split in two parts
-    (alpha, length_ratio, first, stop) of columns [first, stop) (:func:`row_span`), in the
-    lead task and the next. Task sizes depend on the grid only, never on the number of
-    workers or on where they run; and every row's results are the same bits whatever rows
-    or parts of rows share its task (about the orbit too: docs/theory.md §11.6), so the
-    results depend on neither. ``lead`` tasks at the start are sent out first (small ones:
-    an early report)."""
+    by ``compute_task(plan, i)``; an orbit chart's rows may be split into parts (alpha,
+    length_ratio, first, stop) of columns [first, stop) (:func:`row_span`): over α, each task
+    is a band of columns of every row (:func:`_band_plan`); over l2/l1, the first row is
+    split between the lead task and the next. Task sizes depend on the grid only, never on
+    the number of workers or on where they run; and every row's results are the same bits
+    whatever rows or parts of rows share its task (about the orbit too: docs/theory.md
+    §11.6), so the results depend on neither. ``lead`` tasks at the start are sent out
+    first (small ones: an early report)."""
 
     config: object
     omegas: np.ndarray
@@ -721,8 +722,9 @@ class SweepPlan:
 
     @property
     def dispatch_order(self):
-        """The ``lead`` tasks first; then, as rows get costlier with α, the last chunks
-        first: no worker is left with a long task at the end."""
+        """The ``lead`` tasks first; then the last chunks first (the rows of largest α, or
+        an orbit chart's band of the lowest Ω: the costliest), so that no worker is left with a
+        long task at the end."""
         return list(range(self.lead)) + list(reversed(range(self.lead, len(self.chunks))))
 
 
