@@ -39,7 +39,7 @@ _ORBIT_TASKS = 4  # orbit sweeps: the points of one task are shot together, so f
 # tasks (bands of columns of all rows over α, :func:`_band_plan`; else quarters of the rows) …
 _ORBIT_LEAD_SECONDS = 1.0  # … after a first task sent out alone, of the largest Ω (the
 # cheapest points: fewest steps per period), as many as fit in about this predicted CPU time
-# (about 2 s measured: the fit under-predicts it), so that the first progress report and
+# (1.0–1.1 s measured on fig2's charts), so that the first progress report and
 # its time left come early. Grids of fewer than _ORBIT_LEAD_ROWS rows have no lead task.
 _ORBIT_LEAD_ROWS = 20
 
