@@ -376,3 +376,38 @@ def test_a_round_along_alpha_reaches_a_point_only_above_a_reached_run(monkeypatc
     # 3–6 from row 2's orbit
     assert shots == [[1, 2, 3, 4], [3, 4, 5, 6]]
     assert [row for _, row, _ in reached] == [1, 2, 3, 4, 5, 6]
+
+
+def test_a_band_shoots_back_past_several_failing_columns(monkeypatch):
+    # the bookkeeping of the backward search, with a stand-in for the shooting: the linear
+    # starts of columns 2–4 fail, every continuation step succeeds. A band of columns 4–5
+    # shoots 4 and 5, then 3, 2 and 1 back (1 converges), then continues 2, 3, 4 from it, as
+    # the whole row does; its own columns keep only 4 and 5
+    from types import SimpleNamespace
+
+    from ujstab import exact
+
+    sweep = _orbit_sweep_module()
+    conf = with_overrides(parse_config({"name": "s", "sweep": {"omega": [1.0, 2.0, 6],
+                                                               "alpha": [0.1, 0.2, 2]}}),
+                          about="orbit")
+    omegas = conf.sweep.omega.values()
+    column = {float(w): c for c, w in enumerate(omegas)}
+    shots = []
+
+    def shoot(model, om, al, guesses, *args, max_iterations=12, **kwargs):
+        continued = np.ndim(max_iterations) == 0 and \
+            max_iterations == sweep._CONTINUATION_ITERATIONS
+        cols = [column[float(w)] for w in om]
+        shots.append(("step" if continued else "start", cols))
+        return [SimpleNamespace(success=continued or c not in (2, 3, 4), column=c,
+                                initial_state=np.zeros(8)) for c in cols]
+
+    monkeypatch.setattr(exact, "periodic_orbits", shoot)
+    monkeypatch.setattr(sweep, "_linear_starts",
+                        lambda model, om, alpha, cols, res: np.zeros((len(cols), 8)))
+    monkeypatch.setattr(sweep, "_orbit_row", lambda found, d: [f.column for f in found])
+    out = sweep.compute_orbit_rows(conf.model, conf.solver, omegas, [(0.1, None, 4, 6)])
+    assert shots == [("start", [4, 5]), ("start", [3]), ("start", [2]), ("start", [1]),
+                     ("step", [2]), ("step", [3]), ("step", [4])]
+    assert out == [[4, 5]]

@@ -606,7 +606,7 @@ def periodic_orbits(model, omegas, alphas, guesses=None, tolerance=floquet.DEFAU
     tolerance : unstable where max|ρ| > 1 + tolerance. [-]
     residual_tolerance : Newton stops once max |P(z0)| is at most this. [rad, -]
     max_iterations : Newton steps before giving up, one for all points or one per point
-        (shape (B,); "rk8" only).
+        (shape (B,)).
     resolution : multiplies the step count of :func:`step_count`.
     method : "rk8" (fixed steps, batched) or "dop853" (adaptive reference, one point at a time).
     system : a precomputed :func:`exact_system` of ``model`` (saves work across calls).

@@ -52,8 +52,9 @@ _ORBIT_LEAD_ROWS = 20
 # from the integrator's own counts): the RK integrator costs about _ORBIT_LOOP_SECONDS per
 # step it takes for a batch, whatever its size, plus _ORBIT_STEP_SECONDS per step and point,
 # and every point _ORBIT_POINT_SECONDS (its linear start, multipliers and peaks).
-# A task's batch has one group per step count, each marched for as many Newton iterations as
-# its slowest point needs (about 1 + 4.1 α_max); a point takes about 1.4 + 2.6 α of them
+# A task's batch (in its blocks) has one group per step count, each marched for as many
+# Newton iterations as its slowest point needs (about 1 + 4.1 α_max); a point takes about
+# 1.4 + 2.6 α of them
 # (α ≤ 0.9; 1 at α = 0). A share 0.3 (α − 0.35)² of the points (by steps) fails from its
 # linear start and is continued along Ω, for about 16 point-steps and 3.2 (25 / rows)^0.6
 # batch steps of its own step count (the failing rows of a column share their batch).
@@ -339,12 +340,12 @@ def compute_orbit_rows(model_spec, solver, omegas, rows):
         # before the part, as in the whole row: the columns before are shot back to the last
         # one whose linear start succeeds (all rows' columns of a round in one batch).
         begin = [first for first, _ in spans]
-        back = [k for k in range(ny) if begin[k] > 0 and not found[k][begin[k]].success]
+        back = {k for k in range(ny) if begin[k] > 0 and not found[k][begin[k]].success}
         while back:
             for k in back:
                 begin[k] -= 1
             _shoot_columns(*shot, [[begin[k]] if k in back else [] for k in range(ny)])
-            back = [k for k in back if begin[k] > 0 and not found[k][begin[k]].success]
+            back = {k for k in back if begin[k] > 0 and not found[k][begin[k]].success}
         # Where the linear start failed, first one whole step along Ω from the orbit of the
         # column before, for all rows and columns in one batch, again while that reaches new
         # points (docs/theory.md §11.6).
@@ -455,7 +456,9 @@ def alpha_step_tasks(plan, rows, slots=2):
     states = np.stack([row[4]["state"] for row in rows])[order]
     steps = plan._steps(plan.rows[0][1])(max(alpha for alpha, _ in plan.rows))
     # predicted work: a column's rounds cost its step count each, whatever their points
-    # share of the batch (numpy's per-call overhead), and it has about one round per point
+    # share of the batch (numpy's per-call overhead); counted as one round per point (the
+    # rule of one point per round: with _ALPHA_AHEAD points a round there are fewer rounds,
+    # but this only deals the columns)
     work = steps[columns] * (1 + (status[:, columns] == "failed").sum(axis=0))
     tasks = [[] for _ in range(min(slots, len(columns)))]
     load = np.zeros(len(tasks))
@@ -779,7 +782,8 @@ def _band_plan(plan):
     a few. With :data:`_ORBIT_LEAD_ROWS` rows or more, a lead task of the largest Ω (the
     cheapest points) predicted to cost at most :data:`_ORBIT_LEAD_SECONDS` goes first; the
     columns below it are cut into :data:`_ORBIT_TASKS` bands of about equal predicted cost
-    (:func:`orbit_task_cost`). The chunks run from the largest Ω down, so the dispatch
+    (:func:`orbit_task_cost`); the lead has at least the last column. The chunks run from
+    the largest Ω down, so the dispatch
     order (the lead, then the last chunk first) sends the band of the lowest Ω first."""
     nx, rows = len(plan.omegas), plan.rows
     cost = _band_costs(plan)
@@ -793,11 +797,15 @@ def _band_plan(plan):
     def cuts(limit):  # bands from column 0 up, each as wide as costs at most ``limit``
         out, first = [0], 0
         while first < stop:
-            end = first + 1
-            while end < stop and cost(first, end + 1) <= limit:
-                end += 1
-            out.append(end)
-            first = end
+            low, high = first + 1, stop  # the widest end: cost grows with the band
+            while low < high:
+                middle = (low + high + 1) // 2
+                if cost(first, middle) <= limit:
+                    low = middle
+                else:
+                    high = middle - 1
+            out.append(low)
+            first = low
         return out
 
     low, high = 0.0, cost(0, stop)
@@ -815,7 +823,8 @@ def _band_plan(plan):
 
 def _band_costs(plan):
     """cost(first, stop): :func:`orbit_task_cost` of the band of columns [first, stop) of
-    all rows of ``plan``, evaluated from per-column sums (the same value, in O(width))."""
+    all rows of ``plan``, from cumulative sums over the columns and each step count's next
+    column (the same value, in a time independent of the band's width)."""
     rows = plan.rows
     alphas = np.array([alpha for alpha, _ in rows], dtype=float)
     ratio = rows[0][1]
@@ -832,13 +841,21 @@ def _band_costs(plan):
     shared, exponent, steps_each = _ORBIT_CONTINUATION
     point_sum = np.concatenate([[0.0], np.cumsum(iterations @ half)])
     failing_sum = np.concatenate([[0.0], np.cumsum(failing @ half)])
-    distinct = [set(np.unique(column)) for column in half.T]
-    ny = len(rows)
+    # the step counts of a band: count v is in [first, stop) where its next column at or
+    # after ``first`` comes before ``stop``
+    values = np.unique(half)
+    nx, ny = half.shape[1], len(rows)
+    following = np.full((len(values), nx + 1), nx)
+    for i, v in enumerate(values):
+        columns = np.flatnonzero((half == v).any(axis=0))
+        following[i, :nx] = columns[np.minimum(np.searchsorted(columns, np.arange(nx)),
+                                               len(columns) - 1)]
+        following[i, :nx][np.arange(nx) > columns[-1]] = nx
 
     def cost(first, stop):
-        counts = set().union(*distinct[first:stop])
+        counts = values[following[:, first] < stop]
         continued = failing_sum[stop] - failing_sum[first]
-        loops = float(sum(counts)) * group + shared * (25.0 / ny) ** exponent * continued
+        loops = float(np.sum(counts)) * group + shared * (25.0 / ny) ** exponent * continued
         points = point_sum[stop] - point_sum[first] + steps_each * continued
         return float(_ORBIT_LOOP_SECONDS * loops + _ORBIT_STEP_SECONDS * points
                      + _ORBIT_POINT_SECONDS * ny * (stop - first))
