@@ -173,7 +173,7 @@ def test_orbit_plan_cuts_bands_of_columns_of_all_rows_and_sends_the_largest_omeg
 
 # CPU seconds of fig2's orbit tasks, the plan's bands of columns (in chunk order: the lead of
 # the largest Ω, then down in Ω), each computed alone in one process by
-# `benchmarks/orbit_tasks.py --grid NXxNY` (26 Dec 2026, load 0.6–0.9). The model's three
+# `benchmarks/orbit_tasks.py --grid NXxNY` (25 Dec 2026, load 0.6–0.9). The model's three
 # seconds were fitted to the same tasks on the plan before this one (bands of the previous
 # constants).
 MEASURED_TASK_CPU = {(200, 100): ([(194, 200), (62, 194), (11, 62), (2, 11), (0, 2)],

@@ -58,7 +58,7 @@ _ORBIT_LEAD_ROWS = 20
 # (α ≤ 0.9; 1 at α = 0). A share 0.3 (α − 0.35)² of the points (by steps) fails from its
 # linear start and is continued along Ω, for about 16 point-steps and 3.2 (25 / rows)^0.6
 # batch steps of its own step count (the failing rows of a column share their batch).
-# The three seconds were refitted on 26 Dec 2026 to the bands of columns of fig2's orbit
+# The three seconds were refitted on 25 Dec 2026 to the bands of columns of fig2's orbit
 # charts at 200 × 100 and 100 × 50 (10 tasks, CPU time of each alone; the other constants
 # are the fit of the code before 25 Dec 2026, whose continuation along Ω in substeps is gone:
 # the continuation along α after the tasks, docs/theory.md §11.6, is in no task's cost).
