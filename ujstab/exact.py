@@ -718,8 +718,9 @@ def _newton_step(matrix, residual):
     return delta, ok
 
 
-def _shoot_rk8(system, start, omegas, alphas, residual_tolerance, max_iterations, resolution):
-    """Batched Newton with the fixed-step integrator; returns ([_Shot], steps per period)."""
+def _shoot_rk8(system, start, omegas, alphas, residual_tolerance, limits, resolution):
+    """Batched Newton with the fixed-step integrator, at most ``limits`` (B,) Newton steps
+    per point; returns ([_Shot], steps per period)."""
     n = system.n
     d = 2 * n
     batch = len(omegas)
@@ -730,7 +731,6 @@ def _shoot_rk8(system, start, omegas, alphas, residual_tolerance, max_iterations
         z0[:, :n] = 0.0  # symmetric orbits have x(0) = 0
         start = z0.copy()
     book = _Newton(batch, d)
-    limits = np.broadcast_to(np.asarray(max_iterations), (batch,))
     # In blocks of at most _BLOCK_POINTS points of neighbouring step counts: a point's bits
     # are its own in any batch, and a block's work arrays stay within the cache
     order = np.argsort(-steps, kind="stable")
@@ -752,9 +752,10 @@ def _shoot_rk8(system, start, omegas, alphas, residual_tolerance, max_iterations
 
 
 def _newton_group(system, z0, omegas, alphas, steps, symmetric, start, book,
-                  residual_tolerance, max_iterations):
-    """Newton iterations for all points, whatever their step counts ``steps`` (per period):
-    they march together, in decreasing step count (updates z0, book)."""
+                  residual_tolerance, limits):
+    """Newton iterations for all points, whatever their step counts ``steps`` (per period),
+    at most ``limits`` (B,) Newton steps each: they march together, in decreasing step count
+    (updates z0, book)."""
     n = system.n
     d = 2 * n
     stop = mdl.PERIOD / 2 if symmetric else mdl.PERIOD
@@ -767,7 +768,6 @@ def _newton_group(system, z0, omegas, alphas, steps, symmetric, start, book,
     active = np.arange(len(group))
     eye = np.eye(d)
     r = floquet.reversal(n)  # the same R = diag(I, −I) for the variational equation
-    limits = np.broadcast_to(np.asarray(max_iterations), (len(group),))
     for iteration in range(int(limits.max()) + 1):
         idx = group[active]
         mesh = mesh_all[active]

@@ -739,20 +739,34 @@ def orbit_task_cost(alphas, steps, reversible=True):
     alphas = np.asarray(alphas, dtype=float)
     half = [np.asarray(s, dtype=float) / (2.0 if reversible else 1.0) for s in steps]
     every = np.concatenate(half)
+    group, iterations, failing, share = _orbit_rates(alphas)
+    work = np.array([h.sum() for h in half])
+    return _orbit_seconds(float(np.unique(every).sum()), group, share, float(failing @ work),
+                          float(iterations @ work), len(every))
+
+
+def _orbit_rates(alphas):
+    """The factors of the orbit cost model for a task's rows at joint angles ``alphas``
+    (:data:`_ORBIT_LOOP_SECONDS`): the Newton iterations of the batch's step-count groups,
+    each row's iterations per point and share of points continued, and the continuation's
+    batch steps per continued point-step."""
     base, slope = _ORBIT_GROUP_ITERATIONS
-    loops = float(np.unique(every).sum()) * (1.0 if alphas.max() == 0 else
-                                               base + slope * alphas.max())
+    group = 1.0 if alphas.max() == 0 else base + slope * alphas.max()
     base, slope, top = _ORBIT_POINT_ITERATIONS
     scale, onset = _ORBIT_FAILING
     iterations = np.where(alphas == 0, 1.0, base + slope * np.minimum(alphas, top))
     failing = scale * np.maximum(alphas - onset, 0.0) ** 2
-    work = np.array([h.sum() for h in half])
-    continued = float(failing @ work)
-    shared, exponent, steps_each = _ORBIT_CONTINUATION
-    loops += shared * (25.0 / len(alphas)) ** exponent * continued
-    points = float(iterations @ work) + steps_each * continued
-    return float(_ORBIT_LOOP_SECONDS * loops + _ORBIT_STEP_SECONDS * points
-                 + _ORBIT_POINT_SECONDS * len(every))
+    shared, exponent, _ = _ORBIT_CONTINUATION
+    return group, iterations, failing, shared * (25.0 / len(alphas)) ** exponent
+
+
+def _orbit_seconds(distinct, group, share, continued, point_steps, points):
+    """The predicted CPU time [s] from the sum of a task's distinct step counts, the factors
+    of :func:`_orbit_rates`, its continued point-steps, its point-steps and its points."""
+    loops = distinct * group + share * continued
+    steps = point_steps + _ORBIT_CONTINUATION[2] * continued
+    return float(_ORBIT_LOOP_SECONDS * loops + _ORBIT_STEP_SECONDS * steps
+                 + _ORBIT_POINT_SECONDS * points)
 
 
 def plan_sweep(config):
@@ -832,33 +846,22 @@ def _band_costs(plan):
     steps = plan._steps(ratio)
     half = np.array([steps(alpha) for alpha in alphas], dtype=float) / (2.0 if reversible
                                                                         else 1.0)
-    base, slope = _ORBIT_GROUP_ITERATIONS
-    group = 1.0 if alphas.max() == 0 else base + slope * alphas.max()
-    base, slope, top = _ORBIT_POINT_ITERATIONS
-    scale, onset = _ORBIT_FAILING
-    iterations = np.where(alphas == 0, 1.0, base + slope * np.minimum(alphas, top))
-    failing = scale * np.maximum(alphas - onset, 0.0) ** 2
-    shared, exponent, steps_each = _ORBIT_CONTINUATION
+    group, iterations, failing, share = _orbit_rates(alphas)
     point_sum = np.concatenate([[0.0], np.cumsum(iterations @ half)])
     failing_sum = np.concatenate([[0.0], np.cumsum(failing @ half)])
     # the step counts of a band: count v is in [first, stop) where its next column at or
     # after ``first`` comes before ``stop``
     values = np.unique(half)
     nx, ny = half.shape[1], len(rows)
-    following = np.full((len(values), nx + 1), nx)
+    following = np.empty((len(values), nx), dtype=int)
     for i, v in enumerate(values):
-        columns = np.flatnonzero((half == v).any(axis=0))
-        following[i, :nx] = columns[np.minimum(np.searchsorted(columns, np.arange(nx)),
-                                               len(columns) - 1)]
-        following[i, :nx][np.arange(nx) > columns[-1]] = nx
+        columns = np.append(np.flatnonzero((half == v).any(axis=0)), nx)
+        following[i] = columns[np.searchsorted(columns, np.arange(nx))]
 
     def cost(first, stop):
-        counts = values[following[:, first] < stop]
-        continued = failing_sum[stop] - failing_sum[first]
-        loops = float(np.sum(counts)) * group + shared * (25.0 / ny) ** exponent * continued
-        points = point_sum[stop] - point_sum[first] + steps_each * continued
-        return float(_ORBIT_LOOP_SECONDS * loops + _ORBIT_STEP_SECONDS * points
-                     + _ORBIT_POINT_SECONDS * ny * (stop - first))
+        return _orbit_seconds(float(np.sum(values[following[:, first] < stop])), group,
+                              share, failing_sum[stop] - failing_sum[first],
+                              point_sum[stop] - point_sum[first], ny * (stop - first))
 
     return cost
 
