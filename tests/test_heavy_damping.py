@@ -86,3 +86,60 @@ if __name__ == "__main__":  # print the MEASURED table above
         for row, points in ROWS.items():
             d_rho, d_trace, _, _, _ = compare_row(points, function)
             print(f"    {row}: ({d_rho.max():.2e}, {d_trace.max():.2e}),  # {path}")
+
+
+def test_resolution_below_one_stays_within_its_claim_and_is_not_doubled():
+    """resolution r < 1 (docs/theory.md §14.2): the error stays within the claim 1e-8·r⁻⁶,
+    and the self-check asks for agreement scaled the same way, so it does not double the
+    meshes of a lightly damped reduced model back to resolution 1. Oracle: the same engine
+    at resolution 1 (within 1e-8 of DOP853 by the claim)."""
+    from ujstab import reduction
+    from ujstab.model import Model
+
+    model = reduction.reduced_model(Model((10, 10), zeta=0.005), "auto", (0.05, 6.0))
+    omegas = np.array([0.23, 0.74, 2.0, 4.1, 6.0])
+    r = 0.35
+    for alpha in (0.6, 1.2):
+        coarse, steps = compute_row_steps(model, omegas, alpha, r)
+        fine, _ = compute_row_steps(model, omegas, alpha, 1.0)
+        assert np.max(np.abs(coarse - fine)) <= 1e-8 * r**-6
+        for (part, where) in reduction.speed_groups(model, omegas):
+            omega_max, damping_rate = floquet.model_rates(part)
+            rule = floquet.step_count(omegas[where], alpha, omega_max, r, damping_rate,
+                                      2 * part.n_free, floquet.phase_joint(part))
+            assert np.array_equal(steps[where], rule), (alpha, omegas[where])
+
+
+def compute_row_steps(model, omegas, alpha, resolution):
+    from ujstab.sweep import speed_multipliers
+
+    rho, steps = speed_multipliers(model, omegas, alpha, resolution)
+    return np.abs(rho[:, 0]), steps
+
+
+def test_the_self_check_accepts_by_half_the_steps_where_they_agree(monkeypatch):
+    """Where max|ρ| with S/2 steps agrees with S's within 63 × the agreement (Richardson's
+    estimate of S's error for a sixth-order method), S stands after one half-step probe,
+    without the 2S one; where it does not (ζ = 1, α = 1.2, Ω = 6), the doubling follows."""
+    from ujstab.model import Model
+
+    asked = []
+    original = floquet._canonical_monodromies
+
+    def recording(model, omegas, alpha, steps):
+        asked.append(steps)
+        return original(model, omegas, alpha, steps)
+
+    for model, omega, alpha, doubled in ((Model((2, 2), zeta=0.3), 3.0, 0.8, False),
+                                         (Model((2, 2), zeta=1.0), 6.0, 1.2, True)):
+        omega_max, damping_rate = floquet.model_rates(model)
+        assert floquet._damping_dominated(omega, alpha, omega_max, damping_rate)
+        rule = int(floquet.step_count(np.array([omega]), alpha, omega_max, 1.0,
+                                      damping_rate)[0])
+        phi = original(model, np.array([omega]), alpha, rule)
+        asked.clear()
+        monkeypatch.setattr(floquet, "_canonical_monodromies", recording)
+        steps, _ = floquet._self_checked(model, np.array([omega]), alpha, rule, phi, 8)
+        monkeypatch.setattr(floquet, "_canonical_monodromies", original)
+        assert asked[0] == 8 * (rule // 16)
+        assert (steps == 2 * rule) == doubled and (len(asked) > 1) == doubled, asked

@@ -265,7 +265,7 @@ def test_bad_options_are_one_line_exit_2(tmp_path, args):
 
 def test_option_and_config_refuse_the_same_values(tmp_path):
     for parameter, option, values in (("tolerance", "--tolerance", (math.inf, 0.0, 0.9)),
-                                      ("resolution", "--resolution", (0.5, 1e-300, 17.0))):
+                                      ("resolution", "--resolution", (0.2, 1e-300, 17.0))):
         for value in values:
             with pytest.raises(ParameterError):
                 ranges.check(parameter, value)

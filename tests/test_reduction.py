@@ -182,3 +182,38 @@ def test_undamped_reduced_model_at_large_joint_angle_within_the_claim(omega, alp
 if __name__ == "__main__":  # print the STEEP_REDUCED table above
     print("STEEP_REDUCED = {" + ", ".join(
         f"({w}, {a}): {_steep_reduced_error(w, a):.1e}" for w, a in STEEP_REDUCED) + "}")
+
+
+# The smaller floors of modes = "auto" below the lowest difference-type line (damped models
+# only; reduction.AUTO_LOW_FLOORS, docs/theory.md §12.3). The oracle is the same model with
+# 7 + 7 modes, whose multipliers are within 1e-8 of the full one's at these speeds.
+LOW_FLOOR_POINTS = [(0.2, 0.8, (1, 1)), (0.33, 1.2, (1, 1)), (0.5, 0.8, (2, 2)),
+                    (0.6, 1.2, (2, 2))]
+
+
+@pytest.mark.parametrize("omega, alpha, kept", LOW_FLOOR_POINTS)
+def test_damped_auto_basis_below_the_difference_lines_is_small_and_accurate(omega, alpha,
+                                                                               kept):
+    model = Model((10, 10), zeta=0.005)
+    assert reduction.difference_speed(model) == pytest.approx(np.pi / 4, rel=1e-5)
+    part = reduction.reduced_model(model, "auto", (omega, omega))
+    assert part.modes == kept
+    reference = rho(reduction.reduce(model, (7, 7)), omega, alpha)
+    # measured: 1.4e-7 at most for 1 + 1 below 0.45 Ω_d at α ≤ 0.8 (4e-6 at α = 1.2), 1.2e-8
+    # for 2 + 2 below 0.8 Ω_d at α ≤ 0.8 (3e-5 at α = 1.2)
+    bound = 1e-6 if alpha <= 0.8 else 1e-4
+    assert abs(rho(part, omega, alpha) - reference) < bound
+    # the small basis is what makes these speeds cheap: its fastest rate is far lower
+    assert floquet.model_rates(part)[0] < 0.6 * floquet.model_rates(
+        reduction.reduce(model, (4, 4)))[0]
+
+
+def test_auto_floor_is_four_from_the_difference_lines_on_and_for_undamped_models():
+    damped, undamped = Model((10, 10), zeta=0.01), Model((10, 10))
+    edge = reduction.difference_speed(damped)
+    assert reduction.auto_modes(damped, 0.44 * edge) == (1, 1)
+    assert reduction.auto_modes(damped, 0.46 * edge) == (2, 2)
+    assert reduction.auto_modes(damped, 0.79 * edge) == (2, 2)
+    assert reduction.auto_modes(damped, 0.81 * edge) == (4, 4)
+    for omega in (0.05, 0.3, 0.6, 1.0):
+        assert reduction.auto_modes(undamped, omega) == (4, 4)

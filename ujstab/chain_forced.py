@@ -303,7 +303,8 @@ def forced_responses(system, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTIO
             # looks at the group's lowest Ω only)
             low = omegas[where][[np.argmin(omegas[where])]]
             probe = floquet._canonical_monodromies(system, low, alpha, int(count))
-            steps[where], _ = floquet._self_checked(system, low, alpha, int(count), probe, d)
+            steps[where], _ = floquet._self_checked(system, low, alpha, int(count), probe, d,
+                                                        resolution)
     x = 1.0 / omegas if system.damped else 1.0 / omegas**2
     canonical = np.empty((size, d, d))
     condition = np.empty(size)

@@ -483,14 +483,17 @@ def monodromies(model, omegas, alpha, resolution=DEFAULT_RESOLUTION, method="mag
         group = omegas[where]
         phi = _canonical_monodromies(model, group, alpha, int(count))
         if _damping_dominated(group.min(), step_alpha, omega_max, damping_rate):
-            count, phi = _self_checked(model, group, alpha, int(count), phi, d)
+            count, phi = _self_checked(model, group, alpha, int(count), phi, d, resolution)
         canonical[where] = phi
         steps[where] = count
     return _to_state_coordinates(model, alpha, canonical), steps
 
 
 _SELF_CHECK_SHARE = 0.25  # check by step doubling where damping sets this share of the steps
-_SELF_CHECK_AGREEMENT = 1e-9  # |Δ max|ρ|| between S and 2S steps accepted (error ≈ Δ/63)
+_SELF_CHECK_AGREEMENT = 1e-9  # |Δ max|ρ|| between S and 2S steps accepted (error ≈ Δ/63) at
+# resolution 1; at a resolution r < 1 the claim grows as r⁻⁶ (docs/theory.md §14.2), and so
+# does the agreement asked for
+_RICHARDSON = 63.0  # 2⁶ − 1: for a sixth-order method, ρ(S/2) − ρ(S) ≈ 63 × (ρ(S) − ρ)
 
 
 def _damping_dominated(omega, alpha, omega_max, damping_rate):
@@ -505,12 +508,24 @@ def _damping_dominated(omega, alpha, omega_max, damping_rate):
     return damped >= _SELF_CHECK_SHARE * (damped + rest)
 
 
-def _self_checked(model, omegas, alpha, steps, phi, states):
-    """Step doubling on the hardest point (lowest Ω) of a mesh group: while max|ρ| with twice
-    the steps differs by more than :data:`_SELF_CHECK_AGREEMENT`, the whole group is
-    recomputed with twice the steps. Returns (steps, monodromies); raises SolverRangeError
-    if the agreement needs more than MAX_STEPS."""
+def _self_checked(model, omegas, alpha, steps, phi, states, resolution=DEFAULT_RESOLUTION):
+    """The step count of a damping-dominated mesh group, checked on its hardest point (lowest
+    Ω). First the cheap check: where max|ρ| with half the steps differs from the group's by at
+    most :data:`_RICHARDSON` × the agreement (so the error of S steps is within the
+    agreement, by Richardson's estimate), S stands. Otherwise step doubling: while max|ρ| with
+    twice the steps differs by more than the agreement, the whole group is recomputed with
+    twice the steps. The agreement is :data:`_SELF_CHECK_AGREEMENT`, times resolution⁻⁶ below
+    resolution 1. Returns (steps, monodromies); raises SolverRangeError if the agreement
+    needs more than MAX_STEPS."""
     probe = int(np.argmin(omegas))
+    agreement = _SELF_CHECK_AGREEMENT / min(1.0, resolution) ** 6
+    half = 8 * (steps // 16)
+    if half >= 8:
+        coarse = _canonical_monodromies(model, omegas[probe : probe + 1], alpha, half)
+        rho = np.max(np.abs(np.linalg.eigvals(phi[probe])))
+        coarse_rho = np.max(np.abs(np.linalg.eigvals(coarse[0])))
+        if abs(rho - coarse_rho) <= _RICHARDSON * agreement * max(1.0, rho):
+            return steps, phi
     while True:
         if 2 * steps > MAX_STEPS:
             raise SolverRangeError(
@@ -520,7 +535,7 @@ def _self_checked(model, omegas, alpha, steps, phi, states):
         fine = _canonical_monodromies(model, omegas[probe : probe + 1], alpha, 2 * steps)
         coarse_rho = np.max(np.abs(np.linalg.eigvals(phi[probe])))
         fine_rho = np.max(np.abs(np.linalg.eigvals(fine[0])))
-        if abs(fine_rho - coarse_rho) <= _SELF_CHECK_AGREEMENT * max(1.0, fine_rho):
+        if abs(fine_rho - coarse_rho) <= agreement * max(1.0, fine_rho):
             return steps, phi
         steps *= 2
         phi = _canonical_monodromies(model, omegas, alpha, steps)

@@ -926,7 +926,7 @@ def forced_responses(model, omegas, alpha, resolution=floquet.DEFAULT_RESOLUTION
         # doubles is propagated again, alone, as the engine does
         low = where[[np.argmin(omegas[where])]]
         settled, _ = floquet._self_checked(model, omegas[low], alpha, int(count),
-                                           canonical[low], d)
+                                           canonical[low], d, resolution)
         if settled != count:
             steps[where] = settled
             again = _periodic_responses(model, omegas[where], alpha, steps[where])

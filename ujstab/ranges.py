@@ -94,7 +94,7 @@ RANGES = {
     "b2": Range(0.0, 1.0, "s", "stiffness-proportional Rayleigh coefficient"),
     # [solver]
     "tolerance": Range(1e-10, 0.5, "-", "verdict threshold: unstable where max|ρ| > 1 + it"),
-    "resolution": Range(1.0, 16.0, "-", "step-count multiplier"),
+    "resolution": Range(0.25, 16.0, "-", "step-count multiplier"),
     # Grids and runs (bounded work; ujstab/resources.py estimates the rest).
     "num": Range(2, 5000, "-", "points of a sweep axis", integer=True),
     "grid_points": Range(4, 1_000_000, "-", "points of a whole grid", integer=True),

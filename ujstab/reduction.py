@@ -36,6 +36,7 @@ import numpy as np
 
 from . import model as mdl
 from .errors import ConfigError
+from .resonance import natural_frequencies
 
 AUTO = "auto"
 AUTO_MARGIN = 3.0
@@ -46,10 +47,19 @@ with 3.0 and the floor below, max|ρ| is within 4e-5 of the full model; 2.0 miss
 near Ω = 3.1; the former rule, one basis up to 1.5 × 2 Ω_max for the whole chart, by 6.9e-4
 near Ω = 5.8."""
 AUTO_MIN_MODES = 4
-"""... and at least this many per shaft. Low speeds need more than the cut-off alone: at
-Ω = π/2 every pair of modes i, i + 2 of a uniform driveline sits on one difference-type line
+"""... and at least this many per shaft from 0.8 Ω_d on, Ω_d the lowest speed of an order-1
+difference-type line (:func:`difference_speed`). Low speeds need more than the cut-off alone:
+at Ω = π/2 every pair of modes i, i + 2 of a uniform driveline sits on one difference-type line
 (ω_{i+2} − ω_i = π), and with 3 + 3 modes max|ρ| missed by 1.7e-3 at Ω = 1.56 (α = 0.8,
 ζ = 0.005, p = q = 10); with 4 + 4 by 1.8e-5 at most on Ω ∈ [0.05, 2]."""
+AUTO_LOW_FLOORS = ((0.45, 1), (0.8, 2))
+"""Below those speeds no difference-type line of order 1 exists, and fewer modes do for a
+damped model: (Ω/Ω_d below, modes per shaft at least). Undamped models keep the floor of 4
+everywhere (their thin high-order tongues of higher modes reach low speeds). Measured on the damped fig2 range at p = q = 10
+against 7 + 7 modes (docs/theory.md §12.3, ζ = 0.005 and 0.01): 1 + 1 modes below 0.45 Ω_d
+within 1.4e-7 of it at α ≤ 0.8 (4e-6 at α = 1.2), 2 + 2 below 0.8 Ω_d within 1.2e-8 at α ≤ 0.8
+(3e-5 at α = 1.2). Their corrections are slower (ω_max 11.1 and 17.8 instead of 31.2 for
+4 + 4), so low speeds, which take the most steps, take far fewer."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,17 +230,31 @@ def auto_modes(model, omega_max, margin=AUTO_MARGIN):
 
     Every system mode that an order-1 Eq. 26 line at Ω involves has ω ≤ 2 Ω (harmonic
     ω_i/2, subharmonic ω_i, sum (ω_i + ω_j)/2). Each shaft keeps its fixed-interface modes up
-    to ``margin`` × 2 Ω_max, at least :data:`AUTO_MIN_MODES` (or all it has), plus its
-    static-correction shape, which carries the quasi-static response of the rest. Chosen at
-    each speed of a chart (:func:`speed_groups`), this keeps max|ρ| within 4e-5 of the full
-    model on the damped fig2 range at p = q = 10 (ζ ≥ 0.005, α ≤ 0.8; docs/theory.md §12.3,
+    to ``margin`` × 2 Ω_max, at least :data:`AUTO_MIN_MODES` (or all it has; fewer below
+    the lowest difference-type line, :data:`AUTO_LOW_FLOORS`), plus its static-correction
+    shape, which carries the quasi-static response of the rest. Chosen at each speed of a
+    chart (:func:`speed_groups`), this keeps max|ρ| within 4e-5 of the full model on the
+    damped fig2 range at p = q = 10 (ζ ≥ 0.005, α ≤ 0.8; docs/theory.md §12.3,
     tests/test_reduction.py, benchmarks/bench.py).
     """
     if not (np.isfinite(omega_max) and omega_max > 0):
         raise ValueError(f"omega_max must be > 0, got {omega_max!r}")
     cutoff = 2.0 * margin * omega_max
-    return tuple(min(len(w), max(AUTO_MIN_MODES, int(np.sum(w <= cutoff))))
+    floor = AUTO_MIN_MODES
+    for share, modes in AUTO_LOW_FLOORS[::-1] if model.damped else ():
+        if omega_max < share * difference_speed(model):
+            floor = modes
+    return tuple(min(len(w), max(floor, int(np.sum(w <= cutoff))))
                  for w in _clamped_frequencies(model))
+
+
+@lru_cache(maxsize=64)
+def difference_speed(model):
+    """Ω_d: the lowest speed of an order-1 difference-type line (ω_j − ω_i)/2 among the system
+    modes that the floor's bases represent (the lowest 2 × :data:`AUTO_MIN_MODES`; π/4 for
+    the uniform driveline of fig2). [-]"""
+    w = np.sort(natural_frequencies(model))[: 2 * AUTO_MIN_MODES]
+    return float(np.min(np.diff(w)) / 2.0) if len(w) > 1 else np.inf
 
 
 @lru_cache(maxsize=64)
