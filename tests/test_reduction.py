@@ -199,8 +199,8 @@ def test_damped_auto_basis_below_the_difference_lines_is_small_and_accurate(omeg
     part = reduction.reduced_model(model, "auto", (omega, omega))
     assert part.modes == kept
     reference = rho(reduction.reduce(model, (7, 7)), omega, alpha)
-    # measured: 1.4e-7 at most for 1 + 1 below 0.45 Ω_d at α ≤ 0.8 (4e-6 at α = 1.2), 1.2e-8
-    # for 2 + 2 below 0.8 Ω_d at α ≤ 0.8 (3e-5 at α = 1.2)
+    # measured: 4.1e-8 at most for 1 + 1 below 0.45 Ω_d at α ≤ 0.8 (4.3e-6 at α = 1.2), 1.4e-8
+    # for 2 + 2 below 0.8 Ω_d at α ≤ 0.8 (2.5e-5 at α = 1.2)
     bound = 1e-6 if alpha <= 0.8 else 1e-4
     assert abs(rho(part, omega, alpha) - reference) < bound
     # the small basis is what makes these speeds cheap: its fastest rate is far lower

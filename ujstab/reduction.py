@@ -55,11 +55,11 @@ at Ω = π/2 every pair of modes i, i + 2 of a uniform driveline sits on one dif
 AUTO_LOW_FLOORS = ((0.45, 1), (0.8, 2))
 """Below those speeds no difference-type line of order 1 exists, and fewer modes do for a
 damped model: (Ω/Ω_d below, modes per shaft at least). Undamped models keep the floor of 4
-everywhere (their thin high-order tongues of higher modes reach low speeds). Measured on the damped fig2 range at p = q = 10
-against 7 + 7 modes (docs/theory.md §12.3, ζ = 0.005 and 0.01): 1 + 1 modes below 0.45 Ω_d
-within 1.4e-7 of it at α ≤ 0.8 (4e-6 at α = 1.2), 2 + 2 below 0.8 Ω_d within 1.2e-8 at α ≤ 0.8
-(3e-5 at α = 1.2). Their corrections are slower (ω_max 11.1 and 17.8 instead of 31.2 for
-4 + 4), so low speeds, which take the most steps, take far fewer."""
+everywhere (their thin high-order tongues of higher modes reach low speeds). Measured on the
+damped fig2 range at p = q = 10 against 7 + 7 modes (docs/theory.md §12.3, ζ = 0.005 and
+0.01): 1 + 1 modes below 0.45 Ω_d within 4.1e-8 of it at α ≤ 0.8 (4.3e-6 at α = 1.2), 2 + 2
+below 0.8 Ω_d within 1.4e-8 (2.5e-5 at α = 1.2). Their corrections are slower (ω_max 11.1 and
+17.8 instead of 31.2 for 4 + 4), so low speeds, which take the most steps, take far fewer."""
 
 
 @dataclass(frozen=True, eq=False)
