@@ -291,9 +291,10 @@ def main():
 def converged(quick):
     """Section 6 (issue 12): configs/damped_converged.toml (p = q = 10, modes = "auto") at
     200 x 100 on 2 jobs. The full p = q = 10 model is computed on a subset (three rows, every
-    fifth Ω of them), the reduced model on the same points, both in this process: CPU ms per
-    point side by side, the full chart's time scaled from them, and the reduced chart's
-    accuracy against the full model on those points."""
+    fifth Ω of them), the reduced model on the same points at the config's resolution (as the
+    chart) and at 1, all in this process: CPU ms per point side by side, the full chart's time
+    scaled from them, and the reduced chart's accuracy against the full model (resolution 1)
+    on those points."""
     conf = load_config(ROOT / "configs" / "damped_converged.toml")
     nx, ny = (50, 20) if quick else (200, 100)
     grid = with_grid(conf, nx, ny)
@@ -316,21 +317,26 @@ def converged(quick):
     columns = slice(2, None, 5)
     omegas = reduced.omega[columns]
     cpu, steps, rho = {}, {}, {}
-    for name, m in (("reduced", reduced_model), ("full", nodal)):
+    resolution = grid.solver.resolution
+    runs = (("reduced", reduced_model, resolution), ("reduced r=1", reduced_model, 1.0),
+            ("full", nodal, 1.0))
+    for name, m, r in runs:
         start = time.process_time()
-        out = [speed_multipliers(m, omegas, a) for a in reduced.alpha[rows]]
+        out = [speed_multipliers(m, omegas, a, r) for a in reduced.alpha[rows]]
         cpu[name] = 1e3 * (time.process_time() - start) / (len(rows) * len(omegas))
         steps[name] = np.mean([s for _, s in out])
         rho[name] = [np.abs(r[:, 0]) for r, _ in out]
     points = nx * ny
     print(f"   rows α = {', '.join(f'{a:.3f}' for a in reduced.alpha[rows])} rad, every fifth Ω "
-          f"({len(omegas)} per row), one process, CPU ms per point:")
-    for name in ("reduced", "full"):
-        print(f"   {name:>8}: {cpu[name]:8.1f} ms per point, {steps[name]:6.0f} Magnus steps "
+          f"({len(omegas)} per row), one process, CPU ms per point (reduced: the config's "
+          f"resolution {resolution:g}, and 1; full: 1):")
+    for name in ("reduced", "reduced r=1", "full"):
+        print(f"   {name:>11}: {cpu[name]:8.1f} ms per point, {steps[name]:6.0f} Magnus steps "
               f"on average; whole chart on an idle 2-core machine ≈ "
               f"{cpu[name] * points / 2e3:.0f} s")
-    print(f"   full / reduced: {cpu['full'] / cpu['reduced']:.1f}x per point "
-          "(goal for the chart: under 120 s)")
+    print(f"   full / reduced: {cpu['full'] / cpu['reduced']:.1f}x per point on these rows "
+          f"({cpu['full'] / cpu['reduced r=1']:.1f}x at resolution 1); the whole chart: "
+          f"{cpu['full'] * points / 2e3 / reduced.seconds:.0f}x (goal for the chart: under 120 s)")
     for a, row, full_rho, red_rho in zip(reduced.alpha[rows], rows, rho["full"], rho["reduced"]):
         error = np.max(np.abs(reduced.rho_max[row, columns] - full_rho))
         differ = int(np.sum(reduced.unstable[row, columns] != (full_rho > 1 + reduced.tolerance)))
