@@ -27,6 +27,7 @@ periodic forced state returns to itself within 7e-11 of its size (the ``drift`` 
 """
 import csv
 from collections import defaultdict
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +36,7 @@ import pytest
 import reference as ref
 from ujstab import floquet, forced
 from ujstab.config import ModelSpec, SolverSpec
+from ujstab.model import Model
 from ujstab.sweep import compute_response_row, compute_row
 
 ROWS_CSV = Path(__file__).parent / "data" / "reference_rows.csv"
@@ -116,8 +118,21 @@ ENGINE_ROWS = (2, 7, 9)
 
 @pytest.fixture(scope="module")
 def charts():
-    """Each reference row computed by the charts' path: {row: (Ω axis, compute_response_row)}."""
-    return {row: live_row(points) for row, points in ROWS.items()}
+    """Each reference row computed by the charts' path: {row: (Ω axis, compute_response_row)},
+    with the batched (polynomial) branch from 8 points per mesh for damped rows too
+    (:func:`batched_from_eight`)."""
+    with batched_from_eight():
+        return {row: live_row(points) for row, points in ROWS.items()}
+
+
+@contextmanager
+def batched_from_eight():
+    """The generators' polynomial from 8 points per mesh for damped models as for undamped
+    ones. By cost, damped meshes take it from 20 (floquet.polynomial_min_points); the reference
+    rows have fewer points per mesh, and both branches must meet the claim."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(floquet, "_POLYNOMIAL_MIN_POINTS_DAMPED", floquet._POLYNOMIAL_MIN_POINTS)
+        yield
 
 
 @pytest.fixture(scope="module")
@@ -234,7 +249,8 @@ REDUCED_ROWS = [  # (ModelSpec, α, Ω axis, measured worst (|Δ max|ρ||, |Δ t
 
 def compare_reduced(spec, alpha, axis):
     omegas = np.linspace(*axis)
-    rho, _, steps = compute_row(spec, SolverSpec(), omegas, alpha, None)
+    with batched_from_eight():
+        rho, _, steps = compute_row(spec, SolverSpec(), omegas, alpha, None)
     model = spec.model()
     counts = {s: c for s, c in zip(*np.unique(steps, return_counts=True))}
     idx = [i for i in range(0, len(omegas), 4)
@@ -269,8 +285,39 @@ def test_compared_points_run_the_batched_branch(errors):
         assert batched.sum() >= len(group) - 2 and batched.sum() >= 5, (row, group)
 
 
+def test_the_two_branches_agree_and_cost_picks_between_them(monkeypatch):
+    """A damped mesh of 24 points takes the generators' polynomial, one of 12 the commutators
+    per point (floquet.polynomial_min_points: 59 against 3 commutators per step and point);
+    an undamped mesh of 12 the polynomial (22 against 3). Either branch gives the other's
+    multipliers to round-off."""
+    damped, undamped = Model((2, 2), zeta=0.02), Model((2, 2))
+    assert floquet.polynomial_min_points(damped) == 20
+    assert floquet.polynomial_min_points(undamped) == 8
+    taken = []
+    original = floquet._magnus6
+
+    def recording(a1, *rest):
+        taken.append(isinstance(a1, floquet._MatrixPolynomial))
+        return original(a1, *rest)
+
+    monkeypatch.setattr(floquet, "_magnus6", recording)
+    for model, size, polynomial in ((damped, 24, True), (damped, 12, False),
+                                    (undamped, 12, True)):
+        omegas = np.linspace(3.0, 3.02, size)  # one step count
+        taken.clear()
+        phi, steps = floquet.monodromies(model, omegas, 0.7)
+        # the mesh's generators first (a heavy-damping self-check probe, one point, follows)
+        assert len(np.unique(steps)) == 1 and taken[0] == polynomial, (size, taken)
+        with pytest.MonkeyPatch.context() as patch:  # the other branch
+            for name in ("_POLYNOMIAL_MIN_POINTS", "_POLYNOMIAL_MIN_POINTS_DAMPED"):
+                patch.setattr(floquet, name, 1000 if polynomial else 1)
+            other, _ = floquet.monodromies(model, omegas, 0.7)
+        assert np.max(np.abs(other - phi)) <= 1e-11 * np.max(np.abs(phi))
+
+
 if __name__ == "__main__":  # print the measured tables above
-    live = {row: live_row(points) for row, points in ROWS.items()}
+    with batched_from_eight():
+        live = {row: live_row(points) for row, points in ROWS.items()}
     measured = {row: errors_at(ROWS[row], omegas, out[0], out[2])
                 for row, (omegas, out) in live.items()}
     for row, (d_rho, d_trace, _, _, _) in measured.items():

@@ -24,7 +24,10 @@ BATCHED = [(Model(), 0.6, (2.6, 3.4, 16), 0), (DAMPED, 0.6, (2.6, 3.4, 16), 15)]
 
 
 @pytest.mark.parametrize("model, alpha, axis, index", BATCHED, ids=["undamped", "damped"])
-def test_batched_forced_response_against_dop853(model, alpha, axis, index):
+def test_batched_forced_response_against_dop853(model, alpha, axis, index, monkeypatch):
+    # the polynomial branch from 8 points per mesh for the damped model too (by cost it takes
+    # it from 20, floquet.polynomial_min_points)
+    monkeypatch.setattr(floquet, "_POLYNOMIAL_MIN_POINTS_DAMPED", floquet._POLYNOMIAL_MIN_POINTS)
     omegas = np.linspace(*axis)
     found = forced.forced_responses(model, omegas, alpha)
     shared = np.sum(found.steps == found.steps[index])
@@ -76,6 +79,7 @@ def test_chunks_and_slabs_do_not_change_the_response(model, monkeypatch):
     # Memory bounds (chunks of points, meshes longer than a slab done slab by slab in two
     # passes) must not change the numbers beyond round-off: tiny chunks and slabs of 5 steps
     # against the default single pass over each mesh.
+    monkeypatch.setattr(floquet, "_POLYNOMIAL_MIN_POINTS_DAMPED", floquet._POLYNOMIAL_MIN_POINTS)
     omegas = np.linspace(2.9, 3.1, 12)
     whole = forced.forced_responses(model, omegas, 0.6)
     shared = np.unique(whole.steps, return_counts=True)[1]

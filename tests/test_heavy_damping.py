@@ -25,7 +25,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_batched import CLAIM, FLOOR_RHO, FLOOR_TRACE, MARGIN, compare_row, spec_of
+from test_batched import (
+    CLAIM,
+    FLOOR_RHO,
+    FLOOR_TRACE,
+    MARGIN,
+    batched_from_eight,
+    compare_row,
+    spec_of,
+)
 
 from ujstab import floquet
 from ujstab.sweep import compute_response_row, compute_row
@@ -54,8 +62,9 @@ PATHS = {"chart": compute_response_row, "engine": compute_row}
 
 @pytest.fixture(scope="module")
 def errors():
-    return {(path, row): compare_row(points, PATHS[path]) for row, points in ROWS.items()
-            for path in PATHS}
+    with batched_from_eight():  # the batched branch, as these rows were measured with it
+        return {(path, row): compare_row(points, PATHS[path]) for row, points in ROWS.items()
+                for path in PATHS}
 
 
 def test_rows_are_heavily_damped_and_the_rows_run_batched(errors):

@@ -205,7 +205,7 @@ def _affine_steps(system, alpha, mesh, x):
     vecs = np.empty((len(x), steps, d))
     chunk = max(1, floquet._MAX_BATCH // (steps * (d + 1) ** 2))
     generator = None
-    if len(x) >= floquet._POLYNOMIAL_MIN_POINTS:
+    if len(x) >= floquet.polynomial_min_points(system):
         generator = floquet._magnus6(*[floquet._MatrixPolynomial(pieces[:, :, i])
                                        for i in range(3)], h[:, None, None],
                                      floquet._MatrixPolynomial.commutator)

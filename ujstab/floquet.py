@@ -57,6 +57,7 @@ _MAX_BATCH = 20000 * 64  # matrix entries (matrices × d²) per vectorized chunk
 _CACHE_ENTRIES = 256 * 484  # matrix entries per block of the engine's stages (1 MB: in the cache)
 _PIECE_NODES = 768  # nodes per call of the model pieces (their n × n temporaries stay in cache)
 _POLYNOMIAL_MIN_POINTS = 8  # below this many points per mesh, commutators per point are cheaper
+_POLYNOMIAL_MIN_POINTS_DAMPED = 20  # ... for damped models (:func:`polynomial_min_points`)
 
 
 class SolverRangeError(UjstabError, ValueError):
@@ -357,6 +358,20 @@ def _canonical_monodromies(model, omegas, alpha, steps):
     return out
 
 
+def polynomial_min_points(model):
+    """Fewest points on one mesh for which the generators' polynomial in x (one set of
+    coefficient commutators per mesh) is cheaper than commutators per point.
+
+    Magnus-6 takes 3 commutators per step and point. Its polynomial in x takes 22 coefficient
+    commutators per step when the state matrix is of degree 1 in x (undamped: x = 1/Ω²) and 59
+    when it is of degree 2 (damped: x = 1/Ω), so the polynomial pays from about 22/3 and 59/3
+    points: :data:`_POLYNOMIAL_MIN_POINTS` and :data:`_POLYNOMIAL_MIN_POINTS_DAMPED`. (On rows
+    of configs/damped_converged.toml, many of whose meshes hold 9 points, 8 for damped models
+    too cost 5–30 % more CPU than per-point commutators.)
+    """
+    return _POLYNOMIAL_MIN_POINTS_DAMPED if model.damped else _POLYNOMIAL_MIN_POINTS
+
+
 def slab_steps(states):
     """Most Magnus steps whose pieces are held in memory at once for ``states`` = 2n states
     (about 1 GB at the peak): 50000 for the seed's 8 states."""
@@ -385,7 +400,7 @@ def _slab_propagators(model, alpha, tau, x):
     a = _MatrixPolynomial(pieces if model.damped else pieces[[0, 2]])
     out = np.empty((len(x), d, d))
     chunk = max(1, _MAX_BATCH // (mesh_steps * d * d))
-    if len(x) < _POLYNOMIAL_MIN_POINTS:  # too few points to amortize the coefficients
+    if len(x) < polynomial_min_points(model):  # too few points to amortize the coefficients
         def generators_at(at, part):
             return magnus6_generators(_MatrixPolynomial(a.coef[:, at]).evaluate(part), h[at])
     else:

@@ -829,7 +829,7 @@ def _periodic_responses(model, omegas, alpha, steps):
     counts = [int(c) for c in np.unique(steps)]
     meshes = {c: floquet.step_mesh(alpha, c // 2 if reversible else c, stop) for c in counts}
     members = {c: np.flatnonzero(steps == c) for c in counts}
-    batched = {c: len(members[c]) >= floquet._POLYNOMIAL_MIN_POINTS for c in counts}
+    batched = {c: len(members[c]) >= floquet.polynomial_min_points(model) for c in counts}
     slab = floquet.slab_steps(d)
     trees, tree_offsets, held = [], [], 0
 

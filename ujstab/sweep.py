@@ -361,7 +361,7 @@ def _linear_starts(model, omegas, alpha, columns, resolution):
     response) at the ``columns`` of a row at joint angle ``alpha``, the same bits as those of
     the whole row. A point's forced response is its own but for two things its step-count
     group decides (:func:`ujstab.forced.forced_responses`): the heavy-damping self-check runs
-    on the group's lowest Ω, and a group of fewer than ``floquet._POLYNOMIAL_MIN_POINTS``
+    on the group's lowest Ω, and a group of fewer than ``floquet.polynomial_min_points``
     points takes the other way to its commutators. So each group is computed with its
     lowest Ω and as many more of the row's points as make it as large as in the row, up to
     that size."""
@@ -375,7 +375,7 @@ def _linear_starts(model, omegas, alpha, columns, resolution):
     for count in np.unique(steps[columns]):
         group = np.flatnonzero(steps == count)
         every.append(group[np.argsort(omegas[group], kind="stable")]
-                     [: floquet._POLYNOMIAL_MIN_POINTS])
+                     [: floquet.polynomial_min_points(model)])
     every = np.unique(np.concatenate(every))
     linear = forced.forced_responses(model, omegas[every], alpha, resolution)
     return (exact.kinematic_state(model, alpha)
