@@ -32,7 +32,7 @@ test-heavy: $(STAMP)      ## fault injection on real clusters: killed workers, l
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache
 
-bench: $(STAMP)           ## speed figures of the README (several minutes, plus about 11 for the converged damped chart at 200 x 100)
+bench: $(STAMP)           ## speed figures of the README (several minutes, plus about 5 for the converged damped chart at 200 x 100)
 	$(BIN)/python benchmarks/bench.py
 
 bench-cluster: $(STAMP)   ## joblib vs Dask LocalCluster throughput of "Running on a cluster" (~2 min)
