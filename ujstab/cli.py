@@ -315,7 +315,8 @@ def _resonance_table(lines, n_modes, rpm_per_omega=None):
 
 def _solver_options(fn):
     fn = click.option("--resolution", type=Ranged("resolution"), default=None,
-                      help="Multiply the Magnus step count, 1 to 16 (error ∝ resolution⁻⁶).")(fn)
+                      help="Multiply the Magnus step count, 0.25 to 16 (error ∝ resolution⁻⁶; "
+                      "below 1 the 1e-8 claim grows to 1e-8·resolution⁻⁶).")(fn)
     fn = click.option("--method", type=click.Choice(floquet.METHODS), default=None,
                       help="Integrator: magnus6 (fast, |Δρ| ≤ 1e-8) or dop853 (slow reference; "
                            "with --about orbit the shooting uses scipy's DOP853).")(fn)
