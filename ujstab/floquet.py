@@ -532,13 +532,16 @@ def _self_checked(model, omegas, alpha, steps, phi, states, resolution=DEFAULT_R
     twice the steps. The agreement is :data:`_SELF_CHECK_AGREEMENT`, times resolution⁻⁶ below
     resolution 1. Returns (steps, monodromies); raises SolverRangeError if the agreement
     needs more than MAX_STEPS."""
+    def rho_max(monodromy):
+        return np.max(np.abs(np.linalg.eigvals(monodromy)))
+
     probe = int(np.argmin(omegas))
     agreement = _SELF_CHECK_AGREEMENT / min(1.0, resolution) ** 6
+    rho = rho_max(phi[probe])  # the probe's, at the group's S steps
     half = 8 * (steps // 16)
     if half >= 8:
-        coarse = _canonical_monodromies(model, omegas[probe : probe + 1], alpha, half)
-        rho = np.max(np.abs(np.linalg.eigvals(phi[probe])))
-        coarse_rho = np.max(np.abs(np.linalg.eigvals(coarse[0])))
+        coarse_rho = rho_max(_canonical_monodromies(model, omegas[probe : probe + 1], alpha,
+                                                    half)[0])
         if abs(rho - coarse_rho) <= _RICHARDSON * agreement * max(1.0, rho):
             return steps, phi
     while True:
@@ -547,13 +550,13 @@ def _self_checked(model, omegas, alpha, steps, phi, states, resolution=DEFAULT_R
                 f"Ω = {omegas[probe]:g} at α = {alpha:g} rad: the step-doubling check of this "
                 f"heavily damped model does not agree within {MAX_STEPS} steps ({states} "
                 "states); the damping is too heavy for this speed")
-        fine = _canonical_monodromies(model, omegas[probe : probe + 1], alpha, 2 * steps)
-        coarse_rho = np.max(np.abs(np.linalg.eigvals(phi[probe])))
-        fine_rho = np.max(np.abs(np.linalg.eigvals(fine[0])))
-        if abs(fine_rho - coarse_rho) <= agreement * max(1.0, fine_rho):
+        fine_rho = rho_max(_canonical_monodromies(model, omegas[probe : probe + 1], alpha,
+                                                  2 * steps)[0])
+        if abs(fine_rho - rho) <= agreement * max(1.0, fine_rho):
             return steps, phi
         steps *= 2
         phi = _canonical_monodromies(model, omegas, alpha, steps)
+        rho = rho_max(phi[probe])
 
 
 def _check_model(model):

@@ -241,9 +241,9 @@ def auto_modes(model, omega_max, margin=AUTO_MARGIN):
         raise ValueError(f"omega_max must be > 0, got {omega_max!r}")
     cutoff = 2.0 * margin * omega_max
     floor = AUTO_MIN_MODES
-    for share, modes in AUTO_LOW_FLOORS[::-1] if model.damped else ():
-        if omega_max < share * difference_speed(model):
-            floor = modes
+    if model.damped:  # the smallest floor whose speed range holds omega_max
+        floor = next((modes for share, modes in AUTO_LOW_FLOORS
+                      if omega_max < share * difference_speed(model)), AUTO_MIN_MODES)
     return tuple(min(len(w), max(floor, int(np.sum(w <= cutoff))))
                  for w in _clamped_frequencies(model))
 
